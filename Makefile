@@ -1,0 +1,33 @@
+# vhdrake — two commands do all set-up: `make demo` and `make test`.
+PYTHON ?= python3.11
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+.PHONY: venv test demo bench lint clean
+
+venv: $(STAMP)
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[dev,bench]'
+	touch $(STAMP)
+
+test: venv
+	$(PY) -m pytest -n 2 --timeout 600 -q
+
+demo: venv
+	$(PY) apps/gpis_demo.py
+
+bench: venv
+	mkdir -p results
+	$(PY) apps/bench_gpis.py --json results/bench_gpis.json
+	$(PY) apps/bench_reconstruction.py --json results/bench_reconstruction.json
+
+lint: venv
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
+clean:
+	rm -rf $(VENV) .pytest_cache
