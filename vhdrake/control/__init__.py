@@ -1,0 +1,1 @@
+"""Pure control models (no Drake): tendon-driven hand (`tendon`), Cartesian arm control."""
