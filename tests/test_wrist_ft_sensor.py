@@ -54,7 +54,7 @@ def test_sensor_frame_shift_and_noise_reproducible():
     forces[int(weld.index())] = F
     dut.reaction_forces_input_port().FixValue(ctx, AbstractValue.Make(forces))
     w = dut.wrench_output_port().Eval(ctx)
-    X_JS = weld.frame_on_child().CalcPose(plant.CreateDefaultContext(), tcp)
+    X_JS = tcp.CalcPose(plant.CreateDefaultContext(), weld.frame_on_child())
     expected = F.Shift(X_JS.translation())
     R_SJ = X_JS.rotation().inverse()
     assert w[FORCE] == pytest.approx(-(R_SJ @ expected.translational()), abs=1e-9)
