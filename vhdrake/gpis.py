@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import copy
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,6 +50,7 @@ import scipy.linalg as sla
 import trimesh
 
 KERNELS = ("thin_plate", "squared_exponential")
+PRIOR_MEANS = ("zero", "sphere")
 
 # Bytes of one M×N float64 work matrix per query chunk; sized to stay in a core's L2 cache.
 _CHUNK_BYTES = 1 << 19
@@ -271,7 +273,9 @@ class _BlockLdlFactor:
         jitter = 0.0
         for _ in range(12):
             m = matrix if jitter == 0.0 else matrix + jitter * np.eye(len(matrix))
-            lu = sla.lu_factor(m, check_finite=False)
+            with warnings.catch_warnings():  # singularity is detected below, via rcond
+                warnings.simplefilter("ignore", sla.LinAlgWarning)
+                lu = sla.lu_factor(m, check_finite=False)
             anorm = float(np.max(np.sum(np.abs(m), axis=0)))
             rcond, _ = sla.lapack.dgecon(lu[0], anorm)
             if np.isfinite(rcond) and rcond > 1e-14:
@@ -320,6 +324,10 @@ class Gpis:
         outside_radius_factor: without normals, the −1 anchors lie on a sphere of this many
             times the contacts' largest distance from their centroid.
         n_outside: number of −1 anchors without normals.
+        prior_mean: ``"zero"`` (the thesis's GP) or ``"sphere"``: the GP models the residual
+            from ``m(x) = (r0² − ‖x − c‖²) / 2r0``, a smooth sphere through the contacts'
+            centroid ``c`` with their mean radius ``r0`` (set at :meth:`fit`), so far from all
+            data the estimate reverts to "outside" instead of to the ambiguous f = 0.
 
     ``fit`` sets the observations, ``add`` appends more without refitting (block Cholesky or
     block LDLᵀ); queries take (M, 3) arrays and are evaluated in cache-sized chunks.
@@ -335,6 +343,7 @@ class Gpis:
         radius_factor: float = 1.0,
         outside_radius_factor: float = 2.0,
         n_outside: int = 20,
+        prior_mean: str = "zero",
     ):
         if kernel not in KERNELS:
             raise ValueError(f"kernel: expected one of {KERNELS}, got {kernel!r}")
@@ -348,6 +357,8 @@ class Gpis:
         for name, v in (("noise_value", noise_value), ("noise_normal", noise_normal)):
             if not (np.isfinite(v) and v >= 0):
                 raise ValueError(f"{name}: expected a non-negative finite number, got {v!r}")
+        if prior_mean not in PRIOR_MEANS:
+            raise ValueError(f"prior_mean: expected one of {PRIOR_MEANS}, got {prior_mean!r}")
         if int(n_outside) < 1:
             raise ValueError(f"n_outside: expected at least 1, got {n_outside!r}")
         self.kernel_name = kernel
@@ -358,12 +369,16 @@ class Gpis:
         self.radius_factor = float(radius_factor)
         self.outside_radius_factor = float(outside_radius_factor)
         self.n_outside = int(n_outside)
+        self.prior_mean = prior_mean
+        self._prior: tuple[np.ndarray, float] | None = None  # sphere prior (c, r0)
+        self._inside_point = None
+        self._contacts = np.empty((0, 3))
+        self._normals = np.empty((0, 3))
         self._kernel: RadialKernel | None = None
         self._factor = None
         self._x = np.empty((0, 3))  # all observation locations (incl. anchors)
         self._y = np.empty((0,))  # stacked observation vector
         self._weights = np.empty((0, self._dim))
-        self._n_contacts = 0
 
     # ----------------------------------------------------------------- fitting
     @property
@@ -382,7 +397,7 @@ class Gpis:
     @property
     def num_observations(self) -> int:
         """Number of surface contacts observed (anchor points not counted)."""
-        return self._n_contacts
+        return len(self._contacts)
 
     @property
     def observation_points(self) -> np.ndarray:
@@ -404,15 +419,26 @@ class Gpis:
         per_point = [self.noise_value**2] + [self.noise_normal**2] * (self._dim - 1)
         return np.tile(per_point, n)
 
-    def _observations(self, points: np.ndarray, normals: np.ndarray | None) -> np.ndarray:
+    def _prior_terms(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Prior mean m(x) (M,) and its gradient (M, 3)."""
+        if self._prior is None:
+            return np.zeros(len(x)), np.zeros((len(x), 3))
+        c, r0 = self._prior
+        d = x - c
+        return (r0 * r0 - np.einsum("ij,ij->i", d, d)) / (2.0 * r0), -d / r0
+
+    def _observations(self, points: np.ndarray, values: np.ndarray, normals) -> np.ndarray:
+        """Observation vector minus the prior: values (N,), outward normals (N, 3) or None."""
+        m, dm = self._prior_terms(points)
         if not self.use_normals:
-            return np.zeros(len(points))
-        y = np.zeros((len(points), 4))
-        y[:, 1:] = -normals  # ∇f points inwards: minus the outward normal
+            return values - m
+        y = np.empty((len(points), 4))
+        y[:, 0] = values - m
+        y[:, 1:] = -normals - dm  # ∇f points inwards: minus the outward normal
         return y.ravel()
 
-    def _anchors(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        centre = points.mean(axis=0)
+    def _anchors(self, points: np.ndarray, inside) -> tuple[np.ndarray, np.ndarray]:
+        centre = points.mean(axis=0) if inside is None else inside
         radius = float(np.max(np.linalg.norm(points - centre, axis=1)))
         radius = max(radius, 1e-3) * self.outside_radius_factor
         outside = centre + radius * fibonacci_sphere(self.n_outside)
@@ -436,25 +462,35 @@ class Gpis:
             return _CholeskyFactor(matrix)
         return _BlockLdlFactor(matrix)
 
-    def fit(self, points, normals=None) -> Gpis:
+    def fit(self, points, normals=None, inside_point=None) -> Gpis:
         """Fit to contacts ``points`` (N, 3, m) with outward unit ``normals`` (N, 3).
 
         ``normals`` is required with ``use_normals=True`` and ignored otherwise.
-        Returns self.
+        ``inside_point`` (3,), m: without normals, the +1 anchor (default: the contacts'
+        centroid, which only lies inside for contacts around a closed object). Returns self.
         """
         points = _as_points("points", points)
+        if inside_point is not None:
+            inside_point = _as_points("inside_point", inside_point)[0]
         normals = _as_unit_normals(normals, len(points)) if self.use_normals else None
-        y = self._observations(points, normals)
-        x = points
+        self._prior = None
+        if self.prior_mean == "sphere":
+            c = points.mean(axis=0)
+            r0 = max(float(np.mean(np.linalg.norm(points - c, axis=1))), 1e-3)
+            self._prior = (c, r0)
+        x, values = points, np.zeros(len(points))
         if not self.use_normals:
-            ax, ay = self._anchors(points)
-            x, y = np.vstack([points, ax]), np.concatenate([y, ay])
+            ax, ay = self._anchors(points, inside_point)
+            x, values = np.vstack([points, ax]), np.concatenate([values, ay])
+        y = self._observations(x, values, normals)
         self._kernel = self._make_kernel(x)
         K = self._kernel.joint_covariance(x, x, self.use_normals)
         K[np.diag_indices_from(K)] += self._noise_diag(len(x))
         self._factor = self._new_factor(K)
         self._x, self._y = x, y
-        self._n_contacts = len(points)
+        self._contacts = points
+        self._normals = normals if normals is not None else np.empty((0, 3))
+        self._inside_point = inside_point
         self._update_weights()
         return self
 
@@ -469,24 +505,25 @@ class Gpis:
             return self.fit(points, normals)
         points = _as_points("points", points)
         normals = _as_unit_normals(normals, len(points)) if self.use_normals else None
-        contacts = self._x[: self._n_contacts]
         if self.kernel_name == "thin_plate":
             extent = _max_pairwise_distance(np.vstack([self._x, points]))
             if self.radius_factor * extent > self._kernel.scale * (1.0 + 1e-9):
-                if self.use_normals:
-                    old_normals = -self._y.reshape(-1, 4)[: self._n_contacts, 1:]
-                    return self.fit(
-                        np.vstack([contacts, points]), np.vstack([old_normals, normals])
-                    )
-                return self.fit(np.vstack([contacts, points]))
-        y_new = self._observations(points, normals)
+                all_normals = np.vstack([self._normals, normals]) if self.use_normals else None
+                return self.fit(
+                    np.vstack([self._contacts, points]),
+                    all_normals,
+                    inside_point=self._inside_point,
+                )
+        y_new = self._observations(points, np.zeros(len(points)), normals)
         cross = self._kernel.joint_covariance(self._x, points, self.use_normals)
         block = self._kernel.joint_covariance(points, points, self.use_normals)
         block[np.diag_indices_from(block)] += self._noise_diag(len(points))
         self._factor.append(cross, block)
         self._x = np.vstack([self._x, points])
         self._y = np.concatenate([self._y, y_new])
-        self._n_contacts += len(points)
+        self._contacts = np.vstack([self._contacts, points])
+        if self.use_normals:
+            self._normals = np.vstack([self._normals, normals])
         self._update_weights()
         return self
 
@@ -575,6 +612,11 @@ class Gpis:
             if want_grad:
                 C = alpha * w0 - beta * s
                 grad[sl] = q * C.sum(axis=1)[:, None] - C @ Xc - alpha @ Wg
+        if self._prior is not None:
+            m, dm = self._prior_terms(x)
+            f += m
+            if want_grad:
+                grad += dm
         return f, grad
 
     def mean(self, x) -> np.ndarray:
