@@ -400,6 +400,11 @@ class Gpis:
         return len(self._contacts)
 
     @property
+    def contact_points(self) -> np.ndarray:
+        """The surface contacts fitted so far, (N, 3) in m, in the order given."""
+        return self._contacts.copy()
+
+    @property
     def observation_points(self) -> np.ndarray:
         """All observation locations, (N, 3) in m (includes anchors without normals)."""
         return self._x.copy()
