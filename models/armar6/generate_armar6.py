@@ -45,6 +45,8 @@ FINGER_RADIUS = 0.009  # m
 THUMB_RADIUS = 0.010  # m
 FLANGE_OFFSET = 0.14  # m, along z of the Wri2 link
 HAND_JOINT_LIMIT = math.pi / 2  # rad
+HAND_JOINT_DAMPING = 2e-3  # N·m·s/rad (friction of the joints and the glove; damps the
+# whiffletree modes in which one finger closes while another opens at equal tension)
 PALM_MASS = 0.55  # kg (palm, F/T flange adapter and motors)
 SEGMENT_DENSITY = 1200.0  # kg/m^3, finger segments (plastic shells with metal joints)
 CONTINUOUS = None
@@ -312,7 +314,7 @@ def right_hand(flange_link):
                     (0, 0, -1),
                     (0.0, HAND_JOINT_LIMIT),
                     10.0,
-                    damping=2e-4,
+                    damping=HAND_JOINT_DAMPING,
                 )
             )
             parent = lname
@@ -333,7 +335,7 @@ def right_hand(flange_link):
                 (0, 0, 1),
                 (0.0, HAND_JOINT_LIMIT),
                 10.0,
-                damping=2e-4,
+                damping=HAND_JOINT_DAMPING,
             )
         )
         parent = lname
