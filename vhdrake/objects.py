@@ -592,6 +592,7 @@ def _atomic_write(path: Path, data: bytes) -> None:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as f:
+            os.fchmod(f.fileno(), 0o644)  # mkstemp creates 0600
             f.write(data)
         os.replace(tmp, path)
     except BaseException:
@@ -1006,8 +1007,8 @@ def _sdf_string(obj: ObjectModel, model_name, friction, modulus, color, mesh_dir
         f"      <pose>{_fmt(obj.com)} 0 0 0</pose>",
         f"      <mass>{obj.mass:.9g}</mass>",
         "      <inertia>"
-        f"<ixx>{I[0, 0]:.9g}</ixx><ixy>{I[0, 1]:.9g}</ixy><ixz>{I[0, 2]:.9g}</ixz>"
-        f"<iyy>{I[1, 1]:.9g}</iyy><iyz>{I[1, 2]:.9g}</iyz><izz>{I[2, 2]:.9g}</izz>"
+        f"<ixx>{_fmt([I[0, 0]])}</ixx><ixy>{_fmt([I[0, 1]])}</ixy><ixz>{_fmt([I[0, 2]])}</ixz>"
+        f"<iyy>{_fmt([I[1, 1]])}</iyy><iyz>{_fmt([I[1, 2]])}</iyz><izz>{_fmt([I[2, 2]])}</izz>"
         "</inertia>",
         "    </inertial>",
     ]
