@@ -363,3 +363,32 @@ def test_shipped_models_load_by_package_url():
         (instance,) = parser.AddModels(url=f"package://vhdrake/objects/primitives/{kind}.sdf")
         body = plant.GetBodyByName(objects.OBJECT_BODY_NAME, instance)
         assert body.default_mass() == pytest.approx(objects.load(kind).mass, rel=1e-8)
+
+
+def test_object_spec_round_trips_through_scenario_yaml():
+    from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+
+    spec = yaml_load_typed(
+        schema=objects.ObjectSpec,
+        data="name: cylinder\nmass: 0.3\nparams: {radius: [0.03], length: [0.1]}",
+    )
+    obj = objects.load_spec(spec)
+    assert obj.mass == pytest.approx(0.3) and obj.params["radius"] == pytest.approx(0.03)
+    for spec in objects.ROBOT_VALIDATION_SET.values():
+        text = yaml_dump_typed(spec)
+        assert yaml_load_typed(schema=objects.ObjectSpec, data=text) == spec
+
+
+def test_open_user_mesh_warns_and_uses_its_hull(tmp_path):
+    tube = trimesh.creation.cylinder(radius=0.03, height=0.1, sections=32)
+    tube.update_faces(np.abs(tube.face_normals[:, 2]) < 0.5)  # drop both caps
+    path = tmp_path / "tube.stl"
+    tube.export(path)
+    with pytest.warns(UserWarning, match="not watertight"):
+        obj = objects.load(path, collision="convex_hull")
+    assert not obj.watertight
+    assert obj.volume == pytest.approx(tube.convex_hull.volume, rel=1e-6)
+    _check_mass_properties(obj)
+    # The winding-number sign still tells inside from outside.
+    sdf = objects.signed_distance(obj, [[0.0, 0.0, 0.0], [0.1, 0.0, 0.0]])
+    assert sdf[0] > 0 > sdf[1]

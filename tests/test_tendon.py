@@ -155,6 +155,8 @@ def test_bad_inputs_raise_clear_errors():
         tendon.quasi_static_closing(0.5, THUMB, blocked={2: 0.1})
     with pytest.raises(ValueError, match="blocked"):
         tendon.quasi_static_closing(0.5, FINGER, blocked={0: 2.0})
+    with pytest.raises(ValueError, match="blocked"):
+        tendon.quasi_static_closing(0.5, FINGER, blocked={0: "half"})
     with pytest.raises(ValueError, match="max_motor_force"):
         tendon.quasi_static_closing(0.5, FINGER, max_motor_force=-1.0)
     with pytest.raises(ValueError, match="lever_open"):

@@ -47,8 +47,6 @@ training), :data:`EXPLORATION_SET`, :data:`TRAINING_SET_YCB` and :data:`ROBOT_VA
 (Fig 4.21 with the masses of Table 4.6; :func:`robot_validation_objects`).
 """
 
-from __future__ import annotations
-
 import difflib
 import hashlib
 import json
@@ -61,6 +59,7 @@ import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import MappingProxyType
 
 import numpy as np
 import trimesh
@@ -117,32 +116,39 @@ TEST_SET_YCB = (
 )
 
 
-@dataclass(frozen=True, kw_only=True)
+@dataclass(kw_only=True)
 class ObjectSpec:
-    """A library object by name with its options (what a scenario file stores)."""
+    """A library object by name with its options: the scenario-file form of :func:`load`.
 
-    name: str  # library name or mesh path, as for load()
+    Loadable with ``pydrake.common.yaml.yaml_load_typed``; scalar dimensions may be given as
+    numbers or one-element lists, e.g. ``{name: cylinder, params: {radius: [0.03]}}``.
+    """
+
+    name: str = "box"  # library name or mesh path, as for load()
     scale: float = 1.0  # uniform scale factor
     mass: float | None = None  # kg; None: volume × density
-    params: dict = field(default_factory=dict)  # primitive dimensions, m
+    density: float = DEFAULT_DENSITY  # kg/m³, used when mass is None
+    params: dict[str, list[float]] = field(default_factory=dict)  # primitive dimensions, m
 
 
 # Robot validation set (Fig 4.21) with the masses of Table 4.6. The non-YCB objects are
 # approximated by primitives of plausible size (our choice; the thesis gives no dimensions).
-ROBOT_VALIDATION_SET: dict[str, ObjectSpec] = {
-    "aluminum_profile": ObjectSpec(
-        name="l_profile",
-        mass=1.2,
-        params={"leg_y": 0.045, "leg_z": 0.045, "thickness": 0.01, "length": 0.30},
-    ),
-    "hammer": ObjectSpec(name="048_hammer", mass=0.8),
-    "multimeter": ObjectSpec(name="box", mass=0.4, params={"size": (0.09, 0.18, 0.05)}),
-    "screw_box": ObjectSpec(name="box", mass=0.4, params={"size": (0.12, 0.20, 0.06)}),
-    "power_drill": ObjectSpec(name="035_power_drill", mass=0.9),
-    "cutter": ObjectSpec(name="037_scissors", mass=0.3),
-    "pliers": ObjectSpec(name="042_adjustable_wrench", mass=0.3),
-    "spray_bottle": ObjectSpec(name="022_windex_bottle", mass=0.2),
-}
+ROBOT_VALIDATION_SET: Mapping[str, ObjectSpec] = MappingProxyType(
+    {
+        "aluminum_profile": ObjectSpec(
+            name="l_profile",
+            mass=1.2,
+            params={"leg_y": [0.045], "leg_z": [0.045], "thickness": [0.01], "length": [0.30]},
+        ),
+        "hammer": ObjectSpec(name="048_hammer", mass=0.8),
+        "multimeter": ObjectSpec(name="box", mass=0.4, params={"size": [0.09, 0.18, 0.05]}),
+        "screw_box": ObjectSpec(name="box", mass=0.4, params={"size": [0.12, 0.20, 0.06]}),
+        "power_drill": ObjectSpec(name="035_power_drill", mass=0.9),
+        "cutter": ObjectSpec(name="037_scissors", mass=0.3),
+        "pliers": ObjectSpec(name="042_adjustable_wrench", mass=0.3),
+        "spray_bottle": ObjectSpec(name="022_windex_bottle", mass=0.2),
+    }
+)
 _VALIDATION_YCB = tuple(s.name for s in ROBOT_VALIDATION_SET.values() if s.name[0].isdigit())
 
 # Default exploration set: varied YCB shapes (none from the test set) plus simple primitives.
@@ -374,7 +380,9 @@ def load(
 
 def load_spec(spec: ObjectSpec, **kwargs) -> ObjectModel:
     """Load an :class:`ObjectSpec` (extra keyword arguments go to :func:`load`)."""
-    return load(spec.name, spec.scale, mass=spec.mass, **dict(spec.params), **kwargs)
+    return load(
+        spec.name, spec.scale, density=spec.density, mass=spec.mass, **dict(spec.params), **kwargs
+    )
 
 
 def robot_validation_objects(**kwargs) -> dict[str, ObjectModel]:
@@ -572,6 +580,8 @@ def _vector(kind: str, key: str, value, n: int, scale: float) -> tuple[float, ..
 
 
 def _scalar(kind: str, key: str, value, scale: float) -> float:
+    if isinstance(value, list | tuple | np.ndarray) and np.size(value) == 1:
+        value = np.asarray(value).reshape(-1)[0]  # one-element list from a scenario file
     try:
         v = float(value)
     except (TypeError, ValueError):

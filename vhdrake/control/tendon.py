@@ -274,7 +274,10 @@ def _upper_bounds(blocked: Mapping[int, float] | None, p: TendonParams) -> np.nd
                 f"blocked: joint index must be an integer in [0, {p.n_joints - 1}] for "
                 f"{p.name!r}, got {joint!r}"
             )
-        a = float(angle)
+        try:
+            a = float(angle)
+        except (TypeError, ValueError):
+            a = math.nan
         if not (math.isfinite(a) and 0.0 <= a <= p.joint_max[joint]):
             raise ValueError(
                 f"blocked[{joint}]: expected an angle in [0, {p.joint_max[joint]:.4f}] rad, "
