@@ -392,3 +392,12 @@ def test_open_user_mesh_warns_and_uses_its_hull(tmp_path):
     # The winding-number sign still tells inside from outside.
     sdf = objects.signed_distance(obj, [[0.0, 0.0, 0.0], [0.1, 0.0, 0.0]])
     assert sdf[0] > 0 > sdf[1]
+
+
+def test_ycb_without_recentring_keeps_the_source_frame():
+    centred = objects.load("012_strawberry", collision="convex_hull")
+    raw = objects.load("012_strawberry", collision="convex_hull", recenter=False)
+    assert raw.visual[0].path != centred.visual[0].path
+    np.testing.assert_allclose(np.asarray(raw.T_object_source), np.eye(4))
+    np.testing.assert_allclose(raw.com, -np.asarray(centred.T_object_source)[:3, 3], atol=1e-8)
+    np.testing.assert_allclose(raw.mesh.vertices - raw.com, centred.mesh.vertices, atol=2e-9)

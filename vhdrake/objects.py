@@ -21,16 +21,18 @@ The object frame O has the source mesh's axes and its **origin at the centre of 
 density), so ``com`` is ~0 and ``inertia`` is about the origin. YCB and user meshes keep their
 source orientation (YCB: z up, resting on its bottom), so ``mesh.bounds[0, 2] < 0`` is the depth
 of the bottom below the CoM; :func:`resting_pose` puts an object on a table. ``T_object_source``
-(4×4) maps source-file coordinates (after nothing) to O: ``p_O = T @ [s·p_src, 1]`` with the scale
-folded in. ``mesh`` is *exactly* the visual mesh Drake loads (it is read back from the OBJ
-written to the cache). Primitives use Drake's exact shapes for visual and collision geometry;
-their ``mesh`` is a fine tessellation of that shape (deviation < 0.1 mm at default sizes), and
-their mass and inertia are analytic.
+(4×4) maps source-file coordinates to O, scale included: ``p_O = T @ [p_src, 1]``. ``mesh`` is
+*exactly* the visual mesh Drake loads (it is read back from the OBJ written to the cache).
+Primitives use Drake's exact shapes for visual and collision geometry; their ``mesh`` is a fine
+tessellation of that shape (deviation < 0.1 mm at default sizes), their mass and inertia are
+analytic.
 
 Collision geometry (``collision=``): primitives use exact Drake shapes (bottle: two cylinders
 and convex frusta for the shoulder; L-profile: two boxes). Meshes default to ``"coacd"``, a
 convex decomposition by CoACD (fast settings, a few seconds once, cached); ``"convex_hull"``
-uses the visual OBJ with ``drake:declare_convex`` (Drake takes its hull; instant). Every
+uses the visual OBJ with ``drake:declare_convex`` (Drake takes its hull; instant). CoACD is
+capped at 16 pieces: thin-walled YCB objects (bowl, mug, cups) get their cavity partly filled,
+and the mug takes ~45 s the first time; use ``"convex_hull"`` where that matters less. Every
 collision geometry gets compliant-hydroelastic properties unless ``hydroelastic_modulus=None``
 is passed to :meth:`ObjectModel.to_sdf` / :func:`add_object_to_plant`.
 
@@ -45,6 +47,13 @@ frame, metres, computed with libigl (exact distances; ~10 µs per point for YCB 
 Named sets (DESIGN §6): :data:`TEST_SET_YCB` (thesis Fig 4.5, 12 objects, never used for
 training), :data:`EXPLORATION_SET`, :data:`TRAINING_SET_YCB` and :data:`ROBOT_VALIDATION_SET`
 (Fig 4.21 with the masses of Table 4.6; :func:`robot_validation_objects`).
+
+Public API: ``load(name_or_path, scale=1.0, *, density, mass, collision, recenter, **dims)``,
+``load_spec(ObjectSpec)``, ``ObjectModel.to_sdf(...)`` / ``.write_sdf(dir)``,
+``add_object_to_plant(plant, obj, name=None, X_WO=None, fixed=False, **sdf_options)``,
+``resting_pose(obj, x, y, z_surface, yaw)``, ``list_objects(kind=None)``, ``ycb_names()``,
+``resolve_ycb_name(name)``, ``sample_surface(obj, n, rng)``, ``signed_distance(obj, points)``,
+``closest_points(obj, points)``, ``cache_dir()``, ``write_library_models(dir)``.
 """
 
 import difflib
@@ -673,13 +682,11 @@ def _mass_frame(mesh: trimesh.Trimesh):
 
 
 def _load_mesh_object(source, name, path, scale, density, mass, collision, recenter):
+    suffix = f"-s{float(scale)!r}{'' if recenter else '-raw'}"
     if source == "ycb":
-        key = f"ycb-{_CACHE_VERSION}/{name}-s{scale:.6g}"
+        key = f"ycb-{_CACHE_VERSION}/{name}{suffix}"
     else:
-        key = (
-            f"file-{_CACHE_VERSION}/{_sanitize(name)}-{_file_digest(path)}"
-            f"-s{scale:.6g}{'' if recenter else '-raw'}"
-        )
+        key = f"file-{_CACHE_VERSION}/{_sanitize(name)}-{_file_digest(path)}{suffix}"
     folder = cache_dir() / key
     visual_path, meta_path = folder / "visual.obj", folder / "meta.json"
     if not (visual_path.is_file() and meta_path.is_file()):
