@@ -321,6 +321,8 @@ class Gpis:
             Williams–Fitzgibbon formulation with inside/outside anchor points.
         radius_factor: thin-plate R as a multiple of the observations' largest pairwise
             distance (eq 3.44 uses 1).
+        radius_min: lower bound on the thin-plate R, m (0: exactly eq 3.44, so a single
+            contact is an error; > 0 lets a model start from one touch).
         outside_radius_factor: without normals, the −1 anchors lie on a sphere of this many
             times the contacts' largest distance from their centroid.
         n_outside: number of −1 anchors without normals.
@@ -341,6 +343,7 @@ class Gpis:
         noise_normal: float = 0.05,
         use_normals: bool = True,
         radius_factor: float = 1.0,
+        radius_min: float = 0.0,
         outside_radius_factor: float = 2.0,
         n_outside: int = 20,
         prior_mean: str = "zero",
@@ -354,7 +357,11 @@ class Gpis:
         ):
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"{name}: expected a positive finite number, got {v!r}")
-        for name, v in (("noise_value", noise_value), ("noise_normal", noise_normal)):
+        for name, v in (
+            ("noise_value", noise_value),
+            ("noise_normal", noise_normal),
+            ("radius_min", radius_min),
+        ):
             if not (np.isfinite(v) and v >= 0):
                 raise ValueError(f"{name}: expected a non-negative finite number, got {v!r}")
         if prior_mean not in PRIOR_MEANS:
@@ -367,6 +374,7 @@ class Gpis:
         self.noise_normal = float(noise_normal)
         self.use_normals = bool(use_normals)
         self.radius_factor = float(radius_factor)
+        self.radius_min = float(radius_min)
         self.outside_radius_factor = float(outside_radius_factor)
         self.n_outside = int(n_outside)
         self.prior_mean = prior_mean
@@ -403,6 +411,11 @@ class Gpis:
     def contact_points(self) -> np.ndarray:
         """The surface contacts fitted so far, (N, 3) in m, in the order given."""
         return self._contacts.copy()
+
+    @property
+    def contact_normals(self) -> np.ndarray:
+        """Observed outward unit normals of the contacts, (N, 3); (0, 3) without normals."""
+        return self._normals.copy()
 
     @property
     def observation_points(self) -> np.ndarray:
@@ -454,13 +467,13 @@ class Gpis:
     def _make_kernel(self, points: np.ndarray) -> RadialKernel:
         if self.kernel_name == "squared_exponential":
             return RadialKernel(name=self.kernel_name, scale=self.length_scale)
-        extent = _max_pairwise_distance(points)
-        if extent <= 0.0:
+        R = max(self.radius_factor * _max_pairwise_distance(points), self.radius_min)
+        if R <= 0.0:
             raise ValueError(
                 "points: the thin-plate kernel needs observations spanning a non-zero extent "
                 "(all points coincide)"
             )
-        return RadialKernel(name=self.kernel_name, scale=self.radius_factor * extent)
+        return RadialKernel(name=self.kernel_name, scale=R)
 
     def _new_factor(self, matrix: np.ndarray):
         if self.kernel_name == "squared_exponential":
@@ -512,7 +525,9 @@ class Gpis:
         normals = _as_unit_normals(normals, len(points)) if self.use_normals else None
         if self.kernel_name == "thin_plate":
             extent = _max_pairwise_distance(np.vstack([self._x, points]))
-            if self.radius_factor * extent > self._kernel.scale * (1.0 + 1e-9):
+            if max(self.radius_factor * extent, self.radius_min) > self._kernel.scale * (
+                1.0 + 1e-9
+            ):
                 all_normals = np.vstack([self._normals, normals]) if self.use_normals else None
                 return self.fit(
                     np.vstack([self._contacts, points]),

@@ -27,6 +27,8 @@ class GpisParams:
     noise_normal: float = 0.05  # gradient observation noise (std per component), unitless
     use_normals: bool = True  # GPIS with normals (§3.2.2); False: Williams–Fitzgibbon
     prior_mean: str = "zero"  # "zero" or "sphere" (see vhdrake.gpis.Gpis)
+    # Lower bound on the thin-plate radius R, m, so the estimate exists from the first touch.
+    radius_min: float = 0.02
     # σ of the squared-exponential twin fitted for variances when kernel is thin plate, m;
     # None: no twin (variance queries then raise for thin plate).
     variance_length_scale: float | None = 0.05
@@ -41,6 +43,7 @@ class GpisParams:
             noise_normal=self.noise_normal,
             use_normals=self.use_normals,
             prior_mean=self.prior_mean,
+            radius_min=self.radius_min,
         )
 
     def make_variance_gpis(self) -> Gpis | None:

@@ -1,0 +1,109 @@
+"""GPIS with and without surface normals, live in Meshcat (thesis §3.2, Fig 3.12).
+
+Contacts sampled on a ground-truth object (yellow) arrive one by one; two GpisEstimator
+systems fuse them — with normals (left, thesis §3.2.2) and without (right, Williams &
+Fitzgibbon) — and their meshes are drawn coloured by posterior variance (green certain, red
+uncertain). Contacts are blue boxes with normal lines (Table 3.4).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+from pydrake.geometry import StartMeshcat
+from pydrake.math import RigidTransform
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+
+from vhdrake import objects
+from vhdrake.contact import Contact
+from vhdrake.surface_estimate import GpisParams
+from vhdrake.systems.contact_replay import ContactReplay
+from vhdrake.systems.gpis_estimator import AddGpisEstimator
+from vhdrake.tactile import perturb_normals, perturb_positions
+from vhdrake.visualization import OBJECT_YELLOW, GpisMeshcatVisualizer, draw_mesh
+
+
+def make_contacts(obj, n, seed, position_noise, normal_noise_deg, period):
+    rng = np.random.default_rng(seed)
+    points, normals = objects.sample_surface(obj, n, rng)
+    points = perturb_positions(points, position_noise, rng)
+    normals = perturb_normals(normals, normal_noise_deg, rng)
+    return [
+        Contact(p_W=p, n_W=m, time=i * period, source="sampled")
+        for i, (p, m) in enumerate(zip(points, normals, strict=True))
+    ]
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--object", default="011_banana", help="object library name or mesh path")
+    parser.add_argument("--contacts", type=int, default=30, help="number of contacts")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--position_noise", type=float, default=0.0, help="RMS, m")
+    parser.add_argument("--normal_noise_deg", type=float, default=0.0, help="RMS, degrees")
+    parser.add_argument("--touch_period", type=float, default=0.25, help="s between contacts")
+    parser.add_argument("--resolution", type=int, default=40, help="marching-cubes samples")
+    parser.add_argument("--loop_once", action="store_true", help="run once headless and exit")
+    args = parser.parse_args(argv)
+    if args.contacts < 1:
+        parser.error("--contacts: expected at least 1")
+
+    try:
+        obj = objects.load(args.object, collision="convex_hull")
+    except (ValueError, FileNotFoundError) as err:
+        parser.error(f"--object: {err}")
+    contacts = make_contacts(
+        obj, args.contacts, args.seed, args.position_noise, args.normal_noise_deg, args.touch_period
+    )
+    meshcat = StartMeshcat()
+    offset = 0.6 * float(np.max(obj.mesh.extents)) + 0.05
+    X_left, X_right = RigidTransform([0, -offset, 0]), RigidTransform([0, offset, 0])
+
+    builder = DiagramBuilder()
+    replay = builder.AddSystem(ContactReplay(contacts))
+    replay.set_name("contact_replay")
+    for label, use_normals, X in (
+        ("with_normals", True, X_left),
+        ("without_normals", False, X_right),
+    ):
+        params = GpisParams(use_normals=use_normals, mesh_resolution=args.resolution)
+        estimator = AddGpisEstimator(
+            builder, params, update_period=args.touch_period / 2, name=f"gpis_{label}"
+        )
+        builder.Connect(replay.contacts_output_port(), estimator.contacts_input_port())
+        viz = builder.AddSystem(GpisMeshcatVisualizer(meshcat, f"/vhdrake/{label}", X_WM=X))
+        viz.set_name(f"meshcat_{label}")
+        builder.Connect(estimator.estimate_output_port(), viz.estimate_input_port())
+        draw_mesh(meshcat, f"/vhdrake/{label}/object", obj.mesh, OBJECT_YELLOW, X_WM=X)
+    diagram = builder.Build()
+    diagram.set_name("gpis_demo")
+
+    print(f"Meshcat: open {meshcat.web_url()}  (left: with normals, right: without)", flush=True)
+    simulator = Simulator(diagram)
+    simulator.set_target_realtime_rate(0.0 if args.loop_once else 1.0)
+    simulator.Initialize()
+    simulator.AdvanceTo(args.contacts * args.touch_period)
+    context = simulator.get_context()
+    for label in ("with_normals", "without_normals"):
+        est = (
+            diagram.GetSubsystemByName(f"gpis_{label}")
+            .estimate_output_port()
+            .Eval(diagram.GetSubsystemByName(f"gpis_{label}").GetMyContextFromRoot(context))
+        )
+        n_tri = 0 if est.mesh is None else len(est.mesh.faces)
+        print(f"{label}: {est.num_contacts} contacts, mesh {n_tri} triangles, {est.status}")
+    if args.loop_once:
+        return
+    print("Serving Meshcat; press Ctrl-C to quit.", flush=True)
+    try:
+        while True:
+            time.sleep(1.0)
+    except KeyboardInterrupt:
+        pass
+
+
+if __name__ == "__main__":
+    main()
