@@ -17,7 +17,7 @@ from vhdrake import armar6 as A
 from vhdrake.control import tendon
 from vhdrake.systems.tendon_hand_actuator import TendonHandActuator, TendonMotorParams
 
-DT = 1e-3
+DT = 2e-3
 HAND = set(A.finger_joint_names() + A.thumb_joint_names())
 
 

@@ -100,6 +100,22 @@ class TendonHandActuator(LeafSystem):
 
         self._finger_params = [tendon.finger_params(f.lower()) for f in A.FINGER_NAMES]
         self._thumb_params = tendon.thumb_params()
+        # The four fingers share one tendon/lever/spring parameter set (Table 4.4; only the
+        # segment lengths differ), so their torques are evaluated in one batched call.
+        pf = self._finger_params[0]
+        for p in self._finger_params[1:]:
+            same = (
+                p.spring_stiffness == pf.spring_stiffness
+                and p.spring_pretension == pf.spring_pretension
+                and p.lever_open == pf.lever_open
+                and p.joint_travel == pf.joint_travel
+                and p.joint_max == pf.joint_max
+            )
+            if not same:
+                raise ValueError("finger tendon parameters must be equal for all fingers")
+        self._dldq_f = np.asarray(pf.joint_travel) / np.asarray(pf.joint_max)
+        pt = self._thumb_params
+        self._dldq_t = np.asarray(pt.joint_travel) / np.asarray(pt.joint_max)
         fq, fv = joints(A.finger_joint_names(side))
         self._fq, self._fv = fq.reshape(4, 3), fv.reshape(4, 3)
         self._tq, self._tv = joints(A.thumb_joint_names(side))
@@ -159,13 +175,10 @@ class TendonHandActuator(LeafSystem):
         q, v = x[: self._nq], x[self._nq :]
         th_f = np.clip(q[self._fq], 0.0, np.pi / 2)  # (4, 3)
         th_t = np.clip(q[self._tq], 0.0, np.pi / 2)
-        pf, pt = self._finger_params[0], self._thumb_params
-        dldq_f = np.asarray(pf.joint_travel) / np.asarray(pf.joint_max)
-        dldq_t = np.asarray(pt.joint_travel) / np.asarray(pt.joint_max)
-        L_f = float(np.mean(th_f @ dldq_f))
-        Ld_f = float(np.mean(v[self._fv] @ dldq_f))
-        L_t = float(th_t @ dldq_t)
-        Ld_t = float(v[self._tv] @ dldq_t)
+        L_f = float((th_f @ self._dldq_f).sum()) / 4.0
+        Ld_f = float((v[self._fv] @ self._dldq_f).sum()) / 4.0
+        L_t = float(th_t @ self._dldq_t)
+        Ld_t = float(v[self._tv] @ self._dldq_t)
         return th_f, th_t, L_f, Ld_f, L_t, Ld_t
 
     @staticmethod
@@ -180,7 +193,7 @@ class TendonHandActuator(LeafSystem):
         e = r - L
         f_max = m.max_motor_force / n_chains
         raw = m.servo_stiffness * e + m.servo_integral * integ - m.servo_damping * Ld
-        return float(np.clip(raw, 0.0, f_max)), e, raw
+        return min(max(raw, 0.0), f_max), e, raw
 
     def _motor_step(self, m, p, cmd, r, integ, L, Ld):
         dt = self._period
@@ -191,7 +204,7 @@ class TendonHandActuator(LeafSystem):
             integ = integ + dt * e
         speed = m.no_load_speed * max(0.1, 1.0 - p.n_chains * F / m.stall_force)
         target = cmd * p.total_travel
-        r = r + float(np.clip(target - r, -speed * dt, speed * dt))
+        r = r + min(max(target - r, -speed * dt), speed * dt)
         F, _, _ = self._servo(m, p.n_chains, r, integ, L, Ld)
         return r, integ, F
 
@@ -219,8 +232,7 @@ class TendonHandActuator(LeafSystem):
     def _calc_force(self, context, output):
         th_f, th_t, F_f, F_t, *_ = self._tensions(context)
         tau = np.zeros(self._nv)
-        for k, p in enumerate(self._finger_params):
-            tau[self._fv[k]] = tendon.joint_torques(F_f, th_f[k], p)
+        tau[self._fv] = tendon.joint_torques(F_f, th_f, self._finger_params[0])
         tau[self._tv] = tendon.joint_torques(F_t, th_t, self._thumb_params)
         output.SetFromVector(tau)
 

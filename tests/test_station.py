@@ -1,0 +1,249 @@
+"""Station: scenario loading, diagram contract, head camera ground truth, 1 s closing smoke."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+from pydrake.math import RigidTransform
+from pydrake.systems.analysis import Simulator
+
+from vhdrake.station import (
+    SCENARIO_DIR,
+    MakeVhStation,
+    Scenario,
+    fix_station_inputs,
+    load_scenario,
+    scenario_to_yaml,
+    station_plant,
+)
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def test_scenario_files_load_and_round_trip():
+    for path in sorted(SCENARIO_DIR.glob("*.yaml")):
+        s = load_scenario(path)
+        assert isinstance(s, Scenario)
+        again = load_scenario(data=scenario_to_yaml(s))
+        assert scenario_to_yaml(again) == scenario_to_yaml(s)
+        assert again.object == s.object and again.camera == s.camera
+    s = load_scenario(SCENARIO_DIR / "default.yaml")
+    assert s.plant_config.discrete_contact_approximation == "sap"
+    assert s.plant_config.contact_model == "hydroelastic_with_fallback"
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("object: {nme: box}", "nme"),
+        ("object: [1, 2", "malformed"),
+        ("table: {top_height: abc}", "abc"),
+        ("object: {xy: [1]}", "object.xy"),
+        ("hand: {finger_command: 1.5}", "hand.finger_command"),
+        ("robot: {posture: dance}", "dance"),
+    ],
+)
+def test_bad_scenarios_raise_clear_errors(text, match):
+    with pytest.raises(ValueError, match=match):
+        load_scenario(data=text)
+
+
+def test_unknown_object_raises():
+    s = Scenario()
+    s.object.name = "no_such_object_xyz"
+    s.camera.enabled = False
+    with pytest.raises(ValueError, match="no_such_object_xyz"):
+        MakeVhStation(s)
+    with pytest.raises(FileNotFoundError):
+        load_scenario(SCENARIO_DIR / "does_not_exist.yaml")
+
+
+@pytest.fixture(scope="module")
+def station():
+    s = load_scenario(SCENARIO_DIR / "default.yaml")
+    return MakeVhStation(s)
+
+
+def test_station_ports_and_subsystems(station):
+    for name in ("arm.X_WG_desired", "hand.finger_command", "hand.thumb_command"):
+        assert station.HasInputPort(name)
+    for name in (
+        "head_camera.rgb_image",
+        "head_camera.depth_image",
+        "head_camera.label_image",
+        "head_camera.X_WC",
+        "wrist_ft.wrench",
+        "plant.state",
+        "hand.tendon_state",
+        "arm.desired_state",
+    ):
+        assert station.HasOutputPort(name), name
+    for name in ("plant", "scene_graph", "arm_controller", "hand_actuator", "wrist_ft_sensor"):
+        station.GetSubsystemByName(name)
+    plant = station_plant(station)
+    assert plant.time_step() > 0
+    assert plant.get_discrete_contact_approximation().name == "kSap"
+
+
+def test_default_pose_has_no_collisions(station):
+    ctx = station.CreateDefaultContext()
+    qo = station.GetOutputPort("query_object").Eval(ctx)
+    inspector = qo.inspector()
+    pairs = []
+    for p in qo.ComputePointPairPenetration():
+        a = inspector.GetName(inspector.GetFrameId(p.id_A))
+        b = inspector.GetName(inspector.GetFrameId(p.id_B))
+        pairs.append(tuple(sorted((a, b))))
+    # The only contact at t = 0 is the object resting on the table (touching, not penetrating
+    # beyond a fraction of a millimetre).
+    robot_pairs = [p for p in pairs if any("armar6" in n for n in p)]
+    assert not robot_pairs, robot_pairs
+
+
+def test_head_camera_sees_object_with_true_depth(station):
+    ctx = station.CreateDefaultContext()
+    fix_station_inputs(station, ctx)
+    plant = station_plant(station)
+    pctx = plant.GetMyContextFromRoot(ctx)
+    X_WC = station.GetOutputPort("head_camera.X_WC").Eval(ctx)
+    X_WC_model = plant.GetFrameByName("head_camera").CalcPoseInWorld(pctx)
+    assert X_WC.IsNearlyEqualTo(X_WC_model, 1e-9)
+    # Render: the held depth image is sampled by the periodic event at t = 0, which the first
+    # step processes (before it the hold outputs an empty image).
+    sim = Simulator(station, ctx)
+    sim.AdvanceTo(1e-4)
+    depth = station.GetOutputPort("head_camera.depth_image").Eval(ctx).data[:, :, 0]
+    label = station.GetOutputPort("head_camera.label_image").Eval(ctx).data[:, :, 0]
+    assert depth.shape == (480, 640)
+    body = plant.GetBodyByName("body", station.object_instance)
+    mask = label == int(body.index())
+    assert mask.sum() > 500, f"object covers only {mask.sum()} pixels"
+    # Ground truth: cast each object pixel's ray against the object's mesh.
+    obj = station.object_model
+    X_WO = body.EvalPoseInWorld(pctx)
+    mesh = obj.mesh.copy()
+    mesh.apply_transform((X_WC.inverse() @ X_WO).GetAsMatrix4())
+    cam = station.GetSubsystemByName("head_camera")
+    info = cam.default_depth_render_camera().core().intrinsics()
+    v, u = np.nonzero(mask)
+    dirs = np.stack(
+        [(u + 0.5 - info.center_x()) / info.focal_x(), (v + 0.5 - info.center_y()) / info.focal_y()]
+        + [np.ones_like(u, dtype=float)],
+        axis=1,
+    )
+    locs, ray_idx, _ = trimesh.ray.ray_triangle.RayMeshIntersector(mesh).intersects_location(
+        np.zeros_like(dirs), dirs, multiple_hits=False
+    )
+    z_true = np.full(len(u), np.nan)
+    z_true[ray_idx] = locs[:, 2]
+    hit = np.isfinite(z_true)
+    assert hit.mean() > 0.95
+    err = np.abs(depth[v[hit], u[hit]] - z_true[hit])
+    # On the silhouette (all object pixels, edges included), depth within 1 cm of the truth.
+    assert np.quantile(err, 0.98) < 0.01, np.quantile(err, [0.5, 0.9, 0.98, 1.0])
+    assert np.median(err) < 0.002
+    # The colour image renders on demand.
+    rgb = station.GetOutputPort("head_camera.rgb_image").Eval(ctx).data
+    assert rgb.shape == (480, 640, 4) and rgb[mask][:, :3].std() < rgb[:, :, :3].std()
+
+
+def test_station_simulates_one_second_hand_closing_on_ycb_object():
+    s = load_scenario(SCENARIO_DIR / "grasp_soup_can.yaml")
+    s.camera.enabled = False  # the camera has its own test; keep this one fast
+    station = MakeVhStation(s)
+    plant = station_plant(station)
+    sim = Simulator(station)
+    ctx = sim.get_mutable_context()
+    pctx = plant.GetMyContextFromRoot(ctx)
+    X0 = plant.GetFrameByName("right_tcp").CalcPoseInWorld(pctx)
+    target = RigidTransform(X0.rotation(), [0.551, -0.249, 0.93])
+    fix_station_inputs(station, ctx, X_WG_desired=target, finger_command=1.0, thumb_command=0.6)
+    hand_bodies = {
+        int(b)
+        for b in plant.GetBodyIndices(station.robot_instance)
+        if plant.get_body(b).name().startswith("HandR_")
+    }
+    obj_body = int(plant.GetBodyByName("body", station.object_instance).index())
+    touched = False
+    for t in np.arange(0.1, 1.0 + 1e-9, 0.1):
+        sim.AdvanceTo(t)
+        cr = station.GetOutputPort("plant.contact_results").Eval(ctx)
+        for i in range(cr.num_point_pair_contacts()):
+            info = cr.point_pair_contact_info(i)
+            pair = {int(info.bodyA_index()), int(info.bodyB_index())}
+            touched |= obj_body in pair and bool(pair & hand_bodies)
+    assert touched, "the closing hand never touched the object"
+    X = plant.GetFrameByName("right_tcp").CalcPoseInWorld(pctx)
+    assert abs(X.translation()[2] - 0.93) < 0.02  # the arm moved the hand down
+    closure = station.GetOutputPort("hand.tendon_state").Eval(ctx)
+    assert closure[0] > 0.3  # fingers closed (as far as the object lets them)
+    w = station.GetOutputPort("wrist_ft.wrench").Eval(ctx)
+    assert np.all(np.isfinite(w)) and np.linalg.norm(w[:3]) > 1.0
+
+
+def test_arm_holds_pose_and_ft_reads_hand_weight():
+    s = Scenario()
+    s.camera.enabled = False
+    station = MakeVhStation(s)
+    plant = station_plant(station)
+    sim = Simulator(station)
+    ctx = sim.get_mutable_context()
+    X0 = fix_station_inputs(station, ctx)
+    sim.AdvanceTo(0.3)
+    pctx = plant.GetMyContextFromRoot(ctx)
+    X = plant.GetFrameByName("right_tcp").CalcPoseInWorld(pctx)
+    assert np.linalg.norm(X.translation() - X0.translation()) < 2e-3
+    w = station.GetOutputPort("wrist_ft.wrench").Eval(ctx)
+    m_hand = sum(
+        plant.get_body(b).default_mass()
+        for b in plant.GetBodyIndices(station.robot_instance)
+        if plant.get_body(b).name().startswith("HandR_")
+    )
+    assert np.linalg.norm(w[:3]) == pytest.approx(m_hand * 9.81, rel=0.05)
+
+
+@pytest.mark.parametrize("app", ["view_station.py", "bench_station.py"])
+def test_apps_run_loop_once(app, tmp_path):
+    args = [sys.executable, str(REPO / "apps" / app), "--loop_once"]
+    if app == "bench_station.py":
+        args += ["--json", str(tmp_path / "bench.json"), "--quick"]
+    r = subprocess.run(args, capture_output=True, text=True, timeout=240, cwd=REPO)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-4000:]
+    if app == "bench_station.py":
+        import json
+
+        data = json.loads((tmp_path / "bench.json").read_text())
+        assert data["rtf_without_camera"] > 0 and data["camera_ms_per_frame"] > 0
+
+
+def test_depth_camera_noise_unit():
+    from pydrake.common.value import AbstractValue
+    from pydrake.systems.sensors import ImageDepth32F
+
+    from vhdrake.systems.depth_camera_noise import DepthCameraNoise
+
+    image = ImageDepth32F(64, 48)
+    image.mutable_data[:, :, 0] = 2.0
+    image.mutable_data[0, :, 0] = np.inf  # too far stays too far
+    clean = DepthCameraNoise()
+    ctx = clean.CreateDefaultContext()
+    clean.depth_image_input_port().FixValue(ctx, AbstractValue.Make(image))
+    assert np.array_equal(clean.depth_image_output_port().Eval(ctx).data, image.data)
+
+    dut = DepthCameraNoise(std_at_1m=0.005, dropout_probability=0.1, frame_rate_hz=30, seed=1)
+    ctx = dut.CreateDefaultContext()
+    dut.depth_image_input_port().FixValue(ctx, AbstractValue.Make(image))
+    z = dut.depth_image_output_port().Eval(ctx).data[1:, :, 0].copy()
+    valid = z > 0
+    assert 0.05 < 1 - valid.mean() < 0.15  # dropout
+    assert np.std(z[valid]) == pytest.approx(0.005 * 4.0, rel=0.2)  # σ = 0.005 m × z²
+    assert np.all(np.isinf(dut.depth_image_output_port().Eval(ctx).data[0, :, 0]))
+    ctx.SetTime(0.01)  # same frame → same noise
+    assert np.array_equal(dut.depth_image_output_port().Eval(ctx).data[1:, :, 0], z)
+    ctx.SetTime(0.05)  # next frame → new noise
+    assert not np.array_equal(dut.depth_image_output_port().Eval(ctx).data[1:, :, 0], z)
+    with pytest.raises(ValueError, match="dropout_probability"):
+        DepthCameraNoise(dropout_probability=2.0)
