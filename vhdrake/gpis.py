@@ -387,6 +387,7 @@ class Gpis:
         self._x = np.empty((0, 3))  # all observation locations (incl. anchors)
         self._y = np.empty((0,))  # stacked observation vector
         self._weights = np.empty((0, self._dim))
+        self._work: tuple | None = None  # query scratch matrices, reused across calls
 
     # ----------------------------------------------------------------- fitting
     @property
@@ -550,6 +551,7 @@ class Gpis:
     def copy(self) -> Gpis:
         """An independent model: ``add`` on the copy leaves this one untouched."""
         other = copy.copy(self)
+        other._work = None
         if self._factor is not None:
             other._factor = copy.copy(self._factor)
             other._factor.lower = copy.copy(self._factor.lower)
@@ -568,8 +570,11 @@ class Gpis:
             raise RuntimeError("Gpis: call fit(points, normals) before querying the model")
 
     # ----------------------------------------------------------------- queries
+    def _chunk_rows(self) -> int:
+        return max(16, _CHUNK_BYTES // (8 * max(1, len(self._x))))
+
     def _chunks(self, m: int):
-        rows = max(16, _CHUNK_BYTES // (8 * max(1, len(self._x))))
+        rows = self._chunk_rows()
         for start in range(0, m, rows):
             yield slice(start, min(m, start + rows))
 
@@ -591,33 +596,12 @@ class Gpis:
             Wg = np.ascontiguousarray(W[:, 1:])
             c = np.einsum("ij,ij->i", Xc, Wg)  # x_i · w_i
         se = kern.name == "squared_exponential"
+        se_terms = self._se_terms(Xc, xsq, w0, c if self.use_normals else None) if se else None
         for sl in self._chunks(m):
             q = xq[sl]
             qsq = np.einsum("ij,ij->i", q, q)
             if se:
-                inv = 1.0 / (kern.scale * kern.scale)
-                # Exponent −‖q − x_i‖²/2σ² as one product, then exp in place: K.
-                E = q @ (Xc.T * inv)
-                E -= 0.5 * inv * xsq[None, :]
-                E -= 0.5 * inv * qsq[:, None]
-                K = np.exp(E, out=E)
-                if not self.use_normals:
-                    f[sl] = K @ w0
-                    if want_grad:  # ∇f = Σ w0 α r, α = −k/σ²
-                        grad[sl] = -inv * (q * (K @ w0)[:, None] - (K * w0) @ Xc)
-                    continue
-                # With α = −k/σ², β = k/σ⁴ (module docstring):
-                # f = K(w0 − c/σ²) + q·(K W)/σ²
-                KW = K @ np.column_stack([w0 - inv * c, Wg])
-                f[sl] = KW[:, 0] + inv * np.einsum("ij,ij->i", q, KW[:, 1:])
-                if want_grad:
-                    # ∇f = Σ C_i r_i − Σ α_i w_i with C = α w0 − β s, s = q·w_i − c_i
-                    #    = −K ∘ (w0/σ² + s/σ⁴) =: −K ∘ P
-                    P = q @ (Wg.T * inv * inv)
-                    P += inv * w0 - inv * inv * c
-                    P *= K
-                    PX = P @ np.column_stack([Xc, np.ones(len(Xc))])
-                    grad[sl] = -(q * PX[:, 3:4] - PX[:, :3]) + inv * KW[:, 1:]
+                self._eval_se_chunk(q, qsq, se_terms, f[sl], None if grad is None else grad[sl])
                 continue
             sq = np.maximum(qsq[:, None] + xsq[None, :] - 2.0 * (q @ Xc.T), 0.0)
             k, alpha, beta = kern.terms(sq)
@@ -638,6 +622,62 @@ class Gpis:
             if want_grad:
                 grad += dm
         return f, grad
+
+    def _workspace(self, slot: int, rows: int) -> np.ndarray:
+        """A reusable (rows, N) scratch matrix: fresh pages are costly, so chunks reuse them."""
+        n = len(self._x)
+        buf = self._work[slot] if self._work is not None else None
+        if buf is None or buf.shape[1] != n or buf.shape[0] < rows:
+            buf = np.empty((max(rows, self._chunk_rows()), n))
+            work = list(self._work) if self._work is not None else [None, None]
+            work[slot] = buf
+            self._work = tuple(work)
+        return buf[:rows]
+
+    def _se_terms(self, Xc, xsq, w0, c):
+        """Per-model matrices that turn the SE query into a few products (see _eval_se_chunk)."""
+        inv = 1.0 / (self._kernel.scale * self._kernel.scale)
+        n = len(Xc)
+        # Exponent −‖q − x_i‖²/2σ² = [q, ‖q‖², 1] · [x_i/σ², −1/2σ², −‖x_i‖²/2σ²].
+        A = np.vstack([Xc.T * inv, np.full((1, n), -0.5 * inv), (-0.5 * inv) * xsq[None, :]])
+        if c is None:
+            return dict(inv=inv, A=A, KW=np.column_stack([w0, w0[:, None] * Xc]))
+        Wg = self._weights[:, 1:]
+        return dict(
+            inv=inv,
+            A=A,
+            KW=np.column_stack([w0 - inv * c, Wg]),
+            B=np.vstack([Wg.T * inv * inv, (inv * w0 - inv * inv * c)[None, :]]),
+            X1=np.column_stack([Xc, np.ones(n)]),
+        )
+
+    def _eval_se_chunk(self, q, qsq, t, f_out, grad_out) -> None:
+        """Squared-exponential mean (and gradient) for one chunk, written into the outputs.
+
+        With α = −k/σ², β = k/σ⁴ (module docstring) and s_i = q·w_i − c_i, c_i = x_i·w_i:
+        ``f = K(w0 − c/σ²) + q·(K W)/σ²`` and ``∇f = Σ C_i r_i + K W/σ²`` with
+        ``C = α w0 − β s = −K ∘ P``, ``P = w0/σ² + s/σ⁴`` — so the only M×N passes are the
+        exponent product, one ``exp``, ``P`` and ``K ∘ P``; everything else is a product.
+        """
+        inv = t["inv"]
+        rows = len(q)
+        ones = np.ones((rows, 1))
+        K = self._workspace(0, rows)
+        np.matmul(np.hstack([q, qsq[:, None], ones]), t["A"], out=K)
+        np.exp(K, out=K)
+        KW = K @ t["KW"]
+        if "B" not in t:  # without normals: f = K w0, ∇f = −(q f − K (w0 x_i))/σ²
+            f_out[:] = KW[:, 0]
+            if grad_out is not None:
+                grad_out[:] = -inv * (q * KW[:, :1] - KW[:, 1:])
+            return
+        f_out[:] = KW[:, 0] + inv * np.einsum("ij,ij->i", q, KW[:, 1:])
+        if grad_out is not None:
+            P = self._workspace(1, rows)
+            np.matmul(np.hstack([q, ones]), t["B"], out=P)
+            np.multiply(P, K, out=P)
+            PX = P @ t["X1"]
+            grad_out[:] = PX[:, :3] - q * PX[:, 3:4] + inv * KW[:, 1:]
 
     def mean(self, x) -> np.ndarray:
         """Posterior ISP mean at queries ``x`` (M, 3, m) → (M,); > 0 inside, < 0 outside."""
