@@ -122,13 +122,14 @@ class RadialKernel:
 
     def value_covariance(self, x_obs: np.ndarray, xq: np.ndarray, with_grad: bool) -> np.ndarray:
         """Covariance of observations at ``x_obs`` with values f(xq): (N·D, M), D = 4 or 1."""
-        r = x_obs[:, None, :] - xq[None, :, :]
-        k, alpha, _ = self.terms(np.einsum("abi,abi->ab", r, r))
+        r = [x_obs[:, None, i] - xq[None, :, i] for i in range(3)]
+        k, alpha, _ = self.terms(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
         if not with_grad:
             return k
         out = np.empty((len(x_obs), 4, len(xq)))
         out[:, 0] = k
-        out[:, 1:] = (alpha[..., None] * r).transpose(0, 2, 1)  # cov(∂f(x_i), f(xq))
+        for i in range(3):
+            np.multiply(alpha, r[i], out=out[:, 1 + i])  # cov(∂f(x_i), f(xq))
         return out.reshape(len(x_obs) * 4, len(xq))
 
     def joint_covariance(self, xa: np.ndarray, xb: np.ndarray, with_grad: bool) -> np.ndarray:
