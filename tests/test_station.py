@@ -247,3 +247,26 @@ def test_depth_camera_noise_unit():
     assert not np.array_equal(dut.depth_image_output_port().Eval(ctx).data[1:, :, 0], z)
     with pytest.raises(ValueError, match="dropout_probability"):
         DepthCameraNoise(dropout_probability=2.0)
+
+
+def test_arm_controller_reaches_pose_in_closed_loop():
+    """Dynamic closed loop (PD actuators, gravity, SAP): a 6 cm / 10° move converges within
+    2 mm and 1°."""
+    from pydrake.math import RollPitchYaw, RotationMatrix
+
+    from vhdrake.control.cartesian import pose_error
+
+    s = Scenario()
+    s.camera.enabled = False
+    station = MakeVhStation(s)
+    plant = station_plant(station)
+    sim = Simulator(station)
+    ctx = sim.get_mutable_context()
+    pctx = plant.GetMyContextFromRoot(ctx)
+    X0 = plant.GetFrameByName("right_tcp").CalcPoseInWorld(pctx)
+    R = RotationMatrix(RollPitchYaw(0.0, 0.0, np.radians(10))).multiply(X0.rotation())
+    target = RigidTransform(R, X0.translation() + [0.03, 0.04, -0.03])
+    fix_station_inputs(station, ctx, X_WG_desired=target)
+    sim.AdvanceTo(2.0)
+    e = pose_error(plant.GetFrameByName("right_tcp").CalcPoseInWorld(pctx), target)
+    assert np.linalg.norm(e[3:]) < 2e-3 and np.degrees(np.linalg.norm(e[:3])) < 1.0, e

@@ -96,9 +96,12 @@ def rpy_z_along(d):
 class Geo:
     """A primitive with a pose in its link frame; kind in {box, capsule, cylinder, sphere}."""
 
-    def __init__(self, kind, size, xyz=(0, 0, 0), rpy=(0, 0, 0), collide=True, color=None):
+    def __init__(
+        self, kind, size, xyz=(0, 0, 0), rpy=(0, 0, 0), collide=True, color=None, visual=True
+    ):
         self.kind, self.size, self.xyz, self.rpy = kind, size, tuple(xyz), tuple(rpy)
         self.collide, self.color = collide, color or (0.75, 0.75, 0.78, 1.0)
+        self.visual = visual
 
 
 def capsule_between(a, b, radius, collide=True, color=None, shrink=0.0):
@@ -265,8 +268,18 @@ DIGIT_COLOR = (0.30, 0.30, 0.33, 1.0)
 def segment_link(name, length, radius):
     mass = SEGMENT_DENSITY * math.pi * radius**2 * length
     rpy = (0, math.pi / 2, 0)  # cylinder axis along x
+    # Collision: a capsule. Visual: a box of the same extent -- the renderer tessellates
+    # capsules finely, and 28 curled capsules in view triple the depth camera's frame time.
     geo = capsule_between((0, 0, 0), (length, 0, 0), radius, color=DIGIT_COLOR)
-    return Link(name, mass, (length / 2, 0, 0), ("cylinder", radius, length, rpy), [geo])
+    geo.visual = False
+    box = Geo(
+        "box",
+        (length, 2 * radius, 2 * radius),
+        (length / 2, 0, 0),
+        collide=False,
+        color=DIGIT_COLOR,
+    )
+    return Link(name, mass, (length / 2, 0, 0), ("cylinder", radius, length, rpy), [geo, box])
 
 
 def right_hand(flange_link):
@@ -487,12 +500,13 @@ def link_xml(link, pose_parent, xyz, rpy):
     ]
     for k, g in enumerate(link.geos):
         pose = f"<pose>{f(g.xyz)} {f(g.rpy)}</pose>"
-        out += [
-            f'      <visual name="visual_{k}">{pose}',
-            f"        <geometry>{geometry_xml(g)}</geometry>",
-            f"        <material><diffuse>{f(g.color)}</diffuse></material>",
-            "      </visual>",
-        ]
+        if g.visual:
+            out += [
+                f'      <visual name="visual_{k}">{pose}',
+                f"        <geometry>{geometry_xml(g)}</geometry>",
+                f"        <material><diffuse>{f(g.color)}</diffuse></material>",
+                "      </visual>",
+            ]
         if g.collide:
             out += [
                 f'      <collision name="collision_{k}">{pose}',
