@@ -60,7 +60,9 @@ def main(argv=None):
     )
     meshcat = StartMeshcat()
     offset = 0.6 * float(np.max(obj.mesh.extents)) + 0.05
-    X_left, X_right = RigidTransform([0, -offset, 0]), RigidTransform([0, offset, 0])
+    lift = 0.01 - float(obj.mesh.bounds[0, 2])  # rest both copies just above the grid
+    X_left, X_right = RigidTransform([0, -offset, lift]), RigidTransform([0, offset, lift])
+    meshcat.SetCameraPose(np.array([2.2 * offset, 0.0, 1.6 * offset]), np.array([0, 0, lift]))
 
     builder = DiagramBuilder()
     replay = builder.AddSystem(ContactReplay(contacts))
