@@ -25,7 +25,18 @@ Exported output ports: ``plant.state``, ``plant.contact_results``, ``plant.body_
 frame C: z optical axis, x right, y down).
 
 Named subsystems: ``plant``, ``scene_graph``, ``arm_controller``, ``hand_actuator``,
-``wrist_ft_sensor``, ``head_camera``, ``head_camera_noise``, ``gravity_compensation``.
+``wrist_ft_sensor``, ``head_camera`` (the RgbdSensor), ``head_camera_depth_hold``,
+``head_camera_noise``, ``gravity_compensation``.
+
+Camera timing: the depth image is rendered every ``1/rate_hz`` s and held; the held image is
+empty until the first sample, which the first simulation step takes (t = 0). The colour and
+label images render on demand when evaluated (set ``camera.sample_color_and_label`` to hold
+them too). Known limitation: RenderEngineVtk rejects OBJ files without vertex normals, which
+is how :mod:`vhdrake.objects` currently caches YCB meshes; use primitives in camera scenes.
+
+Arm actuation: Drake PD-controlled joint actuators (implicit in SAP) take the controller's
+[q_cmd; v_cmd]; the other actuated joints (torso, neck, left arm) hold the scenario posture;
+gravity compensation is fed forward on the actuation input.
 """
 
 from dataclasses import dataclass, field
