@@ -128,18 +128,24 @@ def test_no_collisions_in_default_pose(posture):
 
 
 def test_right_hand_reaches_table_area_from_nominal(model):
-    """Palm-down IK (within 10°, 3 mm) over the table area in front of the robot: x from the
-    table's front edge 0.40 m to 0.85 m, y from -0.50 m (right) to 0.20 m (left of centre),
-    0.10 m above the 0.85 m table top; only the right arm moves (torso, neck at nominal)."""
+    """Palm-down IK (within 10°, 3 mm) over the whole top of the station's default table
+    (2 cm in from its edges), 0.10 m above it; only the right arm moves (torso and neck stay
+    at the nominal posture)."""
+    from vhdrake.station import TableConfig
+
+    table = TableConfig()
+    (cx, cy), (sx, sy, _) = table.center_xy, table.size
+    xs = np.linspace(cx - sx / 2 + 0.02, cx + sx / 2 - 0.02, 4)
+    ys = np.linspace(cy - sy / 2 + 0.02, cy + sy / 2 - 0.02, 5)
     plant, _, inst = model
     ctx = plant.CreateDefaultContext()
     q_nom = plant.GetPositions(ctx)
     G = plant.GetFrameByName("right_tcp", inst)
     arm = set(A.joint_position_indices(plant, inst, A.arm_joint_names("right")))
     fails = []
-    for x in np.linspace(0.40, 0.85, 4):
-        for y in np.linspace(-0.50, 0.20, 5):
-            p = np.array([x, y, 0.95])
+    for x in xs:
+        for y in ys:
+            p = np.array([x, y, table.top_height + 0.10])
             ik = InverseKinematics(plant, ctx)
             q = ik.q()
             prog = ik.prog()
