@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from vhdrake.gpis import Gpis, RadialKernel, fibonacci_sphere
+from vhdrake.gpis import MIN_EXTENT, Gpis, RadialKernel, fibonacci_sphere
 
 KERNELS = [
     RadialKernel(name="squared_exponential", scale=0.07),
@@ -358,7 +358,7 @@ def test_random_point_sets_never_produce_nan(points, normals_seed, kernel, use_n
     normals[np.linalg.norm(normals, axis=1) < 1e-6] = [0.0, 0.0, 1.0]
     g = Gpis(kernel=kernel, use_normals=use_normals)
     extent = np.ptp(points, axis=0).max() if len(points) > 1 else 0.0
-    if kernel == "thin_plate" and use_normals and extent == 0.0:
+    if kernel == "thin_plate" and use_normals and extent < MIN_EXTENT:
         with pytest.raises(ValueError, match="extent"):
             g.fit(points, normals)
         return

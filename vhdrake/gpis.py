@@ -51,6 +51,7 @@ import trimesh
 
 KERNELS = ("thin_plate", "squared_exponential")
 PRIOR_MEANS = ("zero", "sphere")
+MIN_EXTENT = 1e-9  # m: thin-plate data extents below this count as coincident points
 
 # Bytes of one M×N float64 work matrix per query chunk; sized to stay in a core's L2 cache.
 _CHUNK_BYTES = 1 << 19
@@ -470,10 +471,10 @@ class Gpis:
         if self.kernel_name == "squared_exponential":
             return RadialKernel(name=self.kernel_name, scale=self.length_scale)
         R = max(self.radius_factor * _max_pairwise_distance(points), self.radius_min)
-        if R <= 0.0:
+        if R < MIN_EXTENT:
             raise ValueError(
                 "points: the thin-plate kernel needs observations spanning a non-zero extent "
-                "(all points coincide)"
+                f"(they span {R:.3g} m, less than {MIN_EXTENT} m: all points coincide)"
             )
         return RadialKernel(name=self.kernel_name, scale=R)
 
