@@ -270,3 +270,36 @@ def test_arm_controller_reaches_pose_in_closed_loop():
     sim.AdvanceTo(2.0)
     e = pose_error(plant.GetFrameByName("right_tcp").CalcPoseInWorld(pctx), target)
     assert np.linalg.norm(e[3:]) < 2e-3 and np.degrees(np.linalg.norm(e[:3])) < 1.0, e
+
+
+def test_top_grasp_lifts_cylinder():
+    """Approach from above, close fingers and thumb, lift 10 cm: the object comes along and
+    the wrist F/T reads hand + object weight."""
+    s = load_scenario(SCENARIO_DIR / "grasp_cylinder.yaml")
+    s.camera.enabled = False
+    s.object.params = {"radius": [0.025], "length": [0.12]}
+    station = MakeVhStation(s)
+    plant = station_plant(station)
+    sim = Simulator(station)
+    ctx = sim.get_mutable_context()
+    pctx = plant.GetMyContextFromRoot(ctx)
+    R = plant.GetFrameByName("right_tcp").CalcPoseInWorld(pctx).rotation()
+    p_obj = np.array([0.551, -0.249, 0.85 + 0.06])
+    grasp = RigidTransform(R, p_obj + R.matrix() @ np.array([0.02, 0.0, 0.03]))
+    fix_station_inputs(station, ctx, X_WG_desired=grasp)
+    sim.AdvanceTo(1.0)
+    fix_station_inputs(station, ctx, X_WG_desired=grasp, finger_command=1.0, thumb_command=1.0)
+    sim.AdvanceTo(2.5)
+    lift = RigidTransform(R, grasp.translation() + [0.0, 0.0, 0.10])
+    fix_station_inputs(station, ctx, X_WG_desired=lift, finger_command=1.0, thumb_command=1.0)
+    sim.AdvanceTo(3.5)
+    z = plant.GetPositions(pctx, station.object_instance)[-1]
+    assert z > p_obj[2] + 0.04, z
+    w = station.GetOutputPort("wrist_ft.wrench").Eval(ctx)
+    m_obj = station.object_model.mass
+    m_hand = sum(
+        plant.get_body(b).default_mass()
+        for b in plant.GetBodyIndices(station.robot_instance)
+        if plant.get_body(b).name().startswith("HandR_")
+    )
+    assert np.linalg.norm(w[:3]) == pytest.approx((m_hand + m_obj) * 9.81, rel=0.1)

@@ -2,7 +2,12 @@
 
 import numpy as np
 import pytest
-from pydrake.geometry import Cylinder, ProximityProperties
+from pydrake.geometry import (
+    CollisionFilterDeclaration,
+    Cylinder,
+    GeometrySet,
+    ProximityProperties,
+)
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import (
     AddMultibodyPlantSceneGraph,
@@ -19,6 +24,7 @@ from vhdrake.systems.tendon_hand_actuator import TendonHandActuator, TendonMotor
 
 DT = 2e-3
 HAND = set(A.finger_joint_names() + A.thumb_joint_names())
+FINGER_LINKS = [f"{n}_link" for n in A.finger_joint_names()]
 
 
 def palm_pose_at_nominal():
@@ -29,10 +35,12 @@ def palm_pose_at_nominal():
     return plant.GetBodyByName(A.palm_body_name("right")).EvalPoseInWorld(ctx)
 
 
-def build(obstacles=(), gravity=False):
-    """ARMAR-6 at nominal with every non-hand joint locked; rods (X_WR, radius) welded."""
+def build(obstacles=(), gravity=False, thumb_touches_fingers=True):
+    """ARMAR-6 at nominal with every non-hand joint locked; rods (X_WR, radius) welded.
+    ``thumb_touches_fingers=False`` filters thumb–finger contact (the closing thumb meets the
+    index's proximal segment: opposition, not free closing)."""
     builder = DiagramBuilder()
-    plant, _ = AddMultibodyPlantSceneGraph(builder, DT)
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, DT)
     plant.set_discrete_contact_approximation(DiscreteContactApproximation.kSap)
     inst = A.add_armar6(plant)
     for k, (X_WR, radius) in enumerate(obstacles):
@@ -44,6 +52,27 @@ def build(obstacles=(), gravity=False):
     if not gravity:
         plant.mutable_gravity_field().set_gravity_vector([0, 0, 0])
     plant.Finalize()
+    if not thumb_touches_fingers:
+
+        def geometries(prefix):
+            ids = []
+            for b in plant.GetBodyIndices(inst):
+                if plant.get_body(b).name().startswith(prefix):
+                    ids += plant.GetCollisionGeometriesForBody(plant.get_body(b))
+            return GeometrySet(ids)
+
+        scene_graph.collision_filter_manager().Apply(
+            CollisionFilterDeclaration().ExcludeBetween(
+                geometries("HandR_Thumb"),
+                GeometrySet(
+                    [
+                        g
+                        for n in FINGER_LINKS
+                        for g in plant.GetCollisionGeometriesForBody(plant.GetBodyByName(n))
+                    ]
+                ),
+            )
+        )
     act = builder.AddSystem(TendonHandActuator(plant, period=DT))
     builder.Connect(plant.get_state_output_port(), act.plant_state_input_port())
     builder.Connect(
@@ -81,7 +110,7 @@ def angles(plant, q, names):
 
 @pytest.fixture(scope="module")
 def free_hand():
-    return build()
+    return build(thumb_touches_fingers=False)
 
 
 def test_unit_contract():
@@ -124,8 +153,8 @@ def test_unit_contract():
 @pytest.mark.parametrize("cmd", [0.0, 0.25, 0.5, 0.75, 1.0])
 def test_free_closing_matches_quasi_static(free_hand, cmd):
     """Without contact (or gravity, which the quasi-static model leaves out) the hand settles
-    within 3° of the eqs 4.16–4.18 solution; fingers and thumb closed in separate runs because
-    the closed thumb and index meet (that is a pinch, not free closing)."""
+    within 3° of the eqs 4.16–4.18 solution; fingers and thumb closed in separate runs and
+    thumb–finger contact filtered, because the closing thumb meets the index (opposition)."""
     plant = free_hand[1]
     q, _ = simulate(free_hand, cmd, 0.0, 2.0)
     for f in A.FINGER_NAMES:

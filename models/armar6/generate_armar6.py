@@ -41,6 +41,9 @@ FINGERS = {  # name: (base in palm frame [m], segment lengths [m])
     "Pinky": ((0.130, 0.0, -0.055), (0.046, 0.027, 0.026)),
 }
 THUMB = ((0.081, -0.047, 0.040), (0.044, 0.045))
+# Open thumb direction in the palm frame: rotated from the fingers (+x) by this angle towards
+# the palm normal (-y); closing rotates it back about +z towards the fingertips (opposition).
+THUMB_OPEN_ANGLE = math.pi / 4
 FINGER_RADIUS = 0.009  # m
 THUMB_RADIUS = 0.010  # m
 FLANGE_OFFSET = 0.14  # m, along z of the Wri2 link
@@ -336,7 +339,7 @@ def right_hand(flange_link):
     for k, length in enumerate(segs):
         lname = f"HandR_Thumb{k + 1}_link"
         links.append(segment_link(lname, length, THUMB_RADIUS))
-        xyz, rpy = (base, (0, 0, -math.pi / 2)) if k == 0 else ((segs[k - 1], 0, 0), (0, 0, 0))
+        xyz, rpy = (base, (0, 0, -THUMB_OPEN_ANGLE)) if k == 0 else ((segs[k - 1], 0, 0), (0, 0, 0))
         joints.append(
             Joint(
                 f"HandR_Thumb{k + 1}",
