@@ -28,7 +28,12 @@ Both kernels of §3.2.3 are radial, ``k(d)`` with ``d = ‖x_a − x_b‖``. Wri
   differences in the tests.)
 * thin plate (eq 3.44): ``k = 2d³ − 3Rd² + R³``, ``α = 6(d − R)``, ``β = 6/d``, with ``R`` the
   largest pairwise distance of the observations times ``radius_factor`` (1 reproduces the
-  thesis). Eq 3.45 prints ``(R + d)`` where the derivative is ``(d − R)``.
+  thesis), at least ``radius_min``. Eq 3.45 prints ``(R + d)`` where the derivative is
+  ``(d − R)``. Beyond distance R from every observation the kernel rises again, so queries
+  are only meaningful within about R of the data (meshes are taken on a padded bounding box).
+
+Prior mean: by default zero (the thesis). ``prior_mean="sphere"`` models the residual from a
+smooth sphere through the data, which keeps far regions "outside" (see :class:`Gpis`).
 
 The thin-plate kernel with derivative observations is **not positive definite**: along the pair
 direction the gradient–gradient block is ``6(R − 2d)``, negative beyond ``d = R/2``. Its system is
