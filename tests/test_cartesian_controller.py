@@ -180,3 +180,17 @@ def test_leaf_system_unit(arm):
     assert V[5] == pytest.approx(0.15)  # kp 3/s × 0.05 m
     with pytest.raises(ValueError, match="q must have shape"):
         dut.set_initial_command(ctx, np.zeros(3))
+
+
+def test_torso_can_join_the_chain(arm):
+    plant, _, q0 = arm
+    names = [A.TORSO_JOINT] + A.arm_joint_names("right")
+    kin = ArmKinematics(plant, names, plant.GetFrameByName("right_tcp"))
+    kin.set_positions(q0)
+    assert nullspace_basis(kin.jacobian()).shape == (9, 3)
+    X0 = kin.pose()
+    goal = RigidTransform(X0.rotation(), X0.translation() + [0.1, 0.15, -0.1])
+    q, ep, er, _, _ = track(kin, q0, lambda t: goal, 4.0, 0.01, CartesianGains())
+    assert ep < 2e-3 and er < 1.0
+    torso = plant.GetJointByName(A.TORSO_JOINT).position_start()
+    assert abs(q[torso] - q0[torso]) > 1e-3  # the torso took part

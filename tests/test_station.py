@@ -249,15 +249,17 @@ def test_depth_camera_noise_unit():
         DepthCameraNoise(dropout_probability=2.0)
 
 
-def test_arm_controller_reaches_pose_in_closed_loop():
+@pytest.mark.parametrize("include_torso", [False, True])
+def test_arm_controller_reaches_pose_in_closed_loop(include_torso):
     """Dynamic closed loop (PD actuators, gravity, SAP): a 6 cm / 10° move converges within
-    2 mm and 1°."""
+    2 mm and 1° (arm only, or arm and torso)."""
     from pydrake.math import RollPitchYaw, RotationMatrix
 
     from vhdrake.control.cartesian import pose_error
 
     s = Scenario()
     s.camera.enabled = False
+    s.controller.include_torso = include_torso
     station = MakeVhStation(s)
     plant = station_plant(station)
     sim = Simulator(station)

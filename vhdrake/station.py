@@ -175,6 +175,7 @@ class ControllerConfig:
     max_angular_speed: float = 1.0  # rad/s
     damping: float = 0.01  # damped pseudo-inverse λ
     p_N: float = 1.5  # null-space joint-limit avoidance gain (eq 4.7)
+    include_torso: bool = False  # also drive the prismatic torso (9 joints, 3-D null space)
 
 
 @dataclass(kw_only=True)
@@ -340,6 +341,8 @@ def MakeVhStation(scenario: Scenario | None = None, meshcat: Meshcat | None = No
 
     nv = plant.num_velocities()
     arm_names = A.arm_joint_names("right")
+    if s.controller.include_torso:
+        arm_names = [A.TORSO_JOINT] + arm_names
     tcp = plant.GetFrameByName("right_tcp", robot)
 
     # Arm controller → desired state of the robot's PD-controlled actuators.

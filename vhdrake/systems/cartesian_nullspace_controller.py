@@ -59,6 +59,9 @@ class CartesianNullspaceController(LeafSystem):
     """Velocity-bounded Cartesian control of one 8-DOF arm with null-space joint-limit
     avoidance (eqs 4.2–4.7), producing set-points for PD-controlled joint actuators.
 
+    ``joint_names`` are any 1-DOF joints of the chain (the 8 arm joints, optionally with the
+    prismatic torso in front: then 9 joints and a 3-D null space).
+
     Every ``period`` seconds: the measured pose of the end-effector frame E (from the plant
     state) and ``X_WG_desired`` give a bounded twist, which the damped pseudo-inverse of the arm
     Jacobian turns into joint velocities, plus ``p_N`` × the projection of the joint-limit
