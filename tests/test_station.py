@@ -99,8 +99,23 @@ def test_default_pose_has_no_collisions(station):
         pairs.append(tuple(sorted((a, b))))
     # The only contact at t = 0 is the object resting on the table (touching, not penetrating
     # beyond a fraction of a millimetre).
-    robot_pairs = [p for p in pairs if any("armar6" in n for n in p)]
+    robot_pairs = [p for p in pairs if any("armar6::" in n for n in p)]
     assert not robot_pairs, robot_pairs
+    frames = {inspector.GetName(inspector.GetFrameId(g)) for g in inspector.GetAllGeometryIds()}
+    assert sum("armar6::" in n for n in frames) > 30  # the check does see the robot
+    # Clearance: the robot keeps > 1 cm from the table and the object in the nominal pose.
+    table_and_object = [
+        g
+        for g in inspector.GetAllGeometryIds()
+        if "armar6::" not in inspector.GetName(inspector.GetFrameId(g))
+    ]
+    for d in qo.ComputeSignedDistancePairwiseClosestPoints(0.01):
+        names = {
+            inspector.GetName(inspector.GetFrameId(d.id_A)),
+            inspector.GetName(inspector.GetFrameId(d.id_B)),
+        }
+        if {d.id_A, d.id_B} & set(table_and_object) and any("armar6::" in n for n in names):
+            raise AssertionError(f"robot within 1 cm of the scene: {names}, {d.distance}")
 
 
 def test_head_camera_sees_object_with_true_depth(station):
