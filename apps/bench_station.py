@@ -74,7 +74,7 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--json", required=False, default=None, help="output JSON path")
     parser.add_argument("--scenario_file", default=str(SCENARIO_DIR / "grasp_cylinder.yaml"))
-    parser.add_argument("--scenario_text", default=None)
+    parser.add_argument("--scenario_text", default=None, help="scenario YAML text, instead")
     parser.add_argument("--quick", action="store_true", help="0.5 s instead of 3 s, 5 frames")
     parser.add_argument("--loop_once", action="store_true", help="same as --quick (CI)")
     args = parser.parse_args(argv)

@@ -31,7 +31,9 @@ def main(argv=None):
     parser.add_argument(
         "--scenario_file", default=str(SCENARIO_DIR / "default.yaml"), help="scenario YAML"
     )
-    parser.add_argument("--scenario_text", default=None, help="scenario YAML text (overrides)")
+    parser.add_argument(
+        "--scenario_text", default=None, help="scenario YAML text, instead of --scenario_file"
+    )
     parser.add_argument("--loop_once", action="store_true", help="run once headless and exit")
     parser.add_argument("--duration", type=float, default=float("inf"), help="sim seconds")
     args = parser.parse_args(argv)
