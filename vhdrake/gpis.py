@@ -53,6 +53,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 import trimesh
+from threadpoolctl import threadpool_limits
 
 KERNELS = ("thin_plate", "squared_exponential")
 PRIOR_MEANS = ("zero", "sphere")
@@ -394,7 +395,7 @@ class Gpis:
         self._x = np.empty((0, 3))  # all observation locations (incl. anchors)
         self._y = np.empty((0,))  # stacked observation vector
         self._weights = np.empty((0, self._dim))
-        self._work: tuple | None = None  # query scratch matrices, reused across calls
+        self._work: list | None = None  # query scratch matrices, reused across calls
 
     # ----------------------------------------------------------------- fitting
     @property
@@ -586,7 +587,16 @@ class Gpis:
             yield slice(start, min(m, start + rows))
 
     def _eval(self, x: np.ndarray, want_grad: bool):
-        """Posterior mean (M,) and optionally its gradient (M, 3) at validated queries ``x``."""
+        """Posterior mean (M,) and optionally its gradient (M, 3) at validated queries ``x``.
+
+        The per-chunk products are small and memory-bound: BLAS runs single-threaded here, as
+        threaded BLAS only adds synchronisation (and stalls badly when another process holds a
+        core).
+        """
+        with threadpool_limits(limits=1, user_api="blas"):
+            return self._eval_chunks(x, want_grad)
+
+    def _eval_chunks(self, x: np.ndarray, want_grad: bool):
         self._require_fit()
         X, W = self._x, self._weights
         kern = self._kernel
@@ -602,14 +612,16 @@ class Gpis:
         if self.use_normals:
             Wg = np.ascontiguousarray(W[:, 1:])
             c = np.einsum("ij,ij->i", Xc, Wg)  # x_i · w_i
-        se = kern.name == "squared_exponential"
-        se_terms = self._se_terms(Xc, xsq, w0, c if self.use_normals else None) if se else None
+        if kern.name == "squared_exponential":
+            terms = self._se_terms(Xc, xsq, w0, c if self.use_normals else None)
+            # Query rows [q, ‖q‖², 1]: the exponent is one product with terms["A"].
+            qa = np.column_stack([xq, np.einsum("ij,ij->i", xq, xq), np.ones(m)])
+            for sl in self._chunks(m):
+                self._eval_se_chunk(qa[sl], terms, f[sl], None if grad is None else grad[sl])
+            return self._add_prior(x, f, grad)
         for sl in self._chunks(m):
             q = xq[sl]
             qsq = np.einsum("ij,ij->i", q, q)
-            if se:
-                self._eval_se_chunk(q, qsq, se_terms, f[sl], None if grad is None else grad[sl])
-                continue
             sq = np.maximum(qsq[:, None] + xsq[None, :] - 2.0 * (q @ Xc.T), 0.0)
             k, alpha, beta = kern.terms(sq)
             if not self.use_normals:
@@ -623,22 +635,24 @@ class Gpis:
             if want_grad:
                 C = alpha * w0 - beta * s
                 grad[sl] = q * C.sum(axis=1)[:, None] - C @ Xc - alpha @ Wg
+        return self._add_prior(x, f, grad)
+
+    def _add_prior(self, x, f, grad):
         if self._prior is not None:
             m, dm = self._prior_terms(x)
             f += m
-            if want_grad:
+            if grad is not None:
                 grad += dm
         return f, grad
 
     def _workspace(self, slot: int, rows: int) -> np.ndarray:
-        """A reusable (rows, N) scratch matrix: fresh pages are costly, so chunks reuse them."""
+        """Reusable (rows, N) scratch matrices: fresh pages are costly, so chunks reuse them."""
         n = len(self._x)
-        buf = self._work[slot] if self._work is not None else None
+        work = self._work if self._work is not None else [None, None]
+        buf = work[slot]
         if buf is None or buf.shape[1] != n or buf.shape[0] < rows:
-            buf = np.empty((max(rows, self._chunk_rows()), n))
-            work = list(self._work) if self._work is not None else [None, None]
-            work[slot] = buf
-            self._work = tuple(work)
+            buf = work[slot] = np.empty((max(rows, self._chunk_rows()), n))
+        self._work = work
         return buf[:rows]
 
     def _se_terms(self, Xc, xsq, w0, c):
@@ -654,23 +668,24 @@ class Gpis:
             inv=inv,
             A=A,
             KW=np.column_stack([w0 - inv * c, Wg]),
-            B=np.vstack([Wg.T * inv * inv, (inv * w0 - inv * inv * c)[None, :]]),
+            # P = [q, ‖q‖², 1] · B: the ‖q‖² row is zero.
+            B=np.vstack([Wg.T * inv * inv, np.zeros((1, n)), (inv * w0 - inv * inv * c)[None, :]]),
             X1=np.column_stack([Xc, np.ones(n)]),
         )
 
-    def _eval_se_chunk(self, q, qsq, t, f_out, grad_out) -> None:
+    def _eval_se_chunk(self, qa, t, f_out, grad_out) -> None:
         """Squared-exponential mean (and gradient) for one chunk, written into the outputs.
 
         With α = −k/σ², β = k/σ⁴ (module docstring) and s_i = q·w_i − c_i, c_i = x_i·w_i:
-        ``f = K(w0 − c/σ²) + q·(K W)/σ²`` and ``∇f = Σ C_i r_i + K W/σ²`` with
-        ``C = α w0 − β s = −K ∘ P``, ``P = w0/σ² + s/σ⁴`` — so the only M×N passes are the
-        exponent product, one ``exp``, ``P`` and ``K ∘ P``; everything else is a product.
+        ``f = K(w0 − c/σ²) + q·(K W)/σ²`` and ``∇f = Σ_i C_i r_i + K W/σ²`` with
+        ``C = α w0 − β s = −K ∘ P``, ``P = [q, 1] B = w0/σ² + s/σ⁴``. The M×N passes are the
+        exponent product, one ``exp``, ``P`` and ``K ∘ P``; everything else is a thin product.
         """
         inv = t["inv"]
-        rows = len(q)
-        ones = np.ones((rows, 1))
+        rows = len(qa)
+        q = qa[:, :3]
         K = self._workspace(0, rows)
-        np.matmul(np.hstack([q, qsq[:, None], ones]), t["A"], out=K)
+        np.matmul(qa, t["A"], out=K)
         np.exp(K, out=K)
         KW = K @ t["KW"]
         if "B" not in t:  # without normals: f = K w0, ∇f = −(q f − K (w0 x_i))/σ²
@@ -681,7 +696,7 @@ class Gpis:
         f_out[:] = KW[:, 0] + inv * np.einsum("ij,ij->i", q, KW[:, 1:])
         if grad_out is not None:
             P = self._workspace(1, rows)
-            np.matmul(np.hstack([q, ones]), t["B"], out=P)
+            np.matmul(qa, t["B"], out=P)
             np.multiply(P, K, out=P)
             PX = P @ t["X1"]
             grad_out[:] = PX[:, :3] - q * PX[:, 3:4] + inv * KW[:, 1:]
