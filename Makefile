@@ -24,6 +24,7 @@ bench: venv
 	mkdir -p results
 	$(PY) apps/bench_gpis.py --json results/bench_gpis.json
 	$(PY) apps/bench_reconstruction.py --json results/bench_reconstruction.json
+	$(PY) apps/bench_station.py --json results/bench_station.json
 
 lint: venv
 	$(VENV)/bin/ruff check .

@@ -78,7 +78,7 @@ DEFAULT_FRICTION = 0.7  # Coulomb coefficient (static = dynamic) written into th
 DEFAULT_HYDROELASTIC_MODULUS = 5e6  # Pa, compliant hydroelastic modulus of object geometry
 OBJECT_BODY_NAME = "body"  # the single link of every generated object model
 MESH_SUFFIXES = (".obj", ".stl", ".ply")
-_CACHE_VERSION = "v1"  # bump when the processing of cached files changes
+_CACHE_VERSION = "v2"  # bump when the processing of cached files changes
 _OBJ_DIGITS = 9  # decimals written to OBJ files (1 nm)
 _COACD_SETTINGS = dict(  # fast CoACD settings: 2–6 s per YCB object on one core
     threshold=0.1,
@@ -623,7 +623,7 @@ def _atomic_write(path: Path, data: bytes) -> None:
 def _obj_bytes(mesh: trimesh.Trimesh) -> bytes:
     text = trimesh.exchange.obj.export_obj(
         mesh,
-        include_normals=False,
+        include_normals=True,  # Drake's renderers reject OBJ files without normals
         include_color=False,
         include_texture=False,
         digits=_OBJ_DIGITS,
