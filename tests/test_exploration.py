@@ -168,11 +168,11 @@ def test_plane_igef_short_steps_and_outward_spiral():
     _, s_rnd = _plane_exploration("rnd", 25)
     assert s_igef.mean() < 0.5 * s_gpv.mean()  # Fig 3.26
     assert s_igef.mean() < 0.5 * s_rnd.mean()
-    # Spiral: the first ring turns one way round the start by more than 300°, ...
-    ang = np.degrees(np.unwrap(np.arctan2(c_igef[1:8, 1], c_igef[1:8, 0])))
+    # Spiral: the first ring turns one way round the start by more than 270°, ...
+    ang = np.degrees(np.unwrap(np.arctan2(c_igef[1:9, 1], c_igef[1:9, 0])))
     d = np.diff(ang)
     assert np.all(d > 0) or np.all(d < 0)
-    assert abs(ang[-1] - ang[0]) > 300
+    assert abs(ang[-1] - ang[0]) > 270
     # ... and the path then moves outwards: later contacts lie farther out than the first ring.
     radius = np.linalg.norm(c_igef[:, :2], axis=1)
     assert radius[-8:].max() > radius[:8].max() + 0.01

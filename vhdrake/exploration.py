@@ -173,22 +173,25 @@ def approach_control_points(r, v_n, s_p, s_n) -> np.ndarray:
 
 @dataclass(frozen=True)
 class BezierTrajectory:
-    """T_p(τ) (cubic Bézier, W, m) and T_R(τ) (slerp from R0 to R1) for τ ∈ [0, 1].
+    """T_p(τ) (cubic Bézier, or a chain of them, W, m) and T_R(τ) (slerp from R0 to R1) for
+    τ ∈ [0, 1]; a chain of S segments gives each segment an equal share of τ.
 
     Beyond τ = 1 the position continues along the end tangent (the trajectory extension of
     §3.1.1) and the orientation stays R1. Eq 3.84 interpolates rotation matrices linearly; a
     linear blend of two rotations is not a rotation, so this uses the geodesic (slerp), which
     is what the fingertip can actually follow."""
 
-    control_points: np.ndarray  # (4, 3), m
+    control_points: np.ndarray  # (4, 3) or (S, 4, 3), m
     R0: np.ndarray  # (3, 3) start orientation R_WF
     R1: np.ndarray  # (3, 3) end orientation R_WF
 
     def __post_init__(self):
-        b = np.asarray(self.control_points, dtype=np.float64).reshape(4, 3)
+        b = np.asarray(self.control_points, dtype=np.float64)
+        b = b.reshape(-1, 4, 3)
         if not np.all(np.isfinite(b)):
             raise ValueError("control_points: contains NaN or infinite values")
-        object.__setattr__(self, "control_points", b)
+        object.__setattr__(self, "control_points", b[0] if len(b) == 1 else b)
+        object.__setattr__(self, "_segments", b)
         object.__setattr__(self, "_w", rotation_vector(np.asarray(self.R0).T @ self.R1))
 
     def __deepcopy__(self, memo):
@@ -196,25 +199,40 @@ class BezierTrajectory:
 
     @property
     def end(self) -> np.ndarray:
-        return self.control_points[3]
+        return self._segments[-1, 3]
 
     @property
     def length(self) -> float:
-        return float(bezier_lengths(self.control_points[None])[0])
+        return float(np.sum(bezier_lengths(self._segments)))
+
+    def _split(self, t: np.ndarray):
+        n = len(self._segments)
+        t = np.clip(t, 0.0, 1.0) * n
+        seg = np.minimum(t.astype(int), n - 1)
+        return seg, t - seg, n
 
     def position(self, tau) -> np.ndarray:
         t = np.atleast_1d(np.asarray(tau, dtype=np.float64))
-        out = bezier_points(self.control_points, np.minimum(t, 1.0))
+        seg, u, _ = self._split(t)
+        out = np.empty((len(t), 3))
+        for k in np.unique(seg):
+            m = seg == k
+            out[m] = bezier_points(self._segments[k], u[m])
         beyond = t > 1.0
         if np.any(beyond):
-            d1 = bezier_derivative(self.control_points, [1.0])[0]
+            d1 = self.velocity([1.0])[0]
             out[beyond] = self.end + (t[beyond, None] - 1.0) * d1
         return out
 
     def velocity(self, tau) -> np.ndarray:
         """dT_p/dτ (m per unit τ)."""
         t = np.atleast_1d(np.asarray(tau, dtype=np.float64))
-        return bezier_derivative(self.control_points, np.minimum(t, 1.0))
+        seg, u, n = self._split(t)
+        out = np.empty((len(t), 3))
+        for k in np.unique(seg):
+            m = seg == k
+            out[m] = n * bezier_derivative(self._segments[k], u[m])
+        return out
 
     def orientation(self, tau: float) -> np.ndarray:
         t = float(np.clip(tau, 0.0, 1.0))
@@ -243,6 +261,70 @@ def approach_trajectory(r, R0, v_n, t_p, t_n) -> BezierTrajectory:
     r, v_n, t_p, t_n = _vec3("r", r), _unit("v_n", v_n), _vec3("t_p", t_p), _unit("t_n", t_n)
     b = approach_control_points(r, v_n, t_p[None], t_n[None])[0]
     return BezierTrajectory(b, np.asarray(R0, dtype=np.float64), align_z(R0, t_n))
+
+
+def clear_approach_trajectory(
+    r,
+    R0,
+    v_n,
+    t_p,
+    t_n,
+    isp,
+    margin: float = 0.0,
+    scales=(1.0, 1.5, 2.0, 3.0, 4.0, 6.0),
+    samples: int = 24,
+    center=None,
+    clear_radius: float | None = None,
+) -> BezierTrajectory:
+    """Eq 3.83 with the smallest tangent scale k = scale × ‖r − t_p‖ (REQ 3/4 leave k > 0
+    free) whose path stays outside the *estimated* surface: ``isp(points) < −margin`` (m; the
+    ISP is about a signed distance near the data) at samples with τ ∈ [0.1, 0.9].
+
+    A far target on the other side of the object (typical for GP-V) otherwise gets a path
+    straight through the object, which touches it again next to the last contact and, the
+    rating being unchanged, picks the same target forever. A target opposite the start cannot
+    be cleared by any k (the curve's midpoint stays at the centre); then, given ``center`` and
+    ``clear_radius`` (m), the path goes through a via point ``clear_radius`` from ``center``
+    (two Béziers, tangent continuous). Otherwise the scale with the fewest samples inside."""
+    r, v_n, t_p, t_n = _vec3("r", r), _unit("v_n", v_n), _vec3("t_p", t_p), _unit("t_n", t_n)
+    k0 = float(np.linalg.norm(r - t_p))
+    taus = np.linspace(0.1, 0.9, samples)
+    best, best_inside = None, None
+    for scale in scales:
+        k = scale * k0
+        b = np.array([r, r - k / 3.0 * v_n, t_p + k / 3.0 * t_n, t_p])
+        inside = int(np.sum(np.asarray(isp(bezier_points(b, taus))) > -margin))
+        if best is None or inside < best_inside:
+            best, best_inside = b, inside
+        if inside == 0:
+            break
+    if best_inside and center is not None and clear_radius is not None:
+        center = _vec3("center", center)
+        mid = 0.5 * (r + t_p) - center
+        if np.linalg.norm(mid) < 0.2 * clear_radius:  # nearly opposite: go round sideways
+            mid = np.cross(r - center, t_p - r)
+            if np.linalg.norm(mid) < 1e-9:
+                mid = np.cross(r - center, [1.0, 0.0, 0.0])
+                if np.linalg.norm(mid) < 1e-9:
+                    mid = np.cross(r - center, [0.0, 1.0, 0.0])
+            mid = np.cross(mid, r - center)  # in the plane of r and the detour
+        via = center + clear_radius * mid / np.linalg.norm(mid)
+        u = t_p - r
+        u = u / max(np.linalg.norm(u), 1e-12)
+        k1, k2 = float(np.linalg.norm(via - r)), float(np.linalg.norm(t_p - via))
+        chain = np.array(
+            [
+                [r, r - k1 / 3.0 * v_n, via - k1 / 3.0 * u, via],
+                [via, via + k2 / 3.0 * u, t_p + k2 / 3.0 * t_n, t_p],
+            ]
+        )
+        inside = int(
+            np.sum(np.asarray(isp(bezier_points(chain[0], taus[samples // 2 :]))) > -margin)
+            + np.sum(np.asarray(isp(bezier_points(chain[1], taus[: samples // 2]))) > -margin)
+        )
+        if inside < best_inside:
+            best = chain
+    return BezierTrajectory(best, np.asarray(R0, dtype=np.float64), align_z(R0, t_n))
 
 
 def recovery_trajectory(r, R0, v_n, c_p, c_n) -> BezierTrajectory:
@@ -290,13 +372,21 @@ def follow_step(
 class IgefParams:
     """Tuning of the Information Gain Estimation Function (eqs 3.61–3.68; Table 3.1)."""
 
-    sigma1: float = 0.02  # σ1 of Ψ1, m
-    sigma3: float = 0.015  # σ3 of Ψ2, m
-    mu3: float = 0.025  # μ3 of Ψ2: preferred distance to previous contacts, m
+    sigma1: float = 0.03  # σ1 of Ψ1, m
+    sigma3: float = 0.01  # σ3 of Ψ2, m
+    mu3: float = 0.03  # μ3 of Ψ2: preferred distance to previous contacts, m
     sigma_alpha: float = 0.7  # σα of Ψ4, rad
     R0: float = 0.05  # candidate radius around the fingertip (Algorithm 3), m
+    # Aggregate of Ψ2 over contacts: "sum" (eq 3.64) or "max". The sum grows with the number
+    # of contacts around a candidate, so over explored surface it outweighs Ψ1 and the path
+    # turns back into explored regions; "max" keeps Ψ2 in [0, 1] (see the benchmark sweep).
+    psi2_aggregate: str = "max"
 
     def __post_init__(self):
+        if self.psi2_aggregate not in ("sum", "max"):
+            raise ValueError(
+                f"IgefParams.psi2_aggregate: expected 'sum' or 'max', got {self.psi2_aggregate!r}"
+            )
         for name in ("sigma1", "sigma3", "mu3", "sigma_alpha", "R0"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
@@ -316,7 +406,8 @@ def igef_terms(
     r, v_n = _vec3("r", r), _unit("v_n", v_n)
     d = np.linalg.norm(s_p[:, None, :] - C[None, :, :], axis=2)  # (K, N)
     psi1 = np.min(1.0 - np.exp(-(d**2) / params.sigma1**2), axis=1)
-    psi2 = np.sum(np.exp(-((d - params.mu3) ** 2) / params.sigma3**2), axis=1)
+    k2 = np.exp(-((d - params.mu3) ** 2) / params.sigma3**2)
+    psi2 = np.sum(k2, axis=1) if params.psi2_aggregate == "sum" else np.max(k2, axis=1)
     lengths = bezier_lengths(approach_control_points(r, v_n, s_p, s_n))
     psi3 = 1.0 / np.maximum(lengths, 1e-6)
     cos_a = np.clip(s_n @ np.asarray(R_WF, dtype=np.float64)[:, 2], -1.0, 1.0)

@@ -137,3 +137,142 @@ class GpisMeshcatVisualizer(LeafSystem):
                 nrm = estimate.surface_normals(pts) if len(pts) else pts
             draw_contacts(self._meshcat, f"{self._path}/observations", pts, nrm, X_WM=self._X)
         return EventStatus.Succeeded()
+
+
+# ----------------------------------------------------------------- exploration (thesis §3.6.1)
+def rating_colors(ratings: np.ndarray) -> np.ndarray:
+    """Map ratings to RGB (N, 3), Table 3.4: red (low) → green (high), scaled to their range."""
+    r = np.asarray(ratings, dtype=np.float64).reshape(-1)
+    if r.size == 0:
+        return np.empty((0, 3))
+    lo, hi = float(np.min(r)), float(np.max(r))
+    t = (r - lo) / (hi - lo) if hi > lo else np.ones_like(r)
+    return (1.0 - t)[:, None] * np.array([0.9, 0.1, 0.1]) + t[:, None] * np.array([0.1, 0.8, 0.2])
+
+
+def draw_candidates(
+    meshcat: Meshcat, path: str, points: np.ndarray, ratings: np.ndarray, size: float = 0.002
+) -> None:
+    """Rated exploration candidates (W) as a point cloud of small squares, red → green."""
+    from pydrake.perception import BaseField, Fields, PointCloud
+
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    meshcat.Delete(path)
+    if len(points) == 0:
+        return
+    cloud = PointCloud(len(points), Fields(BaseField.kXYZs | BaseField.kRGBs))
+    cloud.mutable_xyzs()[:] = points.T
+    cloud.mutable_rgbs()[:] = np.clip(255 * rating_colors(ratings), 0, 255).astype(np.uint8).T
+    meshcat.SetObject(path, cloud, size)
+
+
+def draw_polyline(
+    meshcat: Meshcat, path: str, points: np.ndarray, rgba: Rgba = CONTACT_BLUE, width: float = 2
+) -> None:
+    """A curve through points (N, 3) in W (Table 3.4: the exploration trajectory in blue)."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if len(points) < 2:
+        meshcat.Delete(path)
+        return
+    meshcat.SetLine(path, _f3(points), width, rgba)
+
+
+class ExplorationMeshcatVisualizer(LeafSystem):
+    """Draws a tactile exploration: fingertip, travelled path, contacts, rated candidates.
+
+    Input ports:
+        X_WF: ``RigidTransform``, the fingertip pose.
+        contacts: ``list[Contact]`` (W).
+        status: ``PlannerStatus`` of the ExplorationPlanner (candidates and ratings, current
+            trajectory).
+    Publishes every ``period`` s; the travelled path is a drawing cache (not state), cleared
+    when time goes backwards (a new run).
+    """
+
+    def __init__(
+        self,
+        meshcat: Meshcat,
+        path: str = "/vhdrake/exploration",
+        period: float = 0.05,
+        fingertip_radius: float = 0.005,
+    ):
+        super().__init__()
+        from pydrake.geometry import Sphere
+
+        from vhdrake.systems.exploration_planner import PlannerStatus
+
+        self._meshcat, self._path = meshcat, path
+        self._pose_port = self.DeclareAbstractInputPort(
+            "X_WF", AbstractValue.Make(RigidTransform())
+        )
+        self._contacts_port = self.DeclareAbstractInputPort("contacts", AbstractValue.Make([]))
+        self._status_port = self.DeclareAbstractInputPort(
+            "status", AbstractValue.Make(PlannerStatus())
+        )
+        meshcat.SetObject(f"{path}/fingertip", Sphere(fingertip_radius), CONTACT_BLUE)
+        self._cache = {"path": [], "t": -1.0, "n": -1, "status": None}
+        self.DeclarePeriodicPublishEvent(period, 0.0, self._publish)
+        self.DeclareForcedPublishEvent(self._publish)
+
+    def X_WF_input_port(self):
+        return self._pose_port
+
+    def contacts_input_port(self):
+        return self._contacts_port
+
+    def status_input_port(self):
+        return self._status_port
+
+    def _publish(self, context: Context) -> EventStatus:
+        cache, t = self._cache, context.get_time()
+        if t < cache["t"]:
+            cache.update(path=[], n=-1, status=None)
+        cache["t"] = t
+        X = self._pose_port.Eval(context)
+        self._meshcat.SetTransform(f"{self._path}/fingertip", X)
+        cache["path"].append(np.array(X.translation()))
+        draw_polyline(self._meshcat, f"{self._path}/path", np.array(cache["path"]))
+        contacts = self._contacts_port.Eval(context)
+        if len(contacts) != cache["n"]:
+            cache["n"] = len(contacts)
+            pts = np.array([c.p_W for c in contacts]).reshape(-1, 3)
+            nrm = np.array([c.n_W for c in contacts]).reshape(-1, 3)
+            draw_contacts(self._meshcat, f"{self._path}/contacts", pts, nrm)
+        status = self._status_port.Eval(context)
+        if status.trajectory is not None and cache["status"] is not status.trajectory:
+            cache["status"] = status.trajectory
+            draw_candidates(
+                self._meshcat, f"{self._path}/candidates", status.candidates, status.ratings
+            )
+            curve = status.trajectory.position(np.linspace(0.0, 1.0, 40))
+            draw_polyline(self._meshcat, f"{self._path}/plan", curve, Rgba(0.1, 0.3, 0.95, 0.4), 1)
+        return EventStatus.Succeeded()
+
+
+def add_exploration_visualization(
+    builder,
+    meshcat: Meshcat,
+    obj,
+    X_WO,
+    kinematics,
+    sensor,
+    estimator,
+    planner,
+    fingertip_radius: float = 0.005,
+):
+    """Wire Table 3.4 drawing into an exploration diagram: object (yellow), GPIS (grey),
+    contacts/path (blue), candidate ratings (red → green). Returns the visualizer."""
+    draw_mesh(meshcat, "/vhdrake/object", obj.mesh, OBJECT_YELLOW, X_WM=X_WO)
+    gpis_viz = builder.AddSystem(
+        GpisMeshcatVisualizer(meshcat, "/vhdrake/gpis", period=0.1, color_by_variance=False)
+    )
+    gpis_viz.set_name("meshcat_gpis")
+    builder.Connect(estimator.estimate_output_port(), gpis_viz.estimate_input_port())
+    viz = builder.AddSystem(
+        ExplorationMeshcatVisualizer(meshcat, fingertip_radius=fingertip_radius)
+    )
+    viz.set_name("meshcat_exploration")
+    builder.Connect(kinematics.X_WF_output_port(), viz.X_WF_input_port())
+    builder.Connect(sensor.contacts_output_port(), viz.contacts_input_port())
+    builder.Connect(planner.status_output_port(), viz.status_input_port())
+    return viz
