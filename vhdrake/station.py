@@ -314,7 +314,7 @@ def _set_pd_gains(plant: MultibodyPlant, instance, cfg: RobotConfig):
         act.set_controller_gains(gains)
 
 
-def _camera_info(cfg: CameraConfig) -> CameraInfo:
+def camera_info(cfg: CameraConfig) -> CameraInfo:
     fov_y = 2 * np.arctan(np.tan(np.radians(cfg.fov_x_deg) / 2) * cfg.height / cfg.width)
     return CameraInfo(cfg.width, cfg.height, fov_y)
 
@@ -437,7 +437,7 @@ def MakeVhStation(scenario: Scenario | None = None, meshcat: Meshcat | None = No
         scene_graph.AddRenderer("vtk", MakeRenderEngineVtk(RenderEngineVtkParams()))
         C = plant.GetFrameByName("head_camera", robot)
         core = RenderCameraCore(
-            "vtk", _camera_info(s.camera), ClippingRange(0.05, 10.0), RigidTransform()
+            "vtk", camera_info(s.camera), ClippingRange(0.05, 10.0), RigidTransform()
         )
         sensor = RgbdSensor(
             parent_id=plant.GetBodyFrameIdOrThrow(C.body().index()),
@@ -510,11 +510,12 @@ def fix_station_inputs(
     finger_command: float | None = None,
     thumb_command: float | None = None,
 ) -> RigidTransform:
-    """Fixes the station's exported inputs in its root ``context``: the desired right TCP pose
-    (default: the current pose, i.e. hold) and the hand commands (default: the scenario's).
+    """Fixes the station's exported inputs in the station's ``context`` (its own root context,
+    or its subcontext inside a larger diagram): the desired right TCP pose (default: the
+    current pose, i.e. hold) and the hand commands (default: the scenario's).
     Returns the fixed X_WG_desired."""
     plant = station_plant(station)
-    pctx = plant.GetMyContextFromRoot(context)
+    pctx = station.GetSubsystemContext(plant, context)
     if X_WG_desired is None:
         X_WG_desired = plant.GetFrameByName("right_tcp").CalcPoseInWorld(pctx)
     s = getattr(station, "scenario", Scenario())
