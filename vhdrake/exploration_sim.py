@@ -153,7 +153,7 @@ class ExplorationSimParams:
     object_position: tuple[float, float, float] = (0.0, 0.0, 0.0)  # CoM in W, m
     workspace_half_extent: float = 1.0  # the object's CoM must lie in this cube around 0, m
     fingertip_radius: float = 0.005  # m (sphere standing in for the 18 × 18 × 8 mm sensor)
-    time_step: float = 0.005  # s; at v0 = 8 cm/s the fingertip moves 0.4 mm per step
+    time_step: float = 0.008  # s; at v0 = 8 cm/s the fingertip moves 0.64 mm per step
     start_margin: float = 0.08  # start this far outside the object's bounding sphere, m
     r_E: float = 0.02  # explored radius around each contact (§3.6.1), m
     explored_target: float = 0.8  # stop at this explored fraction

@@ -33,6 +33,10 @@ class PlannerParams:
     # Widen the Bézier (larger k, REQ 3/4) until it clears the estimated surface (our
     # addition, all strategies; see exploration.clear_approach_trajectory). False: eq 3.83.
     avoid_estimate: bool = True
+    # Candidates within this distance of a target that a touch missed by more than Δm are
+    # skipped (our addition, all strategies): the estimate there was wrong, and re-planning
+    # the same target from the same touch repeats the same miss. 0: off.
+    taboo_radius: float = 0.02
 
     def __post_init__(self):
         for name in ("v0", "kp_pos", "kp_ori", "delta_m", "candidate_spacing", "global_padding"):
@@ -66,6 +70,7 @@ class PlannerStatus:
     ratings: np.ndarray = field(default_factory=lambda: np.empty(0))
     predictions: tuple = ()
     recoveries: int = 0
+    failed_targets: tuple = ()
     v_n: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -1.0]))
     V_WF: np.ndarray = field(default_factory=lambda: np.zeros(6))
 
@@ -185,9 +190,11 @@ class ExplorationPlanner(LeafSystem):
         p = self._params
         if len(contacts) > s.handled:  # a touch: stop, remember the approach direction
             c_p = contacts[-1].p_W
-            preds = s.predictions
+            preds, failed = s.predictions, s.failed_targets
             if s.mode in ("follow", "recover") and s.target is not None:
                 preds = preds + ((np.asarray(s.target), np.asarray(c_p)),)
+                if np.linalg.norm(np.asarray(s.target) - c_p) > p.delta_m:
+                    failed = failed + (np.asarray(s.target),)
             v = s.V_WF[3:]
             v_n = v / np.linalg.norm(v) if np.linalg.norm(v) > 1e-12 else s.v_n
             return replace(
@@ -195,6 +202,7 @@ class ExplorationPlanner(LeafSystem):
                 mode="wait",
                 handled=len(contacts),
                 predictions=preds,
+                failed_targets=failed,
                 v_n=v_n,
                 V_WF=np.zeros(6),
             )
@@ -250,9 +258,12 @@ class ExplorationPlanner(LeafSystem):
                 psi1, *_ = ex.igef_terms(pts, nrm, C, r, v_n, R, p.igef)
                 if psi1.max() < p.exhausted_psi1:
                     pts, nrm = np.empty((0, 3)), np.empty((0, 3))
+        pts, nrm = self._drop_taboo(s, pts, nrm)
         if len(pts) == 0:
             box = np.array([C.min(axis=0) - p.global_padding, C.max(axis=0) + p.global_padding])
-            pts, nrm = ex.candidate_surface(estimate, box, p.candidate_spacing)
+            pts, nrm = self._drop_taboo(
+                s, *ex.candidate_surface(estimate, box, p.candidate_spacing)
+            )
         if len(pts) == 0:  # no surface at all: touch the last contact again
             pts, nrm = C[-1:], contacts_to_arrays(contacts[-1:])[1]
         if strategy == "igef":
@@ -294,6 +305,14 @@ class ExplorationPlanner(LeafSystem):
             ratings=ratings,
             V_WF=np.concatenate([w, v]),
         )
+
+    def _drop_taboo(self, s: PlannerStatus, pts, nrm):
+        if not s.failed_targets or self._params.taboo_radius <= 0 or len(pts) == 0:
+            return pts, nrm
+        F = np.array(s.failed_targets)
+        d = np.min(np.linalg.norm(pts[:, None, :] - F[None], axis=2), axis=1)
+        keep = d > self._params.taboo_radius
+        return (pts[keep], nrm[keep]) if np.any(keep) else (pts, nrm)
 
     # ------------------------------------------------------------------------------- outputs
     def _calc_velocity(self, context: Context, output: BasicVector) -> None:
