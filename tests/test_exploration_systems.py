@@ -188,7 +188,7 @@ def test_handle_no_contact_after_overshooting_cube_corner():
     r, R = c_p + RADIUS * c_n, np.eye(3)
     v0, dt, delta_m = 0.05, 0.005, 0.02
     traj = ex.approach_trajectory(r, R, -c_n, t_p + RADIUS * t_n, t_n)
-    tau, touched, recovered = 0.0, False, False
+    tau, touched, recovered, v = 0.0, False, False, -c_n
     for _ in range(4000):
         depth = float(objects.signed_distance(cube, r[None])[0]) + RADIUS  # > 0: touching
         if depth > 0 and tau > 0.05:
