@@ -408,3 +408,42 @@ class ExplorationSim:
             progress=[list(map(float, x)) for x in progress],
             contacts=np.hstack([cp, cn]).round(6).tolist() if len(cp) else [],
         )
+
+
+class ExplorationWorker:
+    """Worker for :mod:`vhdrake.runner`: one exploration per task, diagrams cached per object.
+
+    Task: ``{"object": name, "strategy": "rnd"|"gpv"|"igef", "seed": int,
+    "igef": {IgefParams overrides}}`` (``igef`` optional). Returns
+    :meth:`ExplorationResult.to_dict`.
+    """
+
+    def __init__(
+        self,
+        collision: str = "coacd",
+        max_contacts: int = 150,
+        max_distance: float = 10.0,
+        cache_size: int = 4,
+    ):
+        self._base = dict(collision=collision, max_contacts=max_contacts, max_distance=max_distance)
+        self._cache_size = cache_size
+        self._sims: dict[tuple, ExplorationSim] = {}
+
+    def simulation(self, name: str, igef: dict | None = None) -> ExplorationSim:
+        import json
+
+        key = (name, json.dumps(igef or {}, sort_keys=True))
+        if key not in self._sims:
+            if len(self._sims) >= self._cache_size:
+                self._sims.pop(next(iter(self._sims)))
+            planner = PlannerParams(igef=ex.IgefParams(**(igef or {})))
+            params = ExplorationSimParams(object_name=name, planner=planner, **self._base)
+            self._sims[key] = ExplorationSim(params)
+        return self._sims[key]
+
+    def run(self, task: dict) -> dict:
+        unknown = set(task) - {"object", "strategy", "seed", "igef"}
+        if unknown:
+            raise ValueError(f"task: unknown keys {sorted(unknown)}")
+        sim = self.simulation(task["object"], task.get("igef"))
+        return sim.run(task["strategy"], int(task["seed"])).to_dict()

@@ -1,0 +1,70 @@
+"""vhdrake.runner: incremental JSONL results, resume, errors per task, Ray actors."""
+
+import json
+
+import pytest
+
+from vhdrake import runner
+
+
+class SquareWorker:
+    """A toy worker: counts its builds (one per actor) and squares numbers."""
+
+    builds = 0
+
+    def __init__(self, offset=0):
+        SquareWorker.builds += 1
+        self.offset = offset
+
+    def run(self, task):
+        if task["x"] < 0:
+            raise ValueError("x: negative")
+        return {"y": task["x"] ** 2 + self.offset}
+
+
+def test_in_process_results_resume_and_errors(tmp_path):
+    out = tmp_path / "runs.jsonl"
+    tasks = [{"x": i} for i in range(5)] + [{"x": -1}, {"x": 2}]  # one bad, one duplicate
+    SquareWorker.builds = 0
+    records = runner.run_tasks(
+        tasks, f"{__name__}:SquareWorker", out, {"offset": 1}, num_workers=0, progress=False
+    )
+    assert SquareWorker.builds == 1  # built once, reused for every task
+    ok = {r["task"]["x"]: r["result"]["y"] for r in records if "result" in r}
+    assert ok == {i: i * i + 1 for i in range(5)}
+    (bad,) = [r for r in records if "error" in r]
+    assert "x: negative" in bad["error"]
+    # Interrupted run: keep two finished lines plus a torn one, then resume.
+    lines = out.read_text().splitlines()
+    out.write_text("\n".join(lines[:2]) + "\n" + lines[2][: len(lines[2]) // 2])
+    records = runner.run_tasks(
+        tasks[:5],
+        f"{__name__}:SquareWorker",
+        out,
+        {"offset": 1},
+        num_workers=0,
+        resume=True,
+        progress=False,
+    )
+    assert sorted(r["task"]["x"] for r in records) == list(range(5))
+    assert all(json.loads(line) for line in out.read_text().splitlines())
+    # Without resume the file is replaced.
+    records = runner.run_tasks(
+        [{"x": 7}], f"{__name__}:SquareWorker", out, num_workers=0, progress=False
+    )
+    assert [r["result"]["y"] for r in records] == [49]
+
+
+def test_bad_worker_spec(tmp_path):
+    with pytest.raises(ValueError, match="worker"):
+        runner.load_worker("no_colon_here")
+
+
+def test_ray_actors(tmp_path):
+    pytest.importorskip("ray")
+    out = tmp_path / "runs.jsonl"
+    tasks = [{"x": i} for i in range(6)]
+    records = runner.run_tasks(
+        tasks, "tests.test_exploration_runner:SquareWorker", out, num_workers=2, progress=False
+    )
+    assert sorted(r["result"]["y"] for r in records) == [i * i for i in range(6)]

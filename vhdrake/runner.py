@@ -1,0 +1,166 @@
+"""A small parallel runner for benchmarks and dataset generation (Ray actors, JSONL results).
+
+``run_tasks(tasks, worker, out_path, ...)`` runs every task (a JSON-serialisable dict) through
+``worker.run(task) -> dict`` on a pool of Ray actors and appends one JSON line per finished
+task to ``out_path`` as soon as it arrives, so an interrupted run loses nothing; ``resume=True``
+skips tasks whose key is already in the file. A tqdm bar shows runs done and the ETA.
+
+Workers are given as ``"module:Class"`` plus keyword arguments: each actor imports and builds
+its worker once (e.g. a Drake diagram) and reuses it for all its tasks — never fork a process
+that has rendered (DESIGN §4), and a MultibodyPlant cannot be pickled. Tasks are handed out in
+the given order, so sort them to let actors reuse what they built (e.g. by object).
+
+Ray: ``address=None`` starts a local instance with ``num_workers`` CPUs; ``address="auto"`` or
+``"ray://host:10001"`` joins an existing cluster, so the same command scales past one machine.
+``num_workers=0`` runs in-process without Ray (tests, debugging).
+
+JSONL line: ``{"key": str, "task": {...}, "result": {...}}`` or ``{"key", "task", "error"}``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import traceback
+from pathlib import Path
+from typing import Any
+
+
+def task_key(task: dict) -> str:
+    """Stable identity of a task: its canonical JSON."""
+    return json.dumps(task, sort_keys=True, separators=(",", ":"))
+
+
+def load_worker(spec: str, kwargs: dict | None = None):
+    """Import ``"package.module:Class"`` and build it with ``kwargs``."""
+    if ":" not in spec:
+        raise ValueError(f"worker: expected 'module:Class', got {spec!r}")
+    module, name = spec.split(":", 1)
+    cls = getattr(importlib.import_module(module), name)
+    return cls(**(kwargs or {}))
+
+
+def read_results(path) -> list[dict]:
+    """All complete lines of a results file (a torn last line from a crash is skipped)."""
+    path = Path(path)
+    if not path.exists():
+        return []
+    out = []
+    for line in path.read_text().splitlines():
+        line = line.strip()
+        if not line:
+            continue
+        try:
+            out.append(json.loads(line))
+        except json.JSONDecodeError:
+            continue
+    return out
+
+
+def _run_one(worker, task: dict) -> dict:
+    key = task_key(task)
+    try:
+        return {"key": key, "task": task, "result": worker.run(task)}
+    except Exception as err:  # reported per task; the run goes on
+        return {
+            "key": key,
+            "task": task,
+            "error": f"{type(err).__name__}: {err}",
+            "traceback": traceback.format_exc(limit=5),
+        }
+
+
+class _Actor:
+    """Body of the Ray actor: builds the worker once, runs tasks on it."""
+
+    def __init__(self, spec: str, kwargs: dict):
+        os.environ.setdefault("OMP_NUM_THREADS", "1")
+        self._worker = load_worker(spec, kwargs)
+
+    def run(self, task: dict) -> dict:
+        return _run_one(self._worker, task)
+
+
+def run_tasks(
+    tasks: list[dict],
+    worker: str,
+    out_path,
+    worker_kwargs: dict | None = None,
+    num_workers: int | None = None,
+    address: str | None = None,
+    resume: bool = False,
+    desc: str = "runs",
+    progress: bool = True,
+) -> list[dict]:
+    """Run ``tasks`` and return all records of ``out_path`` (old ones too when resuming).
+
+    Without ``resume`` an existing ``out_path`` is replaced. Duplicated tasks run once."""
+    from tqdm import tqdm
+
+    out_path = Path(out_path)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    done = {r["key"] for r in read_results(out_path) if "result" in r} if resume else set()
+    if not resume and out_path.exists():
+        out_path.unlink()
+    if resume and out_path.exists():  # drop failed or torn lines, keep finished ones
+        keep = [r for r in read_results(out_path) if "result" in r]
+        out_path.write_text("".join(json.dumps(r) + "\n" for r in keep))
+    seen, pending = set(done), []
+    for t in tasks:
+        k = task_key(t)
+        if k not in seen:
+            seen.add(k)
+            pending.append(t)
+    bar = tqdm(
+        total=len(pending) + len(done & {task_key(t) for t in tasks}),
+        initial=len(done & {task_key(t) for t in tasks}),
+        desc=desc,
+        disable=not progress,
+        smoothing=0.1,
+    )
+    with open(out_path, "a") as f:
+
+        def _write(record):
+            f.write(json.dumps(record) + "\n")
+            f.flush()
+            bar.update(1)
+            if "error" in record:
+                bar.write(f"task failed: {record['task']}: {record['error']}")
+
+        if num_workers == 0:
+            w = load_worker(worker, worker_kwargs) if pending else None
+            for t in pending:
+                _write(_run_one(w, t))
+        elif pending:
+            _run_ray(pending, worker, worker_kwargs or {}, num_workers, address, _write)
+    bar.close()
+    return read_results(out_path)
+
+
+def _run_ray(pending, worker, worker_kwargs, num_workers, address, write) -> None:
+    import ray
+    from ray.util import ActorPool
+
+    started = False
+    if not ray.is_initialized():
+        init: dict[str, Any] = dict(
+            include_dashboard=False, log_to_driver=True, configure_logging=False
+        )
+        if address is None:
+            init["num_cpus"] = num_workers or os.cpu_count() or 1
+        else:
+            init["address"] = address
+        ray.init(**init)
+        started = True
+    try:
+        n = num_workers or int(ray.cluster_resources().get("CPU", 1))
+        n = max(1, min(n, len(pending)))
+        actor_cls = ray.remote(num_cpus=1)(_Actor)
+        actors = [actor_cls.remote(worker, worker_kwargs) for _ in range(n)]
+        pool = ActorPool(actors)
+        for record in pool.map_unordered(lambda a, t: a.run.remote(t), pending):
+            write(record)
+    finally:
+        if started:
+            ray.shutdown()
