@@ -68,3 +68,39 @@ def test_ray_actors(tmp_path):
         tasks, "tests.test_exploration_runner:SquareWorker", out, num_workers=2, progress=False
     )
     assert sorted(r["result"]["y"] for r in records) == [i * i for i in range(6)]
+
+
+def test_bench_exploration_app_smoke(tmp_path):
+    """The benchmark app end to end, in-process workers, one short run per strategy."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    app = Path(__file__).resolve().parents[1] / "apps" / "bench_exploration.py"
+    out = tmp_path / "bench.json"
+    subprocess.run(
+        [
+            sys.executable,
+            str(app),
+            "--json",
+            str(out),
+            "--objects",
+            "sphere",
+            "--runs",
+            "1",
+            "--workers",
+            "0",
+        ],
+        check=True,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    report = json.loads(out.read_text())
+    assert report["total_runs"] == 3 and not report["failed_runs"]
+    table = report["table_3_5"]["overall"]
+    assert set(table) == {"rnd", "gpv", "igef"}
+    assert all(table[s]["distance"] > 0 for s in table)
+    assert (tmp_path / "bench_progress.png").stat().st_size > 1000
+    assert (tmp_path / "bench_distance_vs_area.png").stat().st_size > 1000
+    assert len(runner.read_results(tmp_path / "bench.runs.jsonl")) == 3

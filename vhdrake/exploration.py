@@ -20,13 +20,17 @@ Contents
   ground truth) and :class:`TerminationMonitor`.
 
 Tuning parameters the thesis leaves open (Table 3.1), chosen here (see :class:`IgefParams`):
-σ1 = 2 cm (Ψ1 reaches ``1 − e^{−1}`` at 2 cm: a contact "explains" a disc of the explored
-radius r_E = 2 cm); μ3 = 2.5 cm and σ3 = 1.5 cm (the preferred step: the next touch lies
-just beyond the explored disc, Fig 3.17; on the bounded plane of the tests these gave the
-clearest outward spiral and the most coverage per distance of a small grid of choices);
-σα = 0.7 rad (Ψ4 = e^{−1} at a ~60° turn: rotation counts but does not forbid going round an
-edge). The benchmark
-sweeps each of them (``apps/bench_exploration.py --sweep``).
+σ1 = 3 cm (Ψ1 reaches ``1 − e^{−1}`` at 3 cm, about the explored radius r_E = 2 cm plus the
+fingertip's reach), μ3 = 3 cm and σ3 = 1 cm (the preferred step: the next touch lies just
+beyond the disc a contact explores, Fig 3.17), σα = 0.7 rad (Ψ4 = e^{−1} at a ~60° turn:
+rotation counts but does not forbid going round an edge). They were picked from a small grid
+on the simulated sphere (fewest touches and shortest path to 80 % explored over 3 seeds).
+
+One deviation: Ψ2 aggregates contacts with ``max`` instead of the sum of eq 3.64
+(``IgefParams.psi2_aggregate``). With the sum, a candidate over explored surface sits near μ3
+of many contacts and outscores the frontier, so the path turns back into explored regions and
+stalls ("stuck" at 45–75 % on the sphere); with ``max`` every seed reached 80 %. The benchmark
+sweeps σ1, σ3, μ3, σα (``apps/bench_exploration.py --sweep``).
 """
 
 from __future__ import annotations
