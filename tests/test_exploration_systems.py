@@ -253,3 +253,27 @@ def test_explore_app_loop_once():
     ).stdout
     summary = json.loads(out)
     assert summary["num_contacts"] == 5 and summary["strategy"] == "gpv"
+
+
+def test_exploration_meshcat_drawing():
+    """Table 3.4 drawing: object, estimate, fingertip, path, contacts, rated candidates."""
+    from pydrake.geometry import Meshcat
+
+    from vhdrake.visualization import rating_colors
+
+    meshcat = Meshcat()
+    sim = ExplorationSim(ExplorationSimParams(object_name="box", max_contacts=3), meshcat=meshcat)
+    result = sim.run("igef", seed=1)
+    assert result.num_contacts == 3
+    for path in (
+        "object",
+        "gpis/mesh",
+        "exploration/fingertip",
+        "exploration/path",
+        "exploration/contacts",
+        "exploration/candidates",
+        "exploration/plan",
+    ):
+        assert meshcat.HasPath(f"/vhdrake/{path}"), path
+    colors = rating_colors(np.array([0.0, 0.5, 1.0]))
+    assert colors[0, 0] > colors[0, 1] and colors[2, 1] > colors[2, 0]  # red → green
