@@ -61,6 +61,7 @@ MIN_EXTENT = 1e-9  # m: thin-plate data extents below this count as coincident p
 
 # Bytes of one M×N float64 work matrix per query chunk; sized to stay in a core's L2 cache.
 _CHUNK_BYTES = 1 << 19
+_VARIANCE_CHUNK_BYTES = 1 << 21
 
 
 def _as_points(name: str, value, allow_empty: bool = False) -> np.ndarray:
@@ -735,7 +736,15 @@ class Gpis:
         out = np.empty(len(x))
         prior = self._kernel.prior_variance()
         L = self._factor.compact()
-        for sl in self._chunks(len(x)):
+        with threadpool_limits(limits=1, user_api="blas"):
+            return self._variance_chunks(x, L, out, prior)
+
+    def _variance_chunks(self, x, L, out, prior) -> np.ndarray:
+        # Each chunk streams the whole factor L once: wider chunks (about 2 MB of
+        # cross-covariances) than the cache-sized query chunks, narrower than would page-fault.
+        cols = max(16, _VARIANCE_CHUNK_BYTES // (8 * len(L)))
+        for start in range(0, len(x), cols):
+            sl = slice(start, min(len(x), start + cols))
             kstar = self._kernel.value_covariance(self._x, x[sl], self.use_normals)
             v = sla.solve_triangular(L, kstar, lower=True, check_finite=False)
             out[sl] = prior - np.einsum("ij,ij->j", v, v)
