@@ -1,0 +1,450 @@
+"""Grasp candidates on an (estimated) surface mesh: surface- and skeleton-based planners (§4.2.4).
+
+Both planners work on a triangle mesh in the world frame W (the GPIS marching-cubes mesh) and
+use the kinematic ARMAR-6 hand (:class:`~vhdrake.grasping.hand.HandModel`):
+
+* :func:`plan_surface` — the Simox "generic" planner: a random surface point (area-weighted,
+  i.e. a random triangle), approach along its inward normal with a random roll about the
+  approach axis, move in until the hand touches, close the fingers, compute ε.
+* :func:`plan_skeleton` — after Vahrenkamp et al. (2018): a curve skeleton of the mesh (see
+  :func:`curve_skeleton`), hand placements perpendicular to its straight segments (the fingers
+  curl around the segment: the finger joint axes parallel to it) and at the skeleton's end
+  points (approach along the segment, towards the object), each moved in and closed.
+
+The planners aim the hand's grasp centre point (``hand.X_TG``) along the approach axis; the
+candidate records the TCP pose (``right_tcp``). Every candidate carries the planner's own
+Ferrari–Canny ε (L1, μ = 0.5 by default) computed on the mesh it was planned on.
+
+``curve_skeleton`` is our own compact skeleton, not the mean-curvature-flow skeleton of the
+paper: surface samples are sliced along the mesh's principal axis (PCA), every slice is split
+into connected clusters (single linkage at ``link`` m), cluster centroids of neighbouring slices
+are joined into chains, and each chain is split into straight segments by Ramer–Douglas–Peucker
+simplification. It captures elongated parts (bottles, handles, boxes, the drill's grip and
+barrel) and gives end points at the chain ends; it does not follow curved branches as well as a
+mean-curvature skeleton.
+
+Public API: :class:`GraspCandidate`, :class:`PlannerParams`, :func:`plan_surface`,
+:func:`plan_skeleton`, :func:`plan_candidates`, :func:`curve_skeleton`, :class:`Skeleton`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import trimesh
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from vhdrake import objects
+from vhdrake.grasping.hand import ClosingResult, HandModel, pose_inverse
+from vhdrake.grasping.quality import DEFAULT_MU, closing_epsilon, closing_force_closure
+from vhdrake.grasping.sdf import MeshSdf, mesh_centre
+
+PLANNERS = ("surface", "skeleton")
+
+
+@dataclass(frozen=True, kw_only=True)
+class GraspCandidate:
+    """One planned grasp.
+
+    Fields:
+        X_WT: (4, 4) TCP pose (``right_tcp``) in the world W.
+        X_OT: (4, 4) TCP pose in the object frame O (see :func:`plan_candidates`).
+        approach_W: (3,) unit approach direction in W (the TCP z axis).
+        preshape: name of the pre-shape ("open": fingers and thumb open, tendons at 0 %).
+        preshape_theta: (14,) pre-shape joint angles, rad (``HandModel.joint_names``).
+        theta: (14,) joint angles after closing on the planning mesh, rad.
+        planner: "surface" or "skeleton".
+        epsilon: the planner's ε (L1) on the planning mesh (0 = not in force closure).
+        force_closure: force closure on the planning mesh.
+        num_contacts: contacts on the planning mesh.
+    """
+
+    X_WT: np.ndarray
+    X_OT: np.ndarray
+    approach_W: np.ndarray
+    preshape: str
+    preshape_theta: np.ndarray
+    theta: np.ndarray
+    planner: str
+    epsilon: float
+    force_closure: bool
+    num_contacts: int
+
+    def __deepcopy__(self, memo):
+        return self  # immutable by contract (arrays are never written)
+
+
+@dataclass(kw_only=True)
+class PlannerParams:
+    """Candidate generation parameters (units in comments)."""
+
+    num_candidates: int = 800  # candidates per scene (surface + skeleton together)
+    skeleton_fraction: float = 0.5  # share of the candidates from the skeleton planner
+    standoff: float = 0.15  # start of the approach, m beyond the aimed surface point
+    max_travel: float = 0.35  # longest approach, m
+    mu: float = DEFAULT_MU  # friction coefficient of the planner's ε
+    max_tries: int = 4  # sampling rounds to fill up candidates whose approach missed
+    top_only: bool = False  # keep only top grasps (§4.5.6): approach · (−z_W) ≥ cos(top_angle)
+    top_angle: float = 60.0  # deg
+    sdf_spacing: float | None = None  # grid step of the planning mesh's SDF, m (None: auto)
+    skeleton_slice: float = 0.01  # slice thickness of the skeleton, m
+    skeleton_tolerance: float = 0.006  # straightness tolerance of skeleton segments, m
+    end_fraction: float = 0.2  # share of skeleton candidates at skeleton end points
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)
+
+
+def _perpendicular(a: np.ndarray) -> np.ndarray:
+    ref = np.where(np.abs(a[:, :1]) < 0.9, np.array([1.0, 0, 0]), np.array([0, 1.0, 0]))
+    return _unit(np.cross(a, ref))
+
+
+def tcp_rotations(approach: np.ndarray, x_axis: np.ndarray) -> np.ndarray:
+    """TCP rotations (N, 3, 3): z along ``approach``, x along ``x_axis`` made orthogonal."""
+    z = _unit(np.asarray(approach, dtype=float))
+    x = _unit(x_axis - np.sum(x_axis * z, axis=1, keepdims=True) * z)
+    y = np.cross(z, x)
+    return np.stack([x, y, z], axis=2)
+
+
+def rolled_rotations(approach: np.ndarray, roll: np.ndarray) -> np.ndarray:
+    """TCP rotations (N, 3, 3) with z along ``approach`` and roll angles (rad) about it."""
+    z = _unit(np.asarray(approach, dtype=float))
+    e1 = _perpendicular(z)
+    e2 = np.cross(z, e1)
+    x = np.cos(roll)[:, None] * e1 + np.sin(roll)[:, None] * e2
+    return tcp_rotations(z, x)
+
+
+def aim_poses(hand: HandModel, R_WT: np.ndarray, target: np.ndarray, standoff: float):
+    """TCP poses (N, 4, 4) whose grasp centre point lies ``standoff`` m before ``target``
+    (N, 3) on the approach axis (TCP z)."""
+    X = np.tile(np.eye(4), (len(R_WT), 1, 1))
+    X[:, :3, :3] = R_WT
+    g = hand.X_TG[:3, 3]
+    gcp = target - standoff * R_WT[:, :, 2]
+    X[:, :3, 3] = gcp - R_WT @ g
+    return X
+
+
+def _as_mesh(mesh) -> trimesh.Trimesh:
+    if isinstance(mesh, objects.ObjectModel):
+        mesh = mesh.mesh
+    if not isinstance(mesh, trimesh.Trimesh):
+        raise ValueError(f"mesh: expected a trimesh.Trimesh, got {type(mesh).__name__}")
+    if len(mesh.faces) == 0 or mesh.area <= 0 or not np.all(np.isfinite(mesh.vertices)):
+        raise ValueError("mesh: expected a non-degenerate triangle mesh (faces, positive area)")
+    return mesh
+
+
+def _rng(rng) -> np.random.Generator:
+    if rng is None:
+        return np.random.default_rng(0)
+    if isinstance(rng, int | np.integer):
+        return np.random.default_rng(int(rng))
+    if not isinstance(rng, np.random.Generator):
+        raise ValueError(f"rng: expected a numpy Generator, an int seed or None, got {rng!r}")
+    return rng
+
+
+def _close_and_rate(hand, sdf, X, params, planner) -> tuple[ClosingResult, np.ndarray, list]:
+    res = hand.close(sdf, X, advance=True, max_travel=params.max_travel)
+    ok = res.valid & (res.num_contacts > 0)
+    idx = np.flatnonzero(ok)
+    eps = np.zeros(len(X))
+    fc = np.zeros(len(X), dtype=bool)
+    if len(idx):
+        sub = _subset(res, idx)
+        eps[idx] = closing_epsilon(sub, sdf, params.mu)
+        fc[idx] = closing_force_closure(sub, sdf, params.mu)
+    out = []
+    for i in idx:
+        out.append(
+            dict(
+                X_WT=res.X_OT[i],
+                theta=res.theta[i],
+                planner=planner,
+                epsilon=float(eps[i]),
+                force_closure=bool(fc[i]),
+                num_contacts=int(res.num_contacts[i]),
+            )
+        )
+    return res, ok, out
+
+
+def _subset(res: ClosingResult, idx: np.ndarray) -> ClosingResult:
+    return ClosingResult(
+        X_OP=res.X_OP[idx],
+        X_OT=res.X_OT[idx],
+        travel=res.travel[idx],
+        theta=res.theta[idx],
+        points=res.points[idx],
+        normals=res.normals[idx],
+        mask=res.mask[idx],
+        links=res.links,
+        valid=res.valid[idx],
+    )
+
+
+def _top_ok(R: np.ndarray, params: PlannerParams) -> np.ndarray:
+    if not params.top_only:
+        return np.ones(len(R), dtype=bool)
+    return -R[:, 2, 2] >= np.cos(np.radians(params.top_angle))
+
+
+def _fill(n: int, propose, hand, sdf, params, planner) -> list[dict]:
+    out: list[dict] = []
+    for _ in range(params.max_tries):
+        need = n - len(out)
+        if need <= 0:
+            break
+        X = propose(int(np.ceil(need * 1.3)) + 4)
+        if len(X) == 0:
+            break
+        _, _, rated = _close_and_rate(hand, sdf, X, params, planner)
+        out += rated
+    return out[:n]
+
+
+def plan_surface(
+    mesh,
+    n: int,
+    hand: HandModel | None = None,
+    params: PlannerParams | None = None,
+    rng=None,
+    sdf: MeshSdf | None = None,
+) -> list[dict]:
+    """Surface-based candidates on ``mesh`` (W). Returns up to ``n`` dicts with ``X_WT``,
+    ``theta``, ``planner``, ``epsilon``, ``force_closure``, ``num_contacts``."""
+    mesh = _as_mesh(mesh)
+    hand = hand or HandModel()
+    params = params or PlannerParams()
+    rng = _rng(rng)
+    sdf = sdf or MeshSdf.from_mesh(mesh, spacing=params.sdf_spacing)
+
+    def propose(m):
+        p, nrm = objects.sample_surface(mesh, m, rng)
+        R = rolled_rotations(-nrm, rng.uniform(0, 2 * np.pi, m))
+        keep = _top_ok(R, params)
+        return aim_poses(hand, R[keep], p[keep], params.standoff)
+
+    return _fill(n, propose, hand, sdf, params, "surface")
+
+
+# ------------------------------------------------------------------------------ skeleton
+@dataclass(frozen=True)
+class Skeleton:
+    """Curve skeleton: ``nodes`` (M, 3) in W, straight ``segments`` (S, 2) node index pairs,
+    and ``ends`` (E,) indices of chain end nodes with ``end_directions`` (E, 3), unit vectors
+    pointing out of the object along the chain at each end."""
+
+    nodes: np.ndarray
+    segments: np.ndarray
+    ends: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    end_directions: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+
+
+def _rdp(points: np.ndarray, tol: float) -> list[int]:
+    """Ramer–Douglas–Peucker: indices of the kept vertices of a polyline."""
+    if len(points) <= 2:
+        return list(range(len(points)))
+    a, b = points[0], points[-1]
+    ab = b - a
+    L = np.linalg.norm(ab)
+    rel = points - a
+    if L < 1e-12:
+        d = np.linalg.norm(rel, axis=1)
+    else:
+        d = np.linalg.norm(np.cross(rel, ab / L), axis=1)
+    i = int(np.argmax(d))
+    if d[i] <= tol:
+        return [0, len(points) - 1]
+    left = _rdp(points[: i + 1], tol)
+    right = _rdp(points[i:], tol)
+    return left[:-1] + [i + r for r in right]
+
+
+def curve_skeleton(
+    mesh, slice_width: float = 0.01, tolerance: float = 0.006, n_samples: int = 4000, rng=None
+) -> Skeleton:
+    """Compact curve skeleton of ``mesh`` (see the module docstring), in the mesh's frame."""
+    mesh = _as_mesh(mesh)
+    if not (slice_width > 0 and tolerance > 0):
+        raise ValueError("slice_width and tolerance: expected lengths > 0 m")
+    pts, _ = objects.sample_surface(mesh, n_samples, _rng(rng))
+    c = pts.mean(axis=0)
+    _, _, Vt = np.linalg.svd(pts - c, full_matrices=False)
+    axis = Vt[0]
+    s = (pts - c) @ axis
+    bins = np.floor((s - s.min()) / slice_width).astype(int)
+    link = 2.5 * slice_width
+    nodes, node_bin = [], []
+    for k in range(bins.max() + 1):
+        P = pts[bins == k]
+        if len(P) < 3:
+            continue
+        pairs = cKDTree(P).query_pairs(link, output_type="ndarray")
+        from scipy.sparse import coo_matrix
+
+        A = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(P),) * 2)
+        ncomp, lab = connected_components(A, directed=False)
+        for j in range(ncomp):
+            Q = P[lab == j]
+            if len(Q) >= 3:
+                nodes.append(Q.mean(axis=0))
+                node_bin.append(k)
+    nodes = np.asarray(nodes).reshape(-1, 3)
+    node_bin = np.asarray(node_bin)
+    if len(nodes) < 2:
+        return Skeleton(nodes=nodes, segments=np.zeros((0, 2), dtype=int))
+    # Chains: link each node to the nearest node of the next occupied slice (within reach).
+    nxt = -np.ones(len(nodes), dtype=int)
+    has_prev = np.zeros(len(nodes), dtype=bool)
+    for i in range(len(nodes)):
+        cand = np.flatnonzero((node_bin > node_bin[i]) & (node_bin <= node_bin[i] + 2))
+        if len(cand) == 0:
+            continue
+        d = np.linalg.norm(nodes[cand] - nodes[i], axis=1)
+        j = cand[np.argmin(d)]
+        if d.min() < 4 * slice_width and not has_prev[j]:
+            nxt[i], has_prev[j] = j, True
+    segments, ends, dirs = [], [], []
+    for i in np.flatnonzero(~has_prev):
+        chain = [i]
+        while nxt[chain[-1]] >= 0:
+            chain.append(nxt[chain[-1]])
+        if len(chain) < 2:
+            continue
+        keep = [chain[k] for k in _rdp(nodes[chain], tolerance)]
+        segments += list(zip(keep[:-1], keep[1:], strict=True))
+        ends += [keep[0], keep[-1]]
+        dirs += [_unit(nodes[keep[0]] - nodes[keep[1]]), _unit(nodes[keep[-1]] - nodes[keep[-2]])]
+    return Skeleton(
+        nodes=nodes,
+        segments=np.asarray(segments, dtype=int).reshape(-1, 2),
+        ends=np.asarray(ends, dtype=int),
+        end_directions=np.asarray(dirs).reshape(-1, 3),
+    )
+
+
+def plan_skeleton(
+    mesh,
+    n: int,
+    hand: HandModel | None = None,
+    params: PlannerParams | None = None,
+    rng=None,
+    sdf: MeshSdf | None = None,
+    skeleton: Skeleton | None = None,
+) -> list[dict]:
+    """Skeleton-based candidates on ``mesh`` (W): perpendicular to straight skeleton segments
+    (finger joint axes, TCP y, along the segment) and at the skeleton's end points (approach
+    along the segment into the object, random roll). Same return value as ``plan_surface``;
+    empty when the mesh has no skeleton segment."""
+    mesh = _as_mesh(mesh)
+    hand = hand or HandModel()
+    params = params or PlannerParams()
+    rng = _rng(rng)
+    sdf = sdf or MeshSdf.from_mesh(mesh, spacing=params.sdf_spacing)
+    sk = skeleton or curve_skeleton(mesh, params.skeleton_slice, params.skeleton_tolerance, rng=rng)
+    if len(sk.segments) == 0:
+        return []
+    a, b = sk.nodes[sk.segments[:, 0]], sk.nodes[sk.segments[:, 1]]
+    length = np.linalg.norm(b - a, axis=1)
+    w = length / length.sum()
+
+    def propose(m):
+        m_end = int(round(params.end_fraction * m)) if len(sk.ends) else 0
+        m_seg = m - m_end
+        k = rng.choice(len(w), size=m_seg, p=w)
+        t = rng.uniform(0.0, 1.0, m_seg)
+        target = a[k] + t[:, None] * (b[k] - a[k])
+        u = _unit(b[k] - a[k])
+        e1 = _perpendicular(u)
+        e2 = np.cross(u, e1)
+        phi = rng.uniform(0, 2 * np.pi, m_seg)
+        approach = np.cos(phi)[:, None] * e1 + np.sin(phi)[:, None] * e2
+        sign = rng.choice([-1.0, 1.0], size=m_seg)[:, None]
+        # TCP y along ±u: the finger joint axes (palm z = TCP y) parallel to the segment.
+        R_seg = tcp_rotations(approach, np.cross(sign * u, approach))
+        targets, Rs = [target], [R_seg]
+        if m_end:
+            e = rng.integers(0, len(sk.ends), m_end)
+            targets.append(sk.nodes[sk.ends[e]])
+            Rs.append(rolled_rotations(-sk.end_directions[e], rng.uniform(0, 2 * np.pi, m_end)))
+        target, R = np.vstack(targets), np.concatenate(Rs)
+        # Aim at the skeleton point from outside the mesh: start beyond the object's extent.
+        reach = float(np.max(np.linalg.norm(mesh.vertices - target.mean(0), axis=1)))
+        keep = _top_ok(R, params)
+        return aim_poses(hand, R[keep], target[keep], params.standoff + reach)
+
+    return _fill(n, propose, hand, sdf, params, "skeleton")
+
+
+def plan_candidates(
+    mesh,
+    params: PlannerParams | None = None,
+    hand: HandModel | None = None,
+    rng=None,
+    X_WO=None,
+    planners: tuple[str, ...] = PLANNERS,
+) -> list[GraspCandidate]:
+    """Candidates from both planners on ``mesh`` (W): ``params.num_candidates`` in all,
+    ``params.skeleton_fraction`` of them skeleton-based (the surface planner fills up when the
+    skeleton planner finds fewer).
+
+    ``X_WO`` (4, 4): the object frame O for ``GraspCandidate.X_OT``; default: the mesh's centre
+    (:func:`~vhdrake.grasping.sdf.mesh_centre`) with the axes of W (an unknown object has no
+    other frame)."""
+    mesh = _as_mesh(mesh)
+    params = params or PlannerParams()
+    if params.num_candidates < 0:
+        raise ValueError(f"num_candidates: expected ≥ 0, got {params.num_candidates}")
+    unknown = set(planners) - set(PLANNERS)
+    if unknown or not planners:
+        raise ValueError(f"planners: expected a non-empty subset of {PLANNERS}, got {planners}")
+    hand = hand or HandModel()
+    rng = _rng(rng)
+    if X_WO is None:
+        X_WO = np.eye(4)
+        X_WO[:3, 3] = mesh_centre(mesh)
+    X_WO = np.asarray(X_WO, dtype=float)
+    if X_WO.shape != (4, 4) or not np.all(np.isfinite(X_WO)):
+        raise ValueError(f"X_WO: expected a finite (4, 4) pose, got shape {X_WO.shape}")
+    sdf = MeshSdf.from_mesh(mesh, spacing=params.sdf_spacing)
+    n = params.num_candidates
+    rated: list[dict] = []
+    if "skeleton" in planners:
+        n_sk = n if planners == ("skeleton",) else int(round(params.skeleton_fraction * n))
+        rated += plan_skeleton(mesh, n_sk, hand, params, rng, sdf)
+    if "surface" in planners:
+        rated += plan_surface(mesh, n - len(rated), hand, params, rng, sdf)
+    X_OW = pose_inverse(X_WO)
+    zeros = np.zeros(hand.num_joints)
+    return [
+        GraspCandidate(
+            X_WT=r["X_WT"],
+            X_OT=X_OW @ r["X_WT"],
+            approach_W=r["X_WT"][:3, 2].copy(),
+            preshape="open",
+            preshape_theta=zeros,
+            theta=r["theta"],
+            planner=r["planner"],
+            epsilon=r["epsilon"],
+            force_closure=r["force_closure"],
+            num_contacts=r["num_contacts"],
+        )
+        for r in rated
+    ]
+
+
+def candidate_poses(candidates: list[GraspCandidate], frame: str = "W") -> np.ndarray:
+    """TCP poses (N, 4, 4) of candidates in W (``frame="W"``) or O (``"O"``)."""
+    if frame not in ("W", "O"):
+        raise ValueError(f"frame: expected 'W' or 'O', got {frame!r}")
+    if not candidates:
+        return np.zeros((0, 4, 4))
+    return np.stack([c.X_WT if frame == "W" else c.X_OT for c in candidates])
