@@ -1,0 +1,73 @@
+"""Geometric touches against the ground truth (S2's fast version) and the fusion benchmark."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform, RotationMatrix
+
+from vhdrake import objects
+from vhdrake.touch import geometric_touch
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_touch_from_above_lands_on_the_top_face_with_its_normal():
+    box = objects.load("box")  # 6 × 8 × 12 cm, CoM at the origin
+    X_WO = RigidTransform(RotationMatrix.MakeZRotation(0.3), [0.5, -0.1, 0.9])
+    contact = geometric_touch(box, X_WO, [0.51, -0.09, 1.1], [0, 0, -1], max_travel=0.3)
+    assert contact is not None and contact.source == "geometric"
+    np.testing.assert_allclose(contact.p_W[2], 0.9 + 0.06, atol=2e-4)
+    np.testing.assert_allclose(contact.p_W[:2], [0.51, -0.09], atol=2e-4)
+    np.testing.assert_allclose(contact.n_W, [0, 0, 1], atol=1e-9)
+
+
+def test_the_sphere_radius_matters_at_an_edge():
+    box = objects.load("box")
+    X_WO = RigidTransform([0, 0, 0])
+    # Moving down 4 mm beside the +x face (at x = 0.03): a point misses, a 5 mm sphere grazes.
+    start = [0.034, 0.0, 0.2]
+    assert geometric_touch(box, X_WO, start, [0, 0, -1], max_travel=0.3, radius=0.001) is None
+    c = geometric_touch(box, X_WO, start, [0, 0, -1], max_travel=0.3, radius=0.005)
+    assert c is not None and abs(c.p_W[2] - 0.06) < 1e-3
+
+
+def test_miss_and_bad_inputs():
+    sphere = objects.load("sphere")  # r = 4 cm
+    X_WO = RigidTransform()
+    assert geometric_touch(sphere, X_WO, [0.2, 0, 0], [0, 1, 0], max_travel=0.5) is None
+    assert geometric_touch(sphere, X_WO, [0.2, 0, 0], [-1, 0, 0], max_travel=0.1) is None
+    with pytest.raises(ValueError, match="start_W.*inside"):
+        geometric_touch(sphere, X_WO, [0.0, 0, 0], [1, 0, 0], max_travel=0.1)
+    with pytest.raises(ValueError, match="direction_W"):
+        geometric_touch(sphere, X_WO, [0.2, 0, 0], [0, 0, 0], max_travel=0.1)
+    with pytest.raises(ValueError, match="max_travel"):
+        geometric_touch(sphere, X_WO, [0.2, 0, 0], [-1, 0, 0], max_travel=-1)
+
+
+def test_bench_fusion_on_one_object(tmp_path):
+    path = tmp_path / "fusion.json"
+    out = subprocess.run(
+        [
+            sys.executable,
+            "apps/bench_fusion.py",
+            "--objects",
+            "057_racquetball",
+            "--json",
+            str(path),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert out.returncode == 0, out.stderr[-3000:]
+    row = json.loads(path.read_text())["rows"][0]
+    assert row["perception_status"] == "ok" and row["visual_points"] >= 80
+    assert set(row["rmse_mm"]) == {"0", "1", "3", "5"}
+    assert len(row["contacts"]) == 5
+    # Touches on the unseen back bring the ball's estimate closer to the truth.
+    assert row["rmse_mm"]["5"] < row["rmse_mm"]["0"]
