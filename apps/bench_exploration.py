@@ -29,6 +29,7 @@ METRICS = (  # key, Table 3.5 label, unit scale, unit
     ("distance", "Avg. distance covered", 100.0, "cm"),
     ("rotation_deg", "Avg. overall rotation", 1.0, "deg"),
     ("surface_rmse", "Avg. surface RMSE", 1000.0, "mm"),
+    ("surface_rmse_all", "Avg. surface RMSE, all mesh parts", 1000.0, "mm"),
     ("prediction_error", "Avg. prediction error", 1000.0, "mm"),
     ("num_contacts", "Avg. number of contacts", 1.0, ""),
 )
@@ -63,6 +64,11 @@ def summarize(results: list[dict], strategies) -> dict:
         overall[s]["explored_rate"] = _mean(
             table[o][s]["explored_rate"] for o in table if s in table[o]
         )
+    for s in strategies:  # medians over all runs: robust to a few runs with spurious sheets
+        runs = [r for r in results if r["strategy"] == s]
+        for m, *_ in METRICS:
+            v = np.array([r[m] for r in runs if r[m] is not None and np.isfinite(r[m])])
+            overall[s][f"median_{m}"] = float(np.median(v)) if len(v) else math.nan
     improvement = {}
     if "igef" in overall and "gpv" in overall:
         for m, *_ in METRICS:

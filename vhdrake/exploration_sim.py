@@ -182,7 +182,8 @@ class ExplorationResult:
     rotation_deg: float  # accumulated fingertip rotation, degrees
     num_contacts: int
     explored: float  # final explored fraction
-    surface_rmse: float  # final estimate vs ground truth, m (NaN if no mesh)
+    surface_rmse: float  # final estimate's largest connected part vs ground truth, m (NaN: none)
+    surface_rmse_all: float  # the same with every part of the estimate mesh, m
     prediction_error: float  # mean ‖predicted target − actual touch‖, m
     recoveries: int  # HANDLENOCONTACT calls
     surface_area: float  # ground-truth area, m²
@@ -384,11 +385,16 @@ class ExplorationSim:
         status = self.planner.status_output_port().Eval(self.planner.GetMyContextFromRoot(context))
         cp, cn = contacts_to_arrays(contacts)
         mesh, _ = self.final_estimate_mesh()
-        rmse = math.nan
+        rmse = rmse_all = math.nan
         if mesh is not None and len(mesh.faces):
             truth = self.object.mesh.copy()
             truth.apply_translation(self.X_WO.translation())
-            rmse = surface_error(mesh, truth, n_samples=2000).rmse
+            rmse_all = surface_error(mesh, truth, n_samples=2000).rmse
+            # The object is the largest connected part; small detached sheets are artefacts of
+            # the thin-plate GPIS far from the contacts (planner-side post-processing).
+            parts = mesh.split(only_watertight=False)
+            main = max(parts, key=lambda m: m.area) if len(parts) > 1 else mesh
+            rmse = surface_error(main, truth, n_samples=2000).rmse
         preds = status.predictions
         pred_err = float(np.mean([np.linalg.norm(t - c) for t, c in preds])) if preds else math.nan
         return ExplorationResult(
@@ -401,6 +407,7 @@ class ExplorationSim:
             num_contacts=len(contacts),
             explored=self.explored_fraction(cp) if len(cp) else 0.0,
             surface_rmse=float(rmse),
+            surface_rmse_all=float(rmse_all),
             prediction_error=pred_err,
             recoveries=int(status.recoveries),
             surface_area=float(self.object.mesh.area),
