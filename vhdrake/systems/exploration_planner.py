@@ -57,7 +57,9 @@ class PlannerStatus:
     ``target`` / ``target_normal`` the selected t_p / t_n on the estimate; ``candidates`` (K, 3)
     and ``ratings`` (K,) the last rated candidates; ``predictions`` one (t_p, c_p) pair per
     touch that ended a planned action (prediction error of Table 3.5); ``recoveries`` counts
-    HANDLENOCONTACT calls; ``v_n`` the unit direction of motion at the last touch.
+    HANDLENOCONTACT calls; ``failed_targets`` the targets a touch missed by more than Δm
+    (skipped within ``taboo_radius``); ``v_n`` the unit direction of motion at the last touch;
+    ``V_WF`` the commanded [ω, v].
     """
 
     mode: str = "init"
