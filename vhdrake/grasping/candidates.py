@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import trimesh
+from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
@@ -52,7 +53,8 @@ class GraspCandidate:
         X_WT: (4, 4) TCP pose (``right_tcp``) in the world W.
         X_OT: (4, 4) TCP pose in the object frame O (see :func:`plan_candidates`).
         approach_W: (3,) unit approach direction in W (the TCP z axis).
-        preshape: name of the pre-shape ("open": fingers and thumb open, tendons at 0 %).
+        preshape: name of the pre-shape (a key of ``PlannerParams.preshapes``).
+        preshape_tendon: (2,) its tendon closing fractions (fingers, thumb), 0 open … 1 closed.
         preshape_theta: (14,) pre-shape joint angles, rad (``HandModel.joint_names``).
         theta: (14,) joint angles after closing on the planning mesh, rad.
         planner: "surface" or "skeleton".
@@ -65,6 +67,7 @@ class GraspCandidate:
     X_OT: np.ndarray
     approach_W: np.ndarray
     preshape: str
+    preshape_tendon: np.ndarray
     preshape_theta: np.ndarray
     theta: np.ndarray
     planner: str
@@ -85,13 +88,22 @@ class PlannerParams:
     standoff: float = 0.15  # start of the approach, m beyond the aimed surface point
     max_travel: float = 0.35  # longest approach, m
     mu: float = DEFAULT_MU  # friction coefficient of the planner's ε
-    max_tries: int = 4  # sampling rounds to fill up candidates whose approach missed
+    # Friction-cone edges of the planner's ε: 4 (a pyramid) keeps the 6-D hull of ~14
+    # soft-finger contacts at a few ms; the labels use 8 edges and no hull.
+    n_edges: int = 4
+    max_tries: int = 6  # sampling rounds to fill up candidates whose approach missed
     top_only: bool = False  # keep only top grasps (§4.5.6): approach · (−z_W) ≥ cos(top_angle)
     top_angle: float = 60.0  # deg
     sdf_spacing: float | None = None  # grid step of the planning mesh's SDF, m (None: auto)
     skeleton_slice: float = 0.01  # slice thickness of the skeleton, m
     skeleton_tolerance: float = 0.006  # straightness tolerance of skeleton segments, m
     end_fraction: float = 0.2  # share of skeleton candidates at skeleton end points
+    # Pre-shapes, name -> tendon fractions (fingers, thumb), drawn uniformly per candidate:
+    # "open" (the thumb opened 45° out of the palm) and "thumb_in" (thumb tendon at 40 %:
+    # the thumb lies along the fingers in front of the palm, out of the approach's way).
+    preshapes: dict[str, tuple[float, float]] = field(
+        default_factory=lambda: {"open": (0.0, 0.0), "thumb_in": (0.0, 0.4)}
+    )
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -151,16 +163,18 @@ def _rng(rng) -> np.random.Generator:
     return rng
 
 
-def _close_and_rate(hand, sdf, X, params, planner) -> tuple[ClosingResult, np.ndarray, list]:
-    res = hand.close(sdf, X, advance=True, max_travel=params.max_travel)
+def _close_and_rate(hand, sdf, X, pre, params, planner) -> tuple[ClosingResult, np.ndarray, list]:
+    names = list(params.preshapes)
+    tendon = np.array([params.preshapes[k] for k in names], dtype=float)[pre]
+    res = hand.close(sdf, X, advance=True, max_travel=params.max_travel, preshape=tendon)
     ok = res.valid & (res.num_contacts > 0)
     idx = np.flatnonzero(ok)
     eps = np.zeros(len(X))
     fc = np.zeros(len(X), dtype=bool)
     if len(idx):
         sub = _subset(res, idx)
-        eps[idx] = closing_epsilon(sub, sdf, params.mu)
-        fc[idx] = closing_force_closure(sub, sdf, params.mu)
+        eps[idx] = closing_epsilon(sub, sdf, params.mu, params.n_edges)
+        fc[idx] = closing_force_closure(sub, sdf, params.mu, params.n_edges)
     out = []
     for i in idx:
         out.append(
@@ -171,6 +185,8 @@ def _close_and_rate(hand, sdf, X, params, planner) -> tuple[ClosingResult, np.nd
                 epsilon=float(eps[i]),
                 force_closure=bool(fc[i]),
                 num_contacts=int(res.num_contacts[i]),
+                preshape=names[pre[i]],
+                preshape_tendon=tendon[i],
             )
         )
     return res, ok, out
@@ -196,17 +212,23 @@ def _top_ok(R: np.ndarray, params: PlannerParams) -> np.ndarray:
     return -R[:, 2, 2] >= np.cos(np.radians(params.top_angle))
 
 
-def _fill(n: int, propose, hand, sdf, params, planner) -> list[dict]:
+def _fill(n: int, propose, hand, sdf, params, planner, rng) -> list[dict]:
+    """Proposes, closes and rates hands until ``n`` made contact (at most ``max_tries``
+    rounds, each one sized by the share of proposals that survived the previous round)."""
     out: list[dict] = []
+    ratio = 1.3
     for _ in range(params.max_tries):
         need = n - len(out)
         if need <= 0:
             break
-        X = propose(int(np.ceil(need * 1.3)) + 4)
+        m = int(min(np.ceil(need * ratio) + 4, 50 * n + 4))
+        X = propose(m)
         if len(X) == 0:
-            break
-        _, _, rated = _close_and_rate(hand, sdf, X, params, planner)
+            continue
+        pre = rng.integers(0, len(params.preshapes), len(X))
+        _, _, rated = _close_and_rate(hand, sdf, X, pre, params, planner)
         out += rated
+        ratio = 1.2 * m / max(len(rated), 1)
     return out[:n]
 
 
@@ -232,7 +254,7 @@ def plan_surface(
         keep = _top_ok(R, params)
         return aim_poses(hand, R[keep], p[keep], params.standoff)
 
-    return _fill(n, propose, hand, sdf, params, "surface")
+    return _fill(n, propose, hand, sdf, params, "surface", rng)
 
 
 # ------------------------------------------------------------------------------ skeleton
@@ -288,8 +310,6 @@ def curve_skeleton(
         if len(P) < 3:
             continue
         pairs = cKDTree(P).query_pairs(link, output_type="ndarray")
-        from scipy.sparse import coo_matrix
-
         A = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(P),) * 2)
         ncomp, lab = connected_components(A, directed=False)
         for j in range(ncomp):
@@ -381,7 +401,7 @@ def plan_skeleton(
         keep = _top_ok(R, params)
         return aim_poses(hand, R[keep], target[keep], params.standoff + reach)
 
-    return _fill(n, propose, hand, sdf, params, "skeleton")
+    return _fill(n, propose, hand, sdf, params, "skeleton", rng)
 
 
 def plan_candidates(
@@ -423,14 +443,16 @@ def plan_candidates(
     if "surface" in planners:
         rated += plan_surface(mesh, n - len(rated), hand, params, rng, sdf)
     X_OW = pose_inverse(X_WO)
-    zeros = np.zeros(hand.num_joints)
+    if not params.preshapes:
+        raise ValueError("preshapes: expected at least one pre-shape")
     return [
         GraspCandidate(
             X_WT=r["X_WT"],
             X_OT=X_OW @ r["X_WT"],
             approach_W=r["X_WT"][:3, 2].copy(),
-            preshape="open",
-            preshape_theta=zeros,
+            preshape=r["preshape"],
+            preshape_tendon=r["preshape_tendon"],
+            preshape_theta=hand.preshape_theta(r["preshape_tendon"])[0],
             theta=r["theta"],
             planner=r["planner"],
             epsilon=r["epsilon"],
@@ -439,6 +461,13 @@ def plan_candidates(
         )
         for r in rated
     ]
+
+
+def candidate_preshapes(candidates: list[GraspCandidate]) -> np.ndarray:
+    """Pre-shape tendon fractions (N, 2) of candidates (for ``force_closure_probabilities``)."""
+    if not candidates:
+        return np.zeros((0, 2))
+    return np.stack([c.preshape_tendon for c in candidates])
 
 
 def candidate_poses(candidates: list[GraspCandidate], frame: str = "W") -> np.ndarray:

@@ -32,7 +32,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import importlib.util
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -172,7 +171,10 @@ class HandModel:
         X_TG: (4, 4) grasp centre point (GCP, Simox's term) in the TCP frame: where planners
             aim the approach axis. The TCP of the model sits at the finger bases (x = 0.14 m in
             P), where the proximal segments stand when curled; the region enclosed by palm and
-            curled fingers is centred ``gcp_offset`` m (default 2.5 cm) back along TCP x.
+            curled fingers is centred ``gcp_offset[0]`` m (default 2.5 cm) back along TCP x.
+            The thumb stands in front of the palm face on the index side (palm z = 0.04 m), so
+            objects meet the palm on the middle–pinky side: ``gcp_offset[1]`` m (default 2 cm)
+            towards the pinky along −TCP y (TCP y = palm z).
     """
 
     def __init__(
@@ -182,7 +184,7 @@ class HandModel:
         palm_grid: tuple[int, int] = (4, 5),
         palm_tolerance: float = 0.003,
         max_palm_contacts: int = 4,
-        gcp_offset: float = 0.025,
+        gcp_offset: tuple[float, float] = (0.025, 0.02),
     ):
         if n_steps < 2 or samples_per_segment < 2:
             raise ValueError("n_steps and samples_per_segment: expected integers ≥ 2")
@@ -195,7 +197,7 @@ class HandModel:
         self.palm_half = 0.5 * np.array(box.size, dtype=float)
         tcp = next(f for f in frames if f[0] == "right_tcp")
         self.X_PT = _transform(g.rpy_to_R(tcp[3]), tcp[2])
-        self.X_TG = _transform(p=(-float(gcp_offset), 0.0, 0.0))
+        self.X_TG = _transform(p=(-float(gcp_offset[0]), -float(gcp_offset[1]), 0.0))
         self.samples_per_segment = int(samples_per_segment)
         self.palm_tolerance = float(palm_tolerance)
         self.max_palm_contacts = int(max_palm_contacts)
@@ -287,15 +289,40 @@ class HandModel:
         for i, d in enumerate(self.digits):
             th = theta[..., self._offsets[i] : self._offsets[i + 1]]
             p = self.digit_points(d, th)
-            pts.append(p.reshape(p.shape[:-4] + (-1, 3)))
+            pts.append(p.reshape(p.shape[:-3] + (-1, 3)))
             rad.append(np.full(d.n_joints * self.samples_per_segment, d.radius))
         return np.concatenate(pts, axis=-2), np.concatenate(rad)
 
-    def _open_points(self) -> tuple[np.ndarray, np.ndarray]:
-        pts, rad = self.hand_points(np.zeros(self.num_joints))
-        p = np.vstack([self.palm_points, pts])
+    def _open_points(self, theta=None) -> tuple[np.ndarray, np.ndarray]:
+        """Palm samples and segment samples at joint angles ``theta`` ((14,) or (B, 14);
+        default open), in P, with radii."""
+        theta = np.zeros(self.num_joints) if theta is None else np.asarray(theta, dtype=float)
+        pts, rad = self.hand_points(theta)
+        palm = np.broadcast_to(self.palm_points, pts.shape[:-2] + self.palm_points.shape)
+        p = np.concatenate([palm, pts], axis=-2)
         r = np.concatenate([np.zeros(len(self.palm_points)), rad])
         return p, r
+
+    def preshape_steps(self, preshape, batch: int) -> np.ndarray:
+        """Table steps (B, 5) of pre-shapes given as tendon closing fractions (B, 2) or (2,):
+        (fingers, thumb) in [0, 1] (the "tendon %" of Fig 4.20 / 100); None = open."""
+        K = len(self.digits[0].table)
+        if preshape is None:
+            return np.zeros((batch, len(self.digits)), dtype=int)
+        f = np.asarray(preshape, dtype=float)
+        f = np.broadcast_to(f, (batch, 2)) if f.shape in ((2,), (1, 2)) else f
+        if f.shape != (batch, 2) or not np.all(np.isfinite(f)) or f.min() < 0 or f.max() > 1:
+            raise ValueError(
+                f"preshape: expected tendon fractions (fingers, thumb) in [0, 1], shape (2,) or "
+                f"({batch}, 2), got {np.asarray(preshape).shape}"
+            )
+        k = np.rint(f * (K - 1)).astype(int)
+        return np.concatenate([np.repeat(k[:, :1], len(self.digits) - 1, axis=1), k[:, 1:]], 1)
+
+    def preshape_theta(self, preshape, batch: int = 1) -> np.ndarray:
+        """Joint angles (B, 14) of pre-shapes (see :meth:`preshape_steps`), rad."""
+        k = self.preshape_steps(preshape, batch)
+        return np.concatenate([d.table[k[:, i]] for i, d in enumerate(self.digits)], axis=1)
 
     # ---------------------------------------------------------------------------- settle
     def settle(
@@ -307,20 +334,26 @@ class HandModel:
         tolerance: float = 1e-3,
         min_step: float = 1e-3,
         max_iterations: int = 60,
+        preshape=None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Moves open hands along their approach axis (TCP z) against the surface.
 
         Backs out until no palm sample and no open-finger capsule penetrates; with ``advance``
         then moves forward until the first touch (clearance below ``tolerance``), at most
         ``max_travel`` m, by sphere tracing with steps of at least ``min_step`` m (a step that
-        ends inside backs off to the surface). Returns (X_OT settled (B, 4, 4), travel (B,) m, ok (B,) bool; ok is
-        False where the hand still penetrates, or, with ``advance``, touched nothing).
+        ends inside backs off to the surface). Returns (X_OT settled (B, 4, 4), travel (B,) m,
+        ok (B,) bool; ok is False where the hand still penetrates, or, with ``advance``,
+        touched nothing). ``preshape``: the hands' pre-shapes (see :meth:`preshape_steps`).
         """
         X_OT = _check_poses("X_OT", X_OT)
-        p_P, r = self._open_points()
         X_OP = X_OT @ pose_inverse(self.X_PT)
         R, o = X_OP[:, :3, :3], X_OP[:, :3, 3]
-        base = p_P @ np.swapaxes(R, 1, 2) + o[:, None, :]  # (B, k, 3)
+        if preshape is None:
+            p_P, r = self._open_points()
+            base = p_P @ np.swapaxes(R, 1, 2) + o[:, None, :]  # (B, k, 3)
+        else:
+            p_P, r = self._open_points(self.preshape_theta(preshape, len(X_OT)))
+            base = p_P @ np.swapaxes(R, 1, 2) + o[:, None, :]
         a = X_OT[:, :3, 2]  # approach direction in O
         t = np.zeros(len(X_OT))
 
@@ -357,11 +390,17 @@ class HandModel:
         return X_out, t, ok
 
     # ---------------------------------------------------------------------------- closing
-    def close(self, sdf: MeshSdf, X_OT, advance: bool = False, **settle_kwargs) -> ClosingResult:
-        """Settles the open hands at TCP poses X_OT (B, 4, 4) in the mesh frame and closes
-        fingers and thumb on the surface (see the module docstring)."""
-        X_OT, travel, valid = self.settle(sdf, X_OT, advance=advance, **settle_kwargs)
+    def close(
+        self, sdf: MeshSdf, X_OT, advance: bool = False, preshape=None, **settle_kwargs
+    ) -> ClosingResult:
+        """Settles the pre-shaped hands at TCP poses X_OT (B, 4, 4) in the mesh frame and
+        closes fingers and thumb on the surface (see the module docstring). ``preshape``:
+        tendon fractions (fingers, thumb), (2,) or (B, 2), None = open."""
+        X_OT, travel, valid = self.settle(
+            sdf, X_OT, advance=advance, preshape=preshape, **settle_kwargs
+        )
         B = len(X_OT)
+        steps = self.preshape_steps(preshape, B)
         X_OP = X_OT @ pose_inverse(self.X_PT)
         R, o = X_OP[:, :3, :3], X_OP[:, :3, 3]
         theta = np.zeros((B, self.num_joints))
@@ -370,7 +409,7 @@ class HandModel:
         cpts = np.zeros((B, C, 3))
         touch = np.zeros((B, C), dtype=bool)
         for i, d in enumerate(self.digits):
-            th, hit = self._close_digit(sdf, d, R, o)
+            th, hit = self._close_digit(sdf, d, R, o, steps[:, i])
             sl = slice(self._offsets[i], self._offsets[i + 1])
             theta[:, sl] = th
             touch[:, sl] = hit[0]
@@ -400,14 +439,16 @@ class HandModel:
             valid=valid,
         )
 
-    def _close_digit(self, sdf: MeshSdf, d: Digit, R: np.ndarray, o: np.ndarray):
-        """Closes one digit for all B hands. Returns theta (B, n) and (touch (B, n) bool,
-        deepest axis point per touching segment (B, n, 3) in O)."""
+    def _close_digit(self, sdf: MeshSdf, d: Digit, R: np.ndarray, o: np.ndarray, k_pre):
+        """Closes one digit for all B hands from table steps ``k_pre`` (B,). Returns theta
+        (B, n) and (touch (B, n) bool, deepest axis point per touching segment (B, n, 3) in O).
+        Invariant: the free joints of hand b stand at table step ``start[b] − 1``."""
         B, n, K = len(R), d.n_joints, len(d.table)
-        theta = np.zeros((B, n))
+        k_pre = np.asarray(k_pre, dtype=int)
+        theta = d.table[k_pre].copy()
         blocked = np.full(B, -1)  # joints 0..blocked[b] are frozen
-        start = np.zeros(B, dtype=int)  # first table step still to try
-        active = np.ones(B, dtype=bool)
+        start = k_pre + 1  # first table step still to try
+        active = start < K
         touch = np.zeros((B, n), dtype=bool)
         deepest = np.zeros((B, n, 3))
         for _ in range(n + 1):
@@ -447,8 +488,8 @@ class HandModel:
             # All joints stand where they were before touching (step k − 1); those up to j
             # stay there, the distal ones continue from there.
             prev = th[a, np.maximum(k - 1, 0)]
-            first = k == 0
-            prev[first] = theta[b[first]] if k0 > 0 else th[a[first], 0]
+            first = k == 0  # touching at the first step tried: stay where they stand
+            prev[first] = theta[b[first]]
             theta[b] = prev
             touch[b] |= segs
             arg = np.argmax(pen[a, k], axis=-1)  # (H, n) deepest sample per segment
@@ -471,6 +512,3 @@ def _farthest_subset(points: np.ndarray, k: int, score: np.ndarray) -> np.ndarra
         chosen.append(i)
         dist = np.minimum(dist, np.linalg.norm(points - points[i], axis=1))
     return np.array(chosen)
-
-
-JOINT_LIMIT = math.pi / 2  # rad (DESIGN §5: 0–90°)

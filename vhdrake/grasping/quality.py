@@ -289,12 +289,17 @@ def force_closure_probabilities(
     n_edges: int = DEFAULT_EDGES,
     chunk: int = 512,
     approach_travel: float = 0.02,
+    preshape=None,
 ) -> np.ndarray:
     """P(FC) of N grasps X_OG (N, 4, 4) (TCP in the mesh frame O): one vectorised closing of
     all N·n_samples perturbed hands (in chunks of ``chunk`` hands). Returns (N,) in [0, 1].
 
     ``mesh``: the ground truth as ``trimesh.Trimesh``, ``ObjectModel`` or a prebuilt
-    :class:`MeshSdf` (build it once per object and reuse it: that is the expensive part)."""
+    :class:`MeshSdf` (build it once per object and reuse it: that is the expensive part).
+    Each perturbed hand starts at its perturbed pose, moves in along its approach axis until
+    it touches (at most ``approach_travel`` m; backs out if it starts in collision), as the
+    execution does (§4.2.6), then closes. ``preshape``: tendon fractions (fingers, thumb) of
+    the grasps, (2,) or (N, 2), None = open."""
     X = np.asarray(X_OG, dtype=float)
     X = X[None] if X.shape == (4, 4) else X
     if X.ndim != 3 or X.shape[1:] != (4, 4) or not np.all(np.isfinite(X)):
@@ -309,10 +314,18 @@ def force_closure_probabilities(
         rng = np.random.default_rng(int(rng))
     sdf = _as_sdf(mesh)
     P = perturb_poses(X, int(n_samples), sigma_pos, sigma_rot, rng).reshape(-1, 4, 4)
+    pre = None
+    if preshape is not None:
+        pre = np.broadcast_to(np.asarray(preshape, dtype=float), (len(X), 2))
+        pre = np.repeat(pre, n_samples, axis=0)
     fc = np.zeros(len(P), dtype=bool)
     for s in range(0, len(P), chunk):
         res = hand.close(
-            sdf, P[s : s + chunk], advance=approach_travel > 0, max_travel=approach_travel
+            sdf,
+            P[s : s + chunk],
+            advance=approach_travel > 0,
+            max_travel=approach_travel,
+            preshape=None if pre is None else pre[s : s + chunk],
         )
         fc[s : s + chunk] = closing_force_closure(res, sdf, mu, n_edges)
     return fc.reshape(len(X), n_samples).mean(axis=1)
@@ -327,11 +340,15 @@ def force_closure_probability(
     sigma_rot: float = DEFAULT_SIGMA_ROT,
     rng=None,
     mu: float = DEFAULT_MU,
+    preshape=None,
 ) -> float:
-    """P(FC) of one grasp (TCP pose X_OG (4, 4) in the frame of ``mesh``), Weisz & Allen."""
+    """P(FC) of one grasp (TCP pose X_OG (4, 4) in the frame of ``mesh``), Weisz & Allen;
+    see :func:`force_closure_probabilities`."""
     X = np.asarray(X_OG, dtype=float)
     if X.shape != (4, 4):
         raise ValueError(f"X_OG: expected one (4, 4) TCP pose, got shape {X.shape}")
     return float(
-        force_closure_probabilities(hand, mesh, X, n_samples, sigma_pos, sigma_rot, rng, mu)[0]
+        force_closure_probabilities(
+            hand, mesh, X, n_samples, sigma_pos, sigma_rot, rng, mu, preshape=preshape
+        )[0]
     )
