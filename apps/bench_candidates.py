@@ -1,0 +1,184 @@
+"""Benchmark: the conventional grasping baseline of Fig 4.6 (§4.4.1) on the 12 test objects.
+
+Each test object (DESIGN §6) rests on the table in 5 random orientations; from ~100 visual
+points and 1 touch (geometric stand-ins, ``vhdrake.grasping.scene``) a GPIS is fitted and 800
+grasp candidates are planned on its mesh (surface- and skeleton-based planners). For every
+candidate we record the planner's ε on the estimate and the true P(FC) on the ground-truth mesh
+(16 pose perturbations, Weisz & Allen). Reported per object:
+
+* success rate of the baseline: precision of "ε > threshold" (default 0: force closure on the
+  estimate) against "P(FC) > 0.8" (§4.4.1) — the thesis's baseline fails on about 35 %;
+* top-1 success: the share of scenes whose highest-ε candidate has P(FC) > 0.8;
+* the fraction of candidates that are truly good (P(FC) > 0.8);
+* label throughput: P(FC) labels (n_samples = 16) per second per core.
+
+Runs on Ray actors via ``vhdrake.runner`` (``--workers``; 0 = in-process); per-scene records go
+to ``<json>.jsonl`` as they finish (``--resume`` continues an interrupted run).
+``--quick``: 1 orientation and 200 candidates per object.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from vhdrake import objects
+from vhdrake.runner import run_tasks
+
+THRESHOLD_PFC = 0.8  # §4.4.1
+THESIS_BASELINE_FAILURE = 0.35  # §4.4.2: "the baseline fails in 35 % of the cases"
+
+
+def summarise(records: list[dict], eps_threshold: float) -> dict:
+    per_object: dict[str, dict] = {}
+    by_obj: dict[str, list[dict]] = {}
+    for r in records:
+        if "result" in r:
+            by_obj.setdefault(r["result"]["object"], []).append(r["result"])
+    all_sel = all_good = all_n = 0
+    all_tp = 0
+    top_hits = top_n = 0
+    labels = label_time = 0.0
+    for name, scenes in sorted(by_obj.items()):
+        eps = np.concatenate([np.asarray(s["epsilon"], float) for s in scenes])
+        pfc = np.concatenate([np.asarray(s["pfc"], float) for s in scenes])
+        planner = np.concatenate([np.asarray(s["planner"]) for s in scenes])
+        good = pfc > THRESHOLD_PFC
+        sel = eps > eps_threshold
+        tops = [
+            float(np.asarray(s["pfc"])[int(np.argmax(s["epsilon"]))]) > THRESHOLD_PFC
+            for s in scenes
+            if s["num_candidates"] and max(s["epsilon"]) > eps_threshold
+        ]
+        n_labels = sum(s["num_candidates"] for s in scenes)
+        t_labels = sum(s["time_labels_s"] for s in scenes)
+        per_object[name] = dict(
+            scenes=len(scenes),
+            candidates=int(len(pfc)),
+            selected=int(sel.sum()),
+            success_rate=float(np.mean(good[sel])) if sel.any() else None,
+            top1_success=float(np.mean(tops)) if tops else None,
+            fraction_truly_good=float(np.mean(good)) if len(good) else None,
+            fraction_truly_good_surface=_frac(good[planner == "surface"]),
+            fraction_truly_good_skeleton=_frac(good[planner == "skeleton"]),
+            mean_pfc=float(np.mean(pfc)) if len(pfc) else None,
+            labels_per_s_per_core=n_labels / t_labels if t_labels > 0 else None,
+            plan_s_per_scene=float(np.mean([s["time_plan_s"] for s in scenes])),
+        )
+        all_sel += int(sel.sum())
+        all_tp += int((good & sel).sum())
+        all_good += int(good.sum())
+        all_n += len(good)
+        top_hits += sum(tops)
+        top_n += len(tops)
+        labels += n_labels
+        label_time += t_labels
+    overall = dict(
+        success_rate=all_tp / all_sel if all_sel else None,
+        top1_success=top_hits / top_n if top_n else None,
+        fraction_truly_good=all_good / all_n if all_n else None,
+        labels_per_s_per_core=labels / label_time if label_time else None,
+        candidates=all_n,
+        selected=all_sel,
+        scenes=sum(len(v) for v in by_obj.values()),
+    )
+    return dict(per_object=per_object, overall=overall)
+
+
+def _frac(x: np.ndarray):
+    return float(np.mean(x)) if len(x) else None
+
+
+def _fmt(v, pct=True):
+    if v is None:
+        return "—"
+    return f"{100 * v:.0f} %" if pct else f"{v:.0f}"
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--json", type=Path, required=True, help="where to write the summary")
+    parser.add_argument("--quick", action="store_true", help="1 orientation, 200 candidates")
+    parser.add_argument("--objects", nargs="*", default=None, help="subset of the test set")
+    parser.add_argument("--orientations", type=int, default=None, help="default 5 (quick: 1)")
+    parser.add_argument("--num_candidates", type=int, default=None, help="default 800 (200)")
+    parser.add_argument("--n_samples", type=int, default=16, help="perturbations per label")
+    parser.add_argument("--eps_threshold", type=float, default=0.0, help="baseline ε threshold")
+    parser.add_argument("--workers", type=int, default=2, help="Ray actors (0: in-process)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--resume", action="store_true", help="continue <json>.jsonl")
+    args = parser.parse_args(argv)
+
+    names = list(args.objects or objects.TEST_SET_YCB)
+    unknown = [n for n in names if n not in objects.TEST_SET_YCB]
+    if unknown:
+        parser.error(f"--objects: not in the test set: {unknown}; known: {objects.TEST_SET_YCB}")
+    n_orient = args.orientations or (1 if args.quick else 5)
+    n_cand = args.num_candidates or (200 if args.quick else 800)
+    tasks = [
+        dict(
+            object=n, orientation=k, seed=args.seed, num_candidates=n_cand, n_samples=args.n_samples
+        )
+        for n in names
+        for k in range(n_orient)
+    ]
+    jsonl = args.json.with_suffix(".jsonl")
+    t = time.perf_counter()
+    records = run_tasks(
+        tasks,
+        "vhdrake.grasping.bench:CandidateBenchWorker",
+        jsonl,
+        num_workers=args.workers,
+        resume=args.resume,
+        desc="scenes",
+    )
+    wall = time.perf_counter() - t
+    records = [r for r in records if r["task"] in tasks]
+    errors = [dict(task=r["task"], error=r["error"]) for r in records if "error" in r]
+    summary = summarise(records, args.eps_threshold)
+    out = dict(
+        config=dict(
+            objects=names,
+            orientations=n_orient,
+            num_candidates=n_cand,
+            n_samples=args.n_samples,
+            eps_threshold=args.eps_threshold,
+            pfc_threshold=THRESHOLD_PFC,
+            workers=args.workers,
+            seed=args.seed,
+            quick=args.quick,
+            wall_s=wall,
+            inputs="~100 visual points (visible side of the ground-truth mesh, 1 mm noise) + 1 "
+            "touch on the back (geometric stand-ins, vhdrake.grasping.scene)",
+        ),
+        thesis_baseline_success_rate=1 - THESIS_BASELINE_FAILURE,
+        errors=errors,
+        **summary,
+    )
+    args.json.parent.mkdir(parents=True, exist_ok=True)
+    args.json.write_text(json.dumps(out, indent=1))
+    print("| object | scenes | success (ε>thr, P(FC)>0.8) | top-1 | truly good | labels/s/core |")
+    print("|---|---|---|---|---|---|")
+    for name, r in summary["per_object"].items():
+        print(
+            f"| {name} | {r['scenes']} | {_fmt(r['success_rate'])} ({r['selected']} sel.) | "
+            f"{_fmt(r['top1_success'])} | {_fmt(r['fraction_truly_good'])} | "
+            f"{_fmt(r['labels_per_s_per_core'], pct=False)} |"
+        )
+    o = summary["overall"]
+    print(
+        f"| **all** | {o['scenes']} | {_fmt(o['success_rate'])} ({o['selected']} sel.) | "
+        f"{_fmt(o['top1_success'])} | {_fmt(o['fraction_truly_good'])} | "
+        f"{_fmt(o['labels_per_s_per_core'], pct=False)} |"
+    )
+    if errors:
+        print(f"{len(errors)} scenes failed; see {args.json}")
+    print(f"wrote {args.json} ({wall:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,108 @@
+"""The conventional baseline of Fig 4.6 as a runner worker: one scene → ε and P(FC) per candidate.
+
+For a task ``{"object", "orientation", "seed", "num_candidates", "n_samples", ...}`` the worker
+places the ground-truth object on the table at a random yaw, takes ~100 visual points and one
+touch from the geometric stand-ins of :mod:`vhdrake.grasping.scene`, fuses them into one GPIS
+(§4.2.3), plans candidates on the estimate's mesh (both planners, §4.2.4), and labels every
+candidate with P(FC) on the ground-truth mesh (Weisz & Allen, §4.3.2). It returns the planner's
+ε, P(FC), planner and pre-shape per candidate, and the time spent on each stage; the label
+throughput is labels per second of one process (= one core; the worker pins BLAS to 1 thread).
+
+Used by ``apps/bench_candidates.py`` through :func:`vhdrake.runner.run_tasks`.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from vhdrake.grasping.candidates import (
+    PlannerParams,
+    candidate_poses,
+    candidate_preshapes,
+    plan_candidates,
+)
+from vhdrake.grasping.hand import HandModel
+from vhdrake.grasping.quality import force_closure_probabilities
+from vhdrake.grasping.scene import make_scene
+from vhdrake.grasping.sdf import MeshSdf
+from vhdrake.surface_estimate import GpisParams, estimate_surface
+
+
+def _single_thread_blas() -> None:
+    try:
+        from threadpoolctl import threadpool_limits
+
+        threadpool_limits(1)
+    except Exception:  # noqa: BLE001 (optional; throughput numbers then include BLAS threads)
+        pass
+
+
+class CandidateBenchWorker:
+    """Builds the hand once and caches one ground-truth SDF per object."""
+
+    def __init__(self):
+        _single_thread_blas()
+        self.hand = HandModel()
+        self._sdf: dict[str, tuple[MeshSdf, float]] = {}
+
+    def ground_truth_sdf(self, obj) -> tuple[MeshSdf, float]:
+        if obj.name not in self._sdf:
+            t = time.perf_counter()
+            sdf = MeshSdf.from_mesh(obj.mesh)
+            self._sdf[obj.name] = (sdf, time.perf_counter() - t)
+        return self._sdf[obj.name]
+
+    def run(self, task: dict) -> dict:
+        seed = int(task.get("seed", 0))
+        rng = np.random.default_rng([seed, int(task.get("orientation", 0))])
+        yaw = float(rng.uniform(0, 2 * np.pi))
+        t0 = time.perf_counter()
+        scene = make_scene(
+            task["object"],
+            yaw,
+            rng,
+            n_visual=int(task.get("n_visual", 100)),
+            n_touches=int(task.get("n_touches", 1)),
+        )
+        t1 = time.perf_counter()
+        est = estimate_surface(
+            scene.visual_points,
+            scene.visual_normals,
+            scene.contact_points,
+            scene.contact_normals,
+            GpisParams(),
+        )
+        t2 = time.perf_counter()
+        if est.mesh is None:
+            raise RuntimeError(f"{task['object']}: no GPIS mesh ({est.status})")
+        params = PlannerParams(num_candidates=int(task.get("num_candidates", 800)))
+        cands = plan_candidates(est.mesh, params, self.hand, rng, X_WO=scene.X_WO)
+        t3 = time.perf_counter()
+        sdf, sdf_s = self.ground_truth_sdf(scene.object_model)
+        t4 = time.perf_counter()
+        pfc = force_closure_probabilities(
+            self.hand,
+            sdf,
+            candidate_poses(cands, "O"),
+            int(task.get("n_samples", 16)),
+            rng=rng,
+            preshape=candidate_preshapes(cands),
+        )
+        t5 = time.perf_counter()
+        return dict(
+            object=task["object"],
+            yaw=yaw,
+            num_candidates=len(cands),
+            epsilon=[round(c.epsilon, 6) for c in cands],
+            pfc=[float(p) for p in pfc],
+            planner=[c.planner for c in cands],
+            preshape=[c.preshape for c in cands],
+            time_scene_s=t1 - t0,
+            time_gpis_s=t2 - t1,
+            time_plan_s=t3 - t2,
+            time_gt_sdf_s=sdf_s,
+            time_labels_s=t5 - t4,
+            labels_per_s=len(cands) / max(t5 - t4, 1e-9),
+        )
