@@ -1,0 +1,142 @@
+"""Grasp candidates on the visuo-haptic estimate, coloured by their true P(FC) (thesis Fig 4.8).
+
+A test object rests on the table. Its "camera cloud" (~100 points on the side visible from the
+head, orange) and one touch on the back (blue) are geometric stand-ins sampled from the
+ground-truth mesh (``vhdrake.grasping.scene``; the station's camera and exploration replace
+them there). A Diagram with the pipeline's ``GpisEstimator`` and ``GraspPlanner`` fuses them
+and plans candidates on the GPIS mesh (grey); each candidate is then labelled with P(FC) on the
+ground truth (yellow, translucent) and drawn as an arrow along its approach: green where
+P(FC) > 0.8, red otherwise. The kinematic hand is shown at the best candidate, closed on the
+ground truth. ``--loop_once`` runs once headless and exits.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import StartMeshcat
+from pydrake.perception import PointCloud
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantValueSource
+
+from vhdrake.contact import Contact
+from vhdrake.grasping.candidates import PlannerParams, candidate_poses, candidate_preshapes
+from vhdrake.grasping.draw import draw_candidate_arrows, draw_cloud, draw_hand
+from vhdrake.grasping.hand import HandModel
+from vhdrake.grasping.quality import force_closure_probabilities
+from vhdrake.grasping.scene import make_scene
+from vhdrake.grasping.sdf import MeshSdf
+from vhdrake.perception import make_point_cloud
+from vhdrake.surface_estimate import GpisParams
+from vhdrake.systems.gpis_estimator import AddGpisEstimator
+from vhdrake.systems.grasp_planner import AddGraspPlanner
+from vhdrake.visualization import OBJECT_YELLOW, draw_contacts, draw_estimate, draw_mesh
+
+
+def build(cloud: PointCloud, contacts: list[Contact], params: PlannerParams, hand, seed: int):
+    builder = DiagramBuilder()
+    cloud_src = builder.AddSystem(ConstantValueSource(AbstractValue.Make(cloud)))
+    cloud_src.set_name("camera_cloud")
+    touch_src = builder.AddSystem(ConstantValueSource(AbstractValue.Make(contacts)))
+    touch_src.set_name("touches")
+    estimator = AddGpisEstimator(builder, GpisParams())
+    planner = AddGraspPlanner(builder, params, hand, seed=seed)
+    builder.Connect(cloud_src.get_output_port(), estimator.visual_cloud_input_port())
+    builder.Connect(touch_src.get_output_port(), estimator.contacts_input_port())
+    builder.Connect(estimator.estimate_output_port(), planner.estimate_input_port())
+    builder.ExportOutput(estimator.estimate_output_port(), "gpis_estimator.estimate")
+    builder.ExportOutput(planner.candidates_output_port(), "grasp_planner.candidates")
+    builder.ExportOutput(planner.status_output_port(), "grasp_planner.status")
+    return builder.Build()
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--object", default="005_tomato_soup_can", help="object library name")
+    parser.add_argument("--yaw", type=float, default=30.0, help="object yaw on the table, deg")
+    parser.add_argument("--num_candidates", type=int, default=300, help="candidates to plan")
+    parser.add_argument("--n_samples", type=int, default=16, help="perturbations per P(FC)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--loop_once", action="store_true", help="run once headless and exit")
+    args = parser.parse_args(argv)
+    if args.num_candidates < 1:
+        parser.error("--num_candidates: expected at least 1")
+    try:
+        scene = make_scene(args.object, np.radians(args.yaw), rng=args.seed)
+    except (ValueError, FileNotFoundError) as err:
+        parser.error(f"--object: {err}")
+
+    hand = HandModel()
+    cloud = make_point_cloud(scene.visual_points, scene.visual_normals)
+    contacts = [
+        Contact(p_W=p, n_W=n, time=0.0, source="sampled")
+        for p, n in zip(scene.contact_points, scene.contact_normals, strict=True)
+    ]
+    diagram = build(
+        cloud, contacts, PlannerParams(num_candidates=args.num_candidates), hand, args.seed
+    )
+    sim = Simulator(diagram)
+    t = time.perf_counter()
+    # The estimator fits in its initialisation event; the planner, which saw no estimate then,
+    # plans in its periodic update at t = 0.
+    sim.AdvanceTo(1e-3)
+    ctx = sim.get_context()
+    estimate = diagram.GetOutputPort("gpis_estimator.estimate").Eval(ctx)
+    cands = diagram.GetOutputPort("grasp_planner.candidates").Eval(ctx)
+    status = diagram.GetOutputPort("grasp_planner.status").Eval(ctx)
+    t_plan = time.perf_counter() - t
+    print(
+        f"{args.object}: GPIS {estimate.status}, planner {status}: {len(cands)} candidates "
+        f"({t_plan:.1f} s)"
+    )
+    if not cands:
+        return
+
+    gt = MeshSdf.from_mesh(scene.object_model.mesh)
+    t = time.perf_counter()
+    X_OT = candidate_poses(cands, "O")
+    pre = candidate_preshapes(cands)
+    pfc = force_closure_probabilities(hand, gt, X_OT, args.n_samples, rng=args.seed, preshape=pre)
+    t_lab = time.perf_counter() - t
+    eps = np.array([c.epsilon for c in cands])
+    sel = eps > 0
+    print(
+        f"labels: {len(cands) / t_lab:.0f} P(FC)/s; truly good {np.mean(pfc > 0.8):.0%}; "
+        f"baseline (ε > 0) success {np.mean(pfc[sel] > 0.8) if sel.any() else float('nan'):.0%}"
+        f" of {sel.sum()}; baseline pick (max ε) P(FC) = {pfc[np.argmax(eps)]:.2f}"
+    )
+
+    meshcat = StartMeshcat()
+    X_WO = scene.X_WO
+    draw_mesh(meshcat, "/vhdrake/grasps/ground_truth", scene.mesh_W, OBJECT_YELLOW)
+    draw_estimate(meshcat, "/vhdrake/grasps/gpis", estimate, color_by_variance=False)
+    draw_cloud(meshcat, "/vhdrake/grasps/camera_cloud", scene.visual_points)
+    draw_contacts(meshcat, "/vhdrake/grasps/touches", scene.contact_points, scene.contact_normals)
+    X_WT = candidate_poses(cands, "W")
+    aim = X_WT[:, :3, 3] + np.einsum("nij,j->ni", X_WT[:, :3, :3], hand.X_TG[:3, 3])
+    draw_candidate_arrows(meshcat, "/vhdrake/grasps/candidates", X_WT, pfc, aim=aim)
+    best = int(np.lexsort((eps, pfc))[-1])
+    closed = hand.close(gt, X_OT[best], advance=True, max_travel=0.02, preshape=pre[best])
+    draw_hand(meshcat, "/vhdrake/grasps/hand", hand, X_WO @ closed.X_OT[0], closed.theta[0])
+    c = scene.mesh_W.centroid
+    meshcat.SetCameraPose(c + np.array([-0.35, -0.3, 0.3]), c)
+    print(
+        f"best candidate #{best}: {cands[best].planner}, {cands[best].preshape}, "
+        f"P(FC) = {pfc[best]:.2f}, ε = {eps[best]:.3f}; Meshcat at {meshcat.web_url()}"
+    )
+    if args.loop_once:
+        return
+    print("Ctrl-C to quit")
+    try:
+        while True:
+            time.sleep(1.0)
+    except KeyboardInterrupt:
+        pass
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,97 @@
+"""Meshcat drawing of grasp candidates and the kinematic hand (Fig 4.8 colours).
+
+Library code never starts Meshcat: callers pass one. Paths are namespaced by the caller
+(e.g. ``/vhdrake/grasps/candidates``). Poses in W, metres.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.geometry import Box, Capsule, Meshcat, Rgba
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.perception import BaseField, Fields, PointCloud
+
+from vhdrake.grasping.hand import HandModel
+
+GOOD_GREEN = Rgba(0.1, 0.75, 0.2, 1.0)
+BAD_RED = Rgba(0.9, 0.1, 0.1, 1.0)
+HAND_GREY = Rgba(0.35, 0.35, 0.4, 0.9)
+CLOUD_ORANGE = (255, 140, 0)
+
+
+def draw_candidate_arrows(
+    meshcat: Meshcat,
+    path: str,
+    X_WT: np.ndarray,
+    pfc: np.ndarray,
+    threshold: float = 0.8,
+    length: float = 0.04,
+    aim: np.ndarray | None = None,
+) -> None:
+    """Candidates as arrows ending at their aimed points, green where P(FC) > ``threshold``,
+    red otherwise (Fig 4.8). ``X_WT`` (N, 4, 4) TCP poses; ``aim`` (N, 3) arrow tips
+    (default: the TCP positions)."""
+    X = np.asarray(X_WT, dtype=float).reshape(-1, 4, 4)
+    p = np.asarray(pfc, dtype=float).reshape(-1)
+    if len(p) != len(X):
+        raise ValueError(f"pfc: expected {len(X)} values (one per candidate), got {len(p)}")
+    meshcat.Delete(path)
+    tip = X[:, :3, 3] if aim is None else np.asarray(aim, dtype=float).reshape(-1, 3)
+    a = X[:, :3, 2]
+    tail = tip - length * a
+    # Arrow heads: two short strokes back from the tip, in the TCP x–z plane.
+    head = 0.25 * length
+    x = X[:, :3, 0]
+    for name, mask, rgba in (("good", p > threshold, GOOD_GREEN), ("bad", p <= threshold, BAD_RED)):
+        if not np.any(mask):
+            continue
+        starts = np.vstack([tail[mask], tip[mask], tip[mask]])
+        ends = np.vstack(
+            [
+                tip[mask],
+                tip[mask] - head * (a[mask] + 0.5 * x[mask]),
+                tip[mask] - head * (a[mask] - 0.5 * x[mask]),
+            ]
+        )
+        meshcat.SetLineSegments(f"{path}/{name}", starts.T, ends.T, 2.0, rgba)
+
+
+def draw_hand(
+    meshcat: Meshcat,
+    path: str,
+    hand: HandModel,
+    X_WT: np.ndarray,
+    theta: np.ndarray,
+    rgba: Rgba = HAND_GREY,
+) -> None:
+    """The kinematic hand (palm box and segment capsules) with its TCP at ``X_WT`` (4, 4) and
+    joint angles ``theta`` (14,) rad."""
+    X_WP = np.asarray(X_WT, dtype=float) @ np.linalg.inv(hand.X_PT)
+    T_WP = RigidTransform(X_WP)
+    meshcat.SetObject(f"{path}/palm", Box(*(2 * hand.palm_half)), rgba)
+    meshcat.SetTransform(f"{path}/palm", T_WP @ RigidTransform(hand.palm_center))
+    theta = np.asarray(theta, dtype=float).reshape(-1)
+    k = 0
+    to_x = RotationMatrix.MakeYRotation(np.pi / 2)  # capsule axis z → link x
+    for d in hand.digits:
+        F = hand.digit_frames(d, theta[k : k + d.n_joints])
+        for j, L in enumerate(d.lengths):
+            name = f"{path}/{d.name}{j + 1}"
+            meshcat.SetObject(name, Capsule(d.radius, L), rgba)
+            X_PL = RigidTransform(F[j])
+            meshcat.SetTransform(name, T_WP @ X_PL @ RigidTransform(to_x, [L / 2, 0.0, 0.0]))
+        k += d.n_joints
+
+
+def draw_cloud(
+    meshcat: Meshcat, path: str, points: np.ndarray, rgb=CLOUD_ORANGE, size: float = 0.005
+) -> None:
+    """A point cloud (N, 3) in W as coloured squares."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    meshcat.Delete(path)
+    if len(points) == 0:
+        return
+    cloud = PointCloud(len(points), Fields(BaseField.kXYZs | BaseField.kRGBs))
+    cloud.mutable_xyzs()[:] = points.T
+    cloud.mutable_rgbs()[:] = np.tile(np.asarray(rgb, dtype=np.uint8)[:, None], len(points))
+    meshcat.SetObject(path, cloud, size)
