@@ -1,7 +1,11 @@
-"""Grasp planning for the ARMAR-6 hand: kinematic hand, candidates, force-closure labels.
+"""Grasp planning for the ARMAR-6 hand: kinematic hand, candidates, force-closure labels (S4).
 
 Modules: :mod:`~vhdrake.grasping.sdf` (grid signed distance of a mesh),
-:mod:`~vhdrake.grasping.hand` (kinematic hand, vectorised closing),
+:mod:`~vhdrake.grasping.hand` (kinematic hand, vectorised closing, pre-shapes),
 :mod:`~vhdrake.grasping.quality` (force closure, Ferrari–Canny ε, P(FC) under pose noise),
-:mod:`~vhdrake.grasping.candidates` (surface- and skeleton-based planners).
+:mod:`~vhdrake.grasping.candidates` (surface- and skeleton-based planners, ``GraspCandidate``),
+:mod:`~vhdrake.grasping.scene` (geometric stand-ins for the camera cloud and one touch),
+:mod:`~vhdrake.grasping.bench` (the Fig 4.6 baseline as a runner worker),
+:mod:`~vhdrake.grasping.draw` (Meshcat drawing). The LeafSystem is
+:class:`vhdrake.systems.grasp_planner.GraspPlanner`.
 """
