@@ -3,22 +3,27 @@
 Contacts are points ``p`` on the object with outward unit normals ``n`` (object frame O, m).
 Each contact gets a friction cone linearised by ``n_edges`` unit-normal-force edges
 ``f_j = −n + μ (cos φ_j t₁ + sin φ_j t₂)`` (the force a finger applies, pointing into the object)
-and the primitive wrenches ``w_j = [f_j; (p − c) × f_j / ρ]`` about a reference point ``c``
-(the object's centre) with torque scale ``ρ`` (the object's radius about ``c``), so that ε has
-the unit of a force and does not change when the object and contacts move together.
+and the primitive wrenches ``w_j = [f_j; ((p − c) × f_j ± γ n) / ρ]`` about a reference point
+``c`` (the object's centre) with torque scale ``ρ`` (the object's radius about ``c``), so that ε
+has the unit of a force and does not change when the object and contacts move together. The
+``± γ n`` terms model soft fingers (torsional friction ``|τ_n| ≤ γ f_n``, ``γ = torsion``,
+default 5 mm: the ARMAR-6 finger pads are soft); ``torsion=0`` gives hard point contacts, with
+which two contacts are never in force closure.
 
 * :func:`force_closure` — the origin lies strictly inside the convex hull of the primitive
   wrenches ⇔ rank W = 6 and some strictly positive combination of them is zero. We test the
-  latter as a non-negative least-squares problem, ``min ‖W (1 + μ)‖ s.t. μ ≥ 0`` (zero residual
+  latter as a non-negative least-squares problem, ``min ‖W (1 + λ)‖ s.t. λ ≥ 0`` (zero residual
   ⇔ a combination with all weights ≥ 1 vanishes), ~50 µs per grasp — no hull per perturbation.
 * :func:`epsilon_l1` — Ferrari–Canny ε with L1 (sum of normal forces ≤ 1): the distance from
   the origin to the nearest facet of ``conv(W)`` (``scipy.spatial.ConvexHull``, 6-D), 0 when not
   in force closure.
 * :func:`force_closure_probability` / :func:`force_closure_probabilities` — Weisz & Allen
   (2012): perturb the grasp pose (Gaussian position noise ``sigma_pos`` m per axis, rotation
-  noise ``sigma_rot`` rad per axis as a rotation vector about the TCP), settle and close the hand
-  on the ground-truth mesh, average the force-closure outcomes. All perturbations of all
-  candidates are closed in one vectorised call.
+  noise ``sigma_rot`` rad per axis as a rotation vector about the TCP), move the pre-shaped hand
+  in along its approach until it touches (≤ ``approach_travel`` = 2 cm, as the execution stops
+  on contact, §4.2.6), close it on the ground-truth mesh and average the force-closure
+  outcomes. All perturbations of all candidates are closed in one vectorised call. The noise
+  levels are ours (the thesis gives none): 5 mm and 0.05 rad per axis by default.
 """
 
 from __future__ import annotations
