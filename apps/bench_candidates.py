@@ -10,7 +10,8 @@ candidate we record the planner's ε on the estimate and the true P(FC) on the g
   estimate) against "P(FC) > 0.8" (§4.4.1) — the thesis's baseline fails on about 35 %;
 * top-1 success: the share of scenes whose highest-ε candidate has P(FC) > 0.8;
 * the fraction of candidates that are truly good (P(FC) > 0.8);
-* label throughput: P(FC) labels (n_samples = 16) per second per core.
+* label throughput: P(FC) labels (n_samples = 16) per second per core (wall clock of a
+  single-threaded worker, and per CPU second, which other load on the core does not lower).
 
 Runs on Ray actors via ``vhdrake.runner`` (``--workers``; 0 = in-process); per-scene records go
 to ``<json>.jsonl`` as they finish (``--resume`` continues an interrupted run).
@@ -42,7 +43,7 @@ def summarise(records: list[dict], eps_threshold: float) -> dict:
     all_sel = all_good = all_n = 0
     all_tp = 0
     top_hits = top_n = 0
-    labels = label_time = 0.0
+    labels = label_time = cpu_labels = cpu_time = 0.0
     for name, scenes in sorted(by_obj.items()):
         eps = np.concatenate([np.asarray(s["epsilon"], float) for s in scenes])
         pfc = np.concatenate([np.asarray(s["pfc"], float) for s in scenes])
@@ -56,6 +57,9 @@ def summarise(records: list[dict], eps_threshold: float) -> dict:
         ]
         n_labels = sum(s["num_candidates"] for s in scenes)
         t_labels = sum(s["time_labels_s"] for s in scenes)
+        cpu = [s for s in scenes if "cpu_labels_s" in s]
+        c_labels = sum(s["cpu_labels_s"] for s in cpu)
+        n_cpu = sum(s["num_candidates"] for s in cpu)
         per_object[name] = dict(
             scenes=len(scenes),
             candidates=int(len(pfc)),
@@ -67,6 +71,7 @@ def summarise(records: list[dict], eps_threshold: float) -> dict:
             fraction_truly_good_skeleton=_frac(good[planner == "skeleton"]),
             mean_pfc=float(np.mean(pfc)) if len(pfc) else None,
             labels_per_s_per_core=n_labels / t_labels if t_labels > 0 else None,
+            labels_per_cpu_s=n_cpu / c_labels if c_labels > 0 else None,
             plan_s_per_scene=float(np.mean([s["time_plan_s"] for s in scenes])),
         )
         all_sel += int(sel.sum())
@@ -77,11 +82,24 @@ def summarise(records: list[dict], eps_threshold: float) -> dict:
         top_n += len(tops)
         labels += n_labels
         label_time += t_labels
+        cpu_labels += n_cpu
+        cpu_time += c_labels
+
+    def mean_of(key):
+        vals = [v[key] for v in per_object.values() if v[key] is not None]
+        return float(np.mean(vals)) if vals else None
+
     overall = dict(
-        success_rate=all_tp / all_sel if all_sel else None,
-        top1_success=top_hits / top_n if top_n else None,
-        fraction_truly_good=all_good / all_n if all_n else None,
+        # Mean of the per-object rates (each object weighs the same, as in Fig 4.7) ...
+        success_rate=mean_of("success_rate"),
+        top1_success=mean_of("top1_success"),
+        fraction_truly_good=mean_of("fraction_truly_good"),
+        # ... and pooled over all candidates (objects with many selected candidates dominate).
+        success_rate_pooled=all_tp / all_sel if all_sel else None,
+        top1_success_pooled=top_hits / top_n if top_n else None,
+        fraction_truly_good_pooled=all_good / all_n if all_n else None,
         labels_per_s_per_core=labels / label_time if label_time else None,
+        labels_per_cpu_s=cpu_labels / cpu_time if cpu_time else None,
         candidates=all_n,
         selected=all_sel,
         scenes=sum(len(v) for v in by_obj.values()),
@@ -161,19 +179,25 @@ def main(argv=None):
     )
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(out, indent=1))
-    print("| object | scenes | success (ε>thr, P(FC)>0.8) | top-1 | truly good | labels/s/core |")
+    print(
+        "| object | scenes | success (ε>thr, P(FC)>0.8) | top-1 | truly good "
+        "| labels/s/core (wall; per CPU-s) |"
+    )
     print("|---|---|---|---|---|---|")
     for name, r in summary["per_object"].items():
         print(
             f"| {name} | {r['scenes']} | {_fmt(r['success_rate'])} ({r['selected']} sel.) | "
             f"{_fmt(r['top1_success'])} | {_fmt(r['fraction_truly_good'])} | "
-            f"{_fmt(r['labels_per_s_per_core'], pct=False)} |"
+            f"{_fmt(r['labels_per_s_per_core'], pct=False)}; "
+            f"{_fmt(r['labels_per_cpu_s'], pct=False)} |"
         )
     o = summary["overall"]
     print(
-        f"| **all** | {o['scenes']} | {_fmt(o['success_rate'])} ({o['selected']} sel.) | "
+        f"| **mean of objects** | {o['scenes']} | {_fmt(o['success_rate'])} "
+        f"(pooled {_fmt(o['success_rate_pooled'])}, {o['selected']} sel.) | "
         f"{_fmt(o['top1_success'])} | {_fmt(o['fraction_truly_good'])} | "
-        f"{_fmt(o['labels_per_s_per_core'], pct=False)} |"
+        f"{_fmt(o['labels_per_s_per_core'], pct=False)}; "
+        f"{_fmt(o['labels_per_cpu_s'], pct=False)} |"
     )
     if errors:
         print(f"{len(errors)} scenes failed; see {args.json}")

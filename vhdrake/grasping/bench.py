@@ -6,7 +6,9 @@ touch from the geometric stand-ins of :mod:`vhdrake.grasping.scene`, fuses them 
 (§4.2.3), plans candidates on the estimate's mesh (both planners, §4.2.4), and labels every
 candidate with P(FC) on the ground-truth mesh (Weisz & Allen, §4.3.2). It returns the planner's
 ε, P(FC), planner and pre-shape per candidate, and the time spent on each stage; the label
-throughput is labels per second of one process (= one core; the worker pins BLAS to 1 thread).
+throughput is labels per second of one process (= one core; the worker pins BLAS to 1 thread),
+both per wall-clock second and per CPU second of the process (``time.process_time``), which
+does not drop when other processes share the core.
 
 Used by ``apps/bench_candidates.py`` through :func:`vhdrake.runner.run_tasks`.
 """
@@ -81,7 +83,7 @@ class CandidateBenchWorker:
         cands = plan_candidates(est.mesh, params, self.hand, rng, X_WO=scene.X_WO)
         t3 = time.perf_counter()
         sdf, sdf_s = self.ground_truth_sdf(scene.object_model)
-        t4 = time.perf_counter()
+        t4, c4 = time.perf_counter(), time.process_time()
         pfc = force_closure_probabilities(
             self.hand,
             sdf,
@@ -90,7 +92,7 @@ class CandidateBenchWorker:
             rng=rng,
             preshape=candidate_preshapes(cands),
         )
-        t5 = time.perf_counter()
+        t5, c5 = time.perf_counter(), time.process_time()
         return dict(
             object=task["object"],
             yaw=yaw,
@@ -104,5 +106,7 @@ class CandidateBenchWorker:
             time_plan_s=t3 - t2,
             time_gt_sdf_s=sdf_s,
             time_labels_s=t5 - t4,
+            cpu_labels_s=c5 - c4,
             labels_per_s=len(cands) / max(t5 - t4, 1e-9),
+            labels_per_cpu_s=len(cands) / max(c5 - c4, 1e-9),
         )
