@@ -103,6 +103,13 @@ def summarise(records: list[dict], eps_threshold: float) -> dict:
         candidates=all_n,
         selected=all_sel,
         scenes=sum(len(v) for v in by_obj.values()),
+        compute_s=float(
+            sum(
+                s["time_scene_s"] + s["time_gpis_s"] + s["time_plan_s"] + s["time_labels_s"]
+                for v in by_obj.values()
+                for s in v
+            )
+        ),
     )
     return dict(per_object=per_object, overall=overall)
 
@@ -169,6 +176,7 @@ def main(argv=None):
             workers=args.workers,
             seed=args.seed,
             quick=args.quick,
+            resumed=args.resume,
             wall_s=wall,
             inputs="~100 visual points (visible side of the ground-truth mesh, 1 mm noise) + 1 "
             "touch on the back (geometric stand-ins, vhdrake.grasping.scene)",
