@@ -89,6 +89,19 @@ def markdown_table(summary: dict, strategies) -> str:
             + " | ".join(cells)
             + (" | – |" if m == "num_contacts" else f" | {100 * imp:.0f} % |")
         )
+    o = summary["overall"]
+    for m, label, scale, unit in METRICS:
+        if m not in ("distance", "surface_rmse", "prediction_error"):
+            continue
+        cells = [f"{o[s]['median_' + m] * scale:.1f} {unit}" for s in strategies]
+        imp = "–"
+        if "igef" in o and "gpv" in o:
+            imp = f"{100 * (1 - o['igef']['median_' + m] / o['gpv']['median_' + m]):.0f} %"
+        lines.append(
+            f"| {label.replace('Avg.', 'Median')} (all runs) | " + " | ".join(cells) + f" | {imp} |"
+        )
+    rates = [f"{100 * o[s]['explored_rate']:.0f} %" for s in strategies]
+    lines.append("| Runs reaching 80 % explored | " + " | ".join(rates) + " | – |")
     return "\n".join(lines)
 
 
