@@ -48,12 +48,13 @@ from __future__ import annotations
 import copy
 import math
 import warnings
+from contextlib import nullcontext
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
 import trimesh
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 KERNELS = ("thin_plate", "squared_exponential")
 PRIOR_MEANS = ("zero", "sphere")
@@ -62,6 +63,22 @@ MIN_EXTENT = 1e-9  # m: thin-plate data extents below this count as coincident p
 # Bytes of one M×N float64 work matrix per query chunk; sized to stay in a core's L2 cache.
 _CHUNK_BYTES = 1 << 19
 _VARIANCE_CHUNK_BYTES = 1 << 21
+
+
+_THREADED_SIZE = 2048  # factorisations at least this large may use threaded BLAS
+_controller: ThreadpoolController | None = None
+
+
+def _single_threaded_blas(size: int = 0):
+    """Single-threaded BLAS for work below ``_THREADED_SIZE``: small and memory-bound products
+    gain nothing from threads, and threaded BLAS stalls badly when another process holds a
+    core (measured: 30× slower queries)."""
+    global _controller
+    if size >= _THREADED_SIZE:
+        return nullcontext()
+    if _controller is None:
+        _controller = ThreadpoolController()
+    return _controller.limit(limits=1, user_api="blas")
 
 
 def _as_points(name: str, value, allow_empty: bool = False) -> np.ndarray:
@@ -514,7 +531,8 @@ class Gpis:
         self._kernel = self._make_kernel(x)
         K = self._kernel.joint_covariance(x, x, self.use_normals)
         K[np.diag_indices_from(K)] += self._noise_diag(len(x))
-        self._factor = self._new_factor(K)
+        with _single_threaded_blas(len(K)):
+            self._factor = self._new_factor(K)
         self._x, self._y = x, y
         self._contacts = points
         self._normals = normals if normals is not None else np.empty((0, 3))
@@ -548,7 +566,8 @@ class Gpis:
         cross = self._kernel.joint_covariance(self._x, points, self.use_normals)
         block = self._kernel.joint_covariance(points, points, self.use_normals)
         block[np.diag_indices_from(block)] += self._noise_diag(len(points))
-        self._factor.append(cross, block)
+        with _single_threaded_blas(len(cross)):
+            self._factor.append(cross, block)
         self._x = np.vstack([self._x, points])
         self._y = np.concatenate([self._y, y_new])
         self._contacts = np.vstack([self._contacts, points])
@@ -569,7 +588,8 @@ class Gpis:
         return other
 
     def _update_weights(self) -> None:
-        w = self._factor.solve(self._y)
+        with _single_threaded_blas(len(self._y)):
+            w = self._factor.solve(self._y)
         if not np.all(np.isfinite(w)):
             raise np.linalg.LinAlgError("GPIS weights are not finite; observations degenerate")
         self._weights = w.reshape(-1, self._dim)
@@ -590,11 +610,9 @@ class Gpis:
     def _eval(self, x: np.ndarray, want_grad: bool):
         """Posterior mean (M,) and optionally its gradient (M, 3) at validated queries ``x``.
 
-        The per-chunk products are small and memory-bound: BLAS runs single-threaded here, as
-        threaded BLAS only adds synchronisation (and stalls badly when another process holds a
-        core).
+        The per-chunk products are small and memory-bound: BLAS runs single-threaded here.
         """
-        with threadpool_limits(limits=1, user_api="blas"):
+        with _single_threaded_blas():
             return self._eval_chunks(x, want_grad)
 
     def _eval_chunks(self, x: np.ndarray, want_grad: bool):
@@ -736,7 +754,7 @@ class Gpis:
         out = np.empty(len(x))
         prior = self._kernel.prior_variance()
         L = self._factor.compact()
-        with threadpool_limits(limits=1, user_api="blas"):
+        with _single_threaded_blas():
             return self._variance_chunks(x, L, out, prior)
 
     def _variance_chunks(self, x, L, out, prior) -> np.ndarray:
