@@ -136,6 +136,12 @@ def main(argv=None):
     parser.add_argument("--workers", type=int, default=2, help="Ray actors (0: in-process)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--resume", action="store_true", help="continue <json>.jsonl")
+    parser.add_argument(
+        "--plan_on",
+        choices=("estimate", "ground_truth"),
+        default="estimate",
+        help="plan on the GPIS estimate (the baseline) or on the true mesh (a control)",
+    )
     args = parser.parse_args(argv)
 
     names = list(args.objects or objects.TEST_SET_YCB)
@@ -144,9 +150,15 @@ def main(argv=None):
         parser.error(f"--objects: not in the test set: {unknown}; known: {objects.TEST_SET_YCB}")
     n_orient = args.orientations or (1 if args.quick else 5)
     n_cand = args.num_candidates or (200 if args.quick else 800)
+    extra = {} if args.plan_on == "estimate" else {"plan_on": args.plan_on}
     tasks = [
         dict(
-            object=n, orientation=k, seed=args.seed, num_candidates=n_cand, n_samples=args.n_samples
+            object=n,
+            orientation=k,
+            seed=args.seed,
+            num_candidates=n_cand,
+            n_samples=args.n_samples,
+            **extra,
         )
         for n in names
         for k in range(n_orient)
@@ -177,6 +189,7 @@ def main(argv=None):
             seed=args.seed,
             quick=args.quick,
             resumed=args.resume,
+            plan_on=args.plan_on,
             wall_s=wall,
             inputs="~100 visual points (visible side of the ground-truth mesh, 1 mm noise) + 1 "
             "touch on the back (geometric stand-ins, vhdrake.grasping.scene)",

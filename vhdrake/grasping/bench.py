@@ -3,7 +3,8 @@
 For a task ``{"object", "orientation", "seed", "num_candidates", "n_samples", ...}`` the worker
 places the ground-truth object on the table at a random yaw, takes ~100 visual points and one
 touch from the geometric stand-ins of :mod:`vhdrake.grasping.scene`, fuses them into one GPIS
-(§4.2.3), plans candidates on the estimate's mesh (both planners, §4.2.4), and labels every
+(§4.2.3), plans candidates on the estimate's mesh (both planners, §4.2.4; with ``"plan_on":
+"ground_truth"`` on the true mesh instead, a control without estimation error), labels every
 candidate with P(FC) on the ground-truth mesh (Weisz & Allen, §4.3.2). It returns the planner's
 ε, P(FC), planner and pre-shape per candidate, and the time spent on each stage; the label
 throughput is labels per second of one process (= one core; the worker pins BLAS to 1 thread),
@@ -77,10 +78,14 @@ class CandidateBenchWorker:
             GpisParams(),
         )
         t2 = time.perf_counter()
-        if est.mesh is None:
+        plan_on = task.get("plan_on", "estimate")
+        if plan_on not in ("estimate", "ground_truth"):
+            raise ValueError(f"plan_on: expected 'estimate' or 'ground_truth', got {plan_on!r}")
+        if plan_on == "estimate" and est.mesh is None:
             raise RuntimeError(f"{task['object']}: no GPIS mesh ({est.status})")
+        mesh = est.mesh if plan_on == "estimate" else scene.mesh_W
         params = PlannerParams(num_candidates=int(task.get("num_candidates", 800)))
-        cands = plan_candidates(est.mesh, params, self.hand, rng, X_WO=scene.X_WO)
+        cands = plan_candidates(mesh, params, self.hand, rng, X_WO=scene.X_WO)
         t3 = time.perf_counter()
         sdf, sdf_s = self.ground_truth_sdf(scene.object_model)
         t4, c4 = time.perf_counter(), time.process_time()
