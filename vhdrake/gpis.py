@@ -533,11 +533,11 @@ class Gpis:
         K[np.diag_indices_from(K)] += self._noise_diag(len(x))
         with _single_threaded_blas(len(K)):
             self._factor = self._new_factor(K)
-        self._x, self._y = x, y
-        self._contacts = points
-        self._normals = normals if normals is not None else np.empty((0, 3))
-        self._inside_point = inside_point
-        self._update_weights()
+            self._x, self._y = x, y
+            self._contacts = points
+            self._normals = normals if normals is not None else np.empty((0, 3))
+            self._inside_point = inside_point
+            self._update_weights()
         return self
 
     def add(self, points, normals=None) -> Gpis:
@@ -566,14 +566,14 @@ class Gpis:
         cross = self._kernel.joint_covariance(self._x, points, self.use_normals)
         block = self._kernel.joint_covariance(points, points, self.use_normals)
         block[np.diag_indices_from(block)] += self._noise_diag(len(points))
-        with _single_threaded_blas(len(cross)):
+        with _single_threaded_blas(len(cross) + len(block)):
             self._factor.append(cross, block)
-        self._x = np.vstack([self._x, points])
-        self._y = np.concatenate([self._y, y_new])
-        self._contacts = np.vstack([self._contacts, points])
-        if self.use_normals:
-            self._normals = np.vstack([self._normals, normals])
-        self._update_weights()
+            self._x = np.vstack([self._x, points])
+            self._y = np.concatenate([self._y, y_new])
+            self._contacts = np.vstack([self._contacts, points])
+            if self.use_normals:
+                self._normals = np.vstack([self._normals, normals])
+            self._update_weights()
         return self
 
     def copy(self) -> Gpis:
@@ -588,8 +588,7 @@ class Gpis:
         return other
 
     def _update_weights(self) -> None:
-        with _single_threaded_blas(len(self._y)):
-            w = self._factor.solve(self._y)
+        w = self._factor.solve(self._y)
         if not np.all(np.isfinite(w)):
             raise np.linalg.LinAlgError("GPIS weights are not finite; observations degenerate")
         self._weights = w.reshape(-1, self._dim)
@@ -754,7 +753,7 @@ class Gpis:
         out = np.empty(len(x))
         prior = self._kernel.prior_variance()
         L = self._factor.compact()
-        with _single_threaded_blas():
+        with _single_threaded_blas(len(L)):
             return self._variance_chunks(x, L, out, prior)
 
     def _variance_chunks(self, x, L, out, prior) -> np.ndarray:
