@@ -104,10 +104,12 @@ def run_object(name: str, params: GpisParams, max_touches: int) -> dict:
         t = float(touches + 1)
         try:
             contact = geometric_touch(obj, X_WO, start, -n_est, max_travel=2 * STANDOFF, time=t)
+            blocked = False
         except ValueError:  # the estimate's surface lies inside the object: start is blocked
-            contact = None
-        if contact is None:  # the estimate is off here: aim at the seen points' centroid
-            excluded.append(target)  # and do not pick this target again
+            contact, blocked = None, True
+        if contact is None:
+            excluded.append(target)  # do not pick this target again
+        if contact is None and not blocked:  # the estimate is off here: aim at the centroid
             towards = centroid - start
             travel = float(np.linalg.norm(towards)) + STANDOFF
             contact = geometric_touch(obj, X_WO, start, towards, max_travel=travel, time=t)
