@@ -25,6 +25,7 @@ bench: venv
 	$(PY) apps/bench_gpis.py --json results/bench_gpis.json
 	$(PY) apps/bench_reconstruction.py --json results/bench_reconstruction.json
 	$(PY) apps/bench_station.py --json results/bench_station.json
+	$(PY) apps/bench_fusion.py --json results/bench_fusion.json
 
 lint: venv
 	$(VENV)/bin/ruff check .
