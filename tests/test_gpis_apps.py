@@ -8,15 +8,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def run_app(*args, timeout=300):
-    out = subprocess.run(
-        [sys.executable, *args], cwd=ROOT, capture_output=True, text=True, timeout=timeout
-    )
-    assert out.returncode == 0, out.stderr[-3000:]
-    return out.stdout
-
-
-def test_gpis_demo_loop_once():
+def test_gpis_demo_loop_once(run_app):
     stdout = run_app(
         "apps/gpis_demo.py",
         "--loop_once",
@@ -42,7 +34,7 @@ def test_gpis_demo_unknown_object_is_a_clear_error():
     assert out.returncode != 0 and "no_such_thing" in out.stderr
 
 
-def test_bench_reconstruction_quick(tmp_path):
+def test_bench_reconstruction_quick(tmp_path, run_app):
     path = tmp_path / "rec.json"
     run_app("apps/bench_reconstruction.py", "--quick", "--json", str(path))
     result = json.loads(path.read_text())
@@ -51,7 +43,7 @@ def test_bench_reconstruction_quick(tmp_path):
     assert banana["with_normals"]["rmse_mm"] < banana["without_normals"]["rmse_mm"]
 
 
-def test_bench_gpis_quick_without_peer(tmp_path):
+def test_bench_gpis_quick_without_peer(tmp_path, run_app):
     path = tmp_path / "gpis.json"
     run_app("apps/bench_gpis.py", "--quick", "--no_gpytorch", "--json", str(path))
     result = json.loads(path.read_text())

@@ -8,15 +8,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def run_app(*args, timeout=300):
-    out = subprocess.run(
-        [sys.executable, *args], cwd=ROOT, capture_output=True, text=True, timeout=timeout
-    )
-    assert out.returncode == 0, out.stderr[-3000:]
-    return out.stdout
-
-
-def test_plan_grasps_loop_once():
+def test_plan_grasps_loop_once(run_app):
     stdout = run_app(
         "apps/plan_grasps.py",
         "--loop_once",
@@ -42,7 +34,7 @@ def test_plan_grasps_unknown_object_is_a_clear_error():
     assert out.returncode == 2 and "--object" in out.stderr
 
 
-def test_bench_candidates_one_scene(tmp_path):
+def test_bench_candidates_one_scene(tmp_path, run_app):
     path = tmp_path / "bench.json"
     stdout = run_app(
         "apps/bench_candidates.py",

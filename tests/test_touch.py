@@ -1,9 +1,6 @@
 """Geometric touches against the ground truth (S2's fast version) and the fusion benchmark."""
 
 import json
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,8 +8,6 @@ from pydrake.math import RigidTransform, RotationMatrix
 
 from vhdrake import objects
 from vhdrake.touch import geometric_touch
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_touch_from_above_lands_on_the_top_face_with_its_normal():
@@ -48,23 +43,9 @@ def test_miss_and_bad_inputs():
         geometric_touch(sphere, X_WO, [0.2, 0, 0], [-1, 0, 0], max_travel=-1)
 
 
-def test_bench_fusion_on_one_object(tmp_path):
+def test_bench_fusion_on_one_object(tmp_path, run_app):
     path = tmp_path / "fusion.json"
-    out = subprocess.run(
-        [
-            sys.executable,
-            "apps/bench_fusion.py",
-            "--objects",
-            "057_racquetball",
-            "--json",
-            str(path),
-        ],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert out.returncode == 0, out.stderr[-3000:]
+    run_app("apps/bench_fusion.py", "--objects", "057_racquetball", "--json", str(path))
     row = json.loads(path.read_text())["rows"][0]
     assert row["perception_status"] == "ok" and row["visual_points"] >= 80
     assert set(row["rmse_mm"]) == {"0", "1", "3", "5"}

@@ -11,6 +11,7 @@ import trimesh
 from pydrake.common.value import AbstractValue
 from pydrake.geometry import Box, Meshcat, Rgba
 from pydrake.math import RigidTransform
+from pydrake.perception import BaseField, Fields, PointCloud
 from pydrake.systems.framework import Context, EventStatus, LeafSystem
 
 from vhdrake.surface_estimate import GpisEstimate
@@ -150,20 +151,26 @@ def rating_colors(ratings: np.ndarray) -> np.ndarray:
     return (1.0 - t)[:, None] * np.array([0.9, 0.1, 0.1]) + t[:, None] * np.array([0.1, 0.8, 0.2])
 
 
-def draw_candidates(
-    meshcat: Meshcat, path: str, points: np.ndarray, ratings: np.ndarray, size: float = 0.002
+def draw_points(
+    meshcat: Meshcat, path: str, points: np.ndarray, colors, size: float = 0.002
 ) -> None:
-    """Rated exploration candidates (W) as a point cloud of small squares, red → green."""
-    from pydrake.perception import BaseField, Fields, PointCloud
-
+    """Points (N, 3) in W as small squares; ``colors`` RGB in [0, 1], one (3,) or per point."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     meshcat.Delete(path)
     if len(points) == 0:
         return
+    rgb = np.broadcast_to(np.asarray(colors, dtype=np.float64), points.shape)
     cloud = PointCloud(len(points), Fields(BaseField.kXYZs | BaseField.kRGBs))
     cloud.mutable_xyzs()[:] = points.T
-    cloud.mutable_rgbs()[:] = np.clip(255 * rating_colors(ratings), 0, 255).astype(np.uint8).T
+    cloud.mutable_rgbs()[:] = np.clip(255 * rgb, 0, 255).astype(np.uint8).T
     meshcat.SetObject(path, cloud, size)
+
+
+def draw_candidates(
+    meshcat: Meshcat, path: str, points: np.ndarray, ratings: np.ndarray, size: float = 0.002
+) -> None:
+    """Rated exploration candidates (W) as a point cloud of small squares, red → green."""
+    draw_points(meshcat, path, points, rating_colors(ratings), size)
 
 
 def draw_polyline(

@@ -9,9 +9,9 @@ from __future__ import annotations
 import numpy as np
 from pydrake.geometry import Box, Capsule, Meshcat, Rgba
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.perception import BaseField, Fields, PointCloud
 
 from vhdrake.grasping.hand import HandModel
+from vhdrake.visualization import draw_points
 
 GOOD_GREEN = Rgba(0.1, 0.75, 0.2, 1.0)
 BAD_RED = Rgba(0.9, 0.1, 0.1, 1.0)
@@ -86,12 +86,5 @@ def draw_hand(
 def draw_cloud(
     meshcat: Meshcat, path: str, points: np.ndarray, rgb=CLOUD_ORANGE, size: float = 0.005
 ) -> None:
-    """A point cloud (N, 3) in W as coloured squares."""
-    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    meshcat.Delete(path)
-    if len(points) == 0:
-        return
-    cloud = PointCloud(len(points), Fields(BaseField.kXYZs | BaseField.kRGBs))
-    cloud.mutable_xyzs()[:] = points.T
-    cloud.mutable_rgbs()[:] = np.tile(np.asarray(rgb, dtype=np.uint8)[:, None], len(points))
-    meshcat.SetObject(path, cloud, size)
+    """A point cloud (N, 3) in W as coloured squares (``rgb`` as 0–255 integers)."""
+    draw_points(meshcat, path, points, np.asarray(rgb, dtype=np.float64) / 255.0, size)
