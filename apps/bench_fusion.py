@@ -19,14 +19,12 @@ from pathlib import Path
 
 import numpy as np
 import trimesh
-from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
 
 from vhdrake import objects
 from vhdrake.metrics import surface_error
-from vhdrake.station import MakeVhStation, fix_station_inputs, load_scenario, station_plant
+from vhdrake.station import load_scenario
 from vhdrake.surface_estimate import GpisParams, estimate_surface
-from vhdrake.systems.object_cloud_extractor import AddObjectCloudExtractor
+from vhdrake.systems.object_cloud_extractor import LookAtObject
 from vhdrake.touch import geometric_touch
 
 TOUCH_COUNTS = (0, 1, 3, 5)
@@ -40,24 +38,8 @@ def look(name: str, xy=(0.6, -0.15), yaw_deg: float = 0.0):
         data=f"object:\n  name: {name}\n  collision: convex_hull\n  resting: true\n"
         f"  xy: [{xy[0]}, {xy[1]}]\n  yaw_deg: {yaw_deg}\ncamera:\n  enabled: true\n"
     )
-    builder = DiagramBuilder()
-    station = builder.AddSystem(MakeVhStation(scenario))
-    station.set_name("station")
-    extractor = AddObjectCloudExtractor(builder, station, scenario, period=0.05)
-    diagram = builder.Build()
-    context = diagram.CreateDefaultContext()
-    fix_station_inputs(station, station.GetMyContextFromRoot(context))
-    Simulator(diagram, context).AdvanceTo(0.06)
-    ex_context = extractor.GetMyContextFromRoot(context)
-    status = extractor.status_output_port().Eval(ex_context)
-    cloud = extractor.object_cloud_output_port().Eval(ex_context)
-    plant = station_plant(station)
-    X_WO = plant.EvalBodyPoseInWorld(
-        plant.GetMyContextFromRoot(context), plant.GetBodyByName("body")
-    )
-    pts = np.asarray(cloud.xyzs(), dtype=np.float64).T
-    nrm = np.asarray(cloud.normals(), dtype=np.float64).T
-    return pts, nrm, X_WO, scenario.table.top_height, status
+    cloud, status, X_WO = LookAtObject(scenario)
+    return cloud.points, cloud.normals, X_WO, scenario.table.top_height, status
 
 
 def next_touch_target(estimate, table_z: float, excluded: list[np.ndarray]):

@@ -4,8 +4,6 @@ import numpy as np
 import pytest
 from pydrake.math import RigidTransform
 from pydrake.perception import PointCloud
-from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
 
 from vhdrake import objects
 from vhdrake.perception import (
@@ -15,7 +13,7 @@ from vhdrake.perception import (
     fit_plane_ransac,
     make_point_cloud,
 )
-from vhdrake.systems.object_cloud_extractor import AddObjectCloudExtractor, ObjectCloudExtractor
+from vhdrake.systems.object_cloud_extractor import LookAtObject, ObjectCloudExtractor
 
 TABLE_Z = 0.85
 CAMERA = np.array([0.1, 0.0, 1.6])
@@ -150,28 +148,15 @@ def test_extractor_system_alone():
 
 
 def test_on_the_station_the_cloud_lies_on_the_object():
-    from vhdrake.station import MakeVhStation, fix_station_inputs, load_scenario, station_plant
+    from vhdrake.station import load_scenario
 
     scenario = load_scenario(
         data="object:\n  name: cylinder\n  resting: true\n  xy: [0.6, -0.15]\n"
         "camera:\n  enabled: true\n"
     )
-    builder = DiagramBuilder()
-    station = builder.AddSystem(MakeVhStation(scenario))
-    station.set_name("station")
-    extractor = AddObjectCloudExtractor(builder, station, scenario, period=0.05)
-    diagram = builder.Build()
-    context = diagram.CreateDefaultContext()
-    fix_station_inputs(station, station.GetMyContextFromRoot(context))
-    Simulator(diagram, context).AdvanceTo(0.06)
-    ex_context = extractor.GetMyContextFromRoot(context)
-    assert extractor.status_output_port().Eval(ex_context) == "ok"
-    cloud = extractor.object_cloud_output_port().Eval(ex_context)
-    plant = station_plant(station)
-    X_WO = plant.EvalBodyPoseInWorld(
-        plant.GetMyContextFromRoot(context), plant.GetBodyByName("body")
-    )
-    p_O = X_WO.inverse().multiply(cloud.xyzs().astype(float)).T
+    cloud, status, X_WO = LookAtObject(scenario, duration=0.06)
+    assert status == "ok"
+    p_O = X_WO.inverse().multiply(cloud.points.T).T
     obj = objects.load("cylinder")
-    assert cloud.size() >= 80
+    assert len(cloud.points) >= 80
     assert np.max(np.abs(objects.signed_distance(obj, p_O))) < 0.004

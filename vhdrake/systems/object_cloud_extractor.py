@@ -79,6 +79,10 @@ class ObjectCloudExtractor(LeafSystem):
     def status_output_port(self):
         return self._status_port
 
+    def last_result(self, context: Context) -> ObjectCloud:
+        """The last pipeline result stored in this system's ``context``."""
+        return context.get_abstract_state(self._state).get_value()
+
     def _update(self, context: Context, state: State) -> EventStatus:
         if not self._cloud_port.HasValue(context) or not self._pose_port.HasValue(context):
             return EventStatus.DidNothing()
@@ -144,3 +148,29 @@ def AddObjectCloudExtractor(
     builder.Connect(to_cloud.point_cloud_output_port(), extractor.point_cloud_input_port())
     builder.Connect(station.GetOutputPort("head_camera.X_WC"), extractor.camera_pose_input_port())
     return extractor
+
+
+def LookAtObject(scenario, params: PerceptionParams | None = None, duration: float = 0.06):
+    """Simulate the station for ``duration`` s and return what S1 saw and where the object is.
+
+    Returns ``(object_cloud, status, X_WO)``: the extractor's ``ObjectCloud`` (W, m), its
+    status string and the true object pose (for evaluation only). The arm holds its pose.
+    """
+    from pydrake.systems.analysis import Simulator
+
+    from vhdrake.station import MakeVhStation, fix_station_inputs, station_plant
+
+    builder = DiagramBuilder()
+    station = builder.AddSystem(MakeVhStation(scenario))
+    station.set_name("station")
+    extractor = AddObjectCloudExtractor(builder, station, scenario, params, period=duration / 2)
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    fix_station_inputs(station, station.GetMyContextFromRoot(context))
+    Simulator(diagram, context).AdvanceTo(duration)
+    result = extractor.last_result(extractor.GetMyContextFromRoot(context))
+    plant = station_plant(station)
+    X_WO = plant.EvalBodyPoseInWorld(
+        plant.GetMyContextFromRoot(context), plant.GetBodyByName("body")
+    )
+    return result, result.status, X_WO
