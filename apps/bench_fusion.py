@@ -8,11 +8,14 @@ estimate's inward normal (or, when that misses the object, towards the centroid 
 points) and executed geometrically against the ground truth
 (:func:`vhdrake.touch.geometric_touch`, fingertip sphere r = 5 mm). Reported: symmetric
 surface RMSE of the estimate against the ground-truth mesh after 0, 1, 3 and 5 touches.
+``--support_plane`` adds what the thesis's GPIS does not use: the object rests on the table, so
+the estimate is cut at the table's plane.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -56,7 +59,7 @@ def next_touch_target(estimate, table_z: float, excluded: list[np.ndarray]):
     return verts[ok][i], normals[ok][i]
 
 
-def run_object(name: str, params: GpisParams, max_touches: int) -> dict:
+def run_object(name: str, params: GpisParams, max_touches: int, support_plane: bool) -> dict:
     t0 = time.perf_counter()
     pts, nrm, X_WO, table_z, status = look(name)
     obj = objects.load(name, collision="convex_hull")
@@ -71,6 +74,8 @@ def run_object(name: str, params: GpisParams, max_touches: int) -> dict:
     )
     if status != "ok":
         return row
+    if support_plane:  # the object rests on the table: the estimate is cut at its plane
+        params = dataclasses.replace(params, support_z=table_z)
     estimate = estimate_surface(pts, nrm, np.empty((0, 3)), np.empty((0, 3)), params)
     centroid = pts.mean(axis=0)
     excluded, touches = [], 0
@@ -116,6 +121,11 @@ def main(argv=None):
     parser.add_argument("--json", type=Path, required=True, help="where to write results")
     parser.add_argument("--quick", action="store_true", help="3 objects")
     parser.add_argument("--objects", nargs="*", help="object names (default: the test set)")
+    parser.add_argument(
+        "--support_plane",
+        action="store_true",
+        help="cut the estimate at the table plane (GpisParams.support_z; not in the thesis)",
+    )
     args = parser.parse_args(argv)
     names = args.objects or list(objects.TEST_SET_YCB)
     if args.quick:
@@ -123,7 +133,7 @@ def main(argv=None):
     params = GpisParams()
     rows = []
     for name in names:
-        row = run_object(name, params, max(TOUCH_COUNTS))
+        row = run_object(name, params, max(TOUCH_COUNTS), args.support_plane)
         print(json.dumps({k: v for k, v in row.items() if k != "contacts"}), flush=True)
         rows.append(row)
     mean = {
@@ -135,6 +145,7 @@ def main(argv=None):
     result = dict(
         benchmark="bench_fusion",
         quick=args.quick,
+        support_plane=args.support_plane,
         touches=TOUCH_COUNTS,
         gpis=vars(params),
         rows=rows,

@@ -369,3 +369,23 @@ def test_random_point_sets_never_produce_nan(points, normals_seed, kernel, use_n
     if kernel == "squared_exponential":
         v = g.variance(q)
         assert np.all(np.isfinite(v)) and np.all(v >= 0)
+
+
+def test_support_plane_cuts_and_caps_the_estimate():
+    p, n = sphere_contacts(40, radius=0.05)
+    g = Gpis().fit(p, n)
+    plane = ([0.0, 0.0, 1.0], -0.02)  # the object is known to lie above z = -2 cm
+    mesh = g.mesh([[-0.08] * 3, [0.08] * 3], 40, support=plane)
+    assert mesh.vertices[:, 2].min() > -0.02 - 1e-3
+    assert mesh.is_watertight and mesh.volume > 0
+    cap = mesh.vertices[:, 2] < -0.02 + 1e-3
+    assert cap.sum() > 10
+    np.testing.assert_allclose(
+        mesh.vertex_normals[cap], np.tile([0, 0, -1.0], (cap.sum(), 1)), atol=1e-6
+    )
+    full = g.mesh([[-0.08] * 3, [0.08] * 3], 40)
+    assert mesh.volume < full.volume
+    with pytest.raises(ValueError, match="support"):
+        g.mesh([[-0.08] * 3, [0.08] * 3], 20, support=([0, 0, 0], 0.0))
+    with pytest.raises(ValueError, match="support"):
+        g.mesh([[-0.08] * 3, [0.08] * 3], 20, support="table")

@@ -777,19 +777,27 @@ class Gpis:
         spacing = (hi - lo) / (np.asarray(shape) - 1)
         return values, axes, spacing
 
-    def mesh(self, bounds, resolution=40) -> trimesh.Trimesh:
+    def mesh(self, bounds, resolution=40, support=None) -> trimesh.Trimesh:
         """Zero level set of the mean by marching cubes, with normals from the GP gradient.
 
         Args:
             bounds: (2, 3) array ``[lower corner, upper corner]`` in m.
             resolution: grid samples per axis (int or three ints, ≥ 3).
+            support: optional supporting plane ``(n, d)`` (unit normal pointing away from the
+                support, offset in m): the object is known to lie where ``n·x ≥ d``, so the
+                estimate is cut there, ``min(f(x), n·x − d)``, and capped by the plane.
 
         Returns a ``trimesh.Trimesh`` whose faces wind outwards and whose vertex normals are
-        ``−∇f/‖∇f‖``. Raises ``ValueError`` if the surface does not cross the bounds.
+        ``−∇f/‖∇f‖`` (``−n`` on the cap). Raises ``ValueError`` if the surface does not cross
+        the bounds.
         """
         from skimage.measure import marching_cubes
 
         values, axes, spacing = self.grid_values(bounds, resolution)
+        if support is not None:
+            n, d = _support_plane(support)
+            grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
+            values = np.minimum(values, grid @ n - d)
         if not (values.min() < 0.0 < values.max()):
             raise ValueError(
                 "bounds: the estimated surface (f = 0) does not pass through the grid "
@@ -798,6 +806,10 @@ class Gpis:
         verts, faces, _, _ = marching_cubes(values, level=0.0, spacing=tuple(spacing))
         verts += np.array([axes[0][0], axes[1][0], axes[2][0]])
         normals = self.surface_normals(verts)
+        if support is not None:  # vertices on the cap face the support
+            on_cap = verts @ n - d < 0.5 * float(np.min(spacing))
+            cap_wins = (verts @ n - d) < self.mean(verts)
+            normals[on_cap & cap_wins] = -n
         mesh = trimesh.Trimesh(verts, faces, vertex_normals=normals, process=False)
         # Orient faces outwards: face normals must agree with the GP's outward normals.
         if (
@@ -806,6 +818,23 @@ class Gpis:
         ):
             mesh = trimesh.Trimesh(verts, faces[:, ::-1], vertex_normals=normals, process=False)
         return mesh
+
+
+def _support_plane(support) -> tuple[np.ndarray, float]:
+    try:
+        n, d = support
+        n = np.asarray(n, dtype=np.float64).reshape(3)
+        d = float(d)
+    except (TypeError, ValueError) as err:
+        raise ValueError(
+            f"support: expected a plane (unit normal (3,), offset m), got {support!r}"
+        ) from err
+    if not (np.all(np.isfinite(n)) and np.isfinite(d)) or np.linalg.norm(n) < 1e-9:
+        raise ValueError(
+            f"support: expected a finite plane with a non-zero normal, got {support!r}"
+        )
+    length = float(np.linalg.norm(n))
+    return n / length, d / length
 
 
 def _face_mean(vertex_values: np.ndarray, faces: np.ndarray) -> np.ndarray:

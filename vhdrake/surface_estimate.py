@@ -32,6 +32,9 @@ class GpisParams:
     # σ of the squared-exponential twin fitted for variances when kernel is thin plate, m;
     # None: no twin (variance queries then raise for thin plate).
     variance_length_scale: float | None = 0.05
+    # Height of a horizontal supporting plane (the table top) in W, m: the object rests on it,
+    # so the mesh grid reaches down to it and the estimate is cut there. None: no support.
+    support_z: float | None = None
     mesh_resolution: int = 40  # marching-cubes samples along the longest box axis
     mesh_padding: float = 0.02  # grid margin around the observations' bounding box, m
 
@@ -157,10 +160,15 @@ def mesh_bounds(points: np.ndarray, padding: float) -> np.ndarray:
 
 def _finish(gpis: Gpis, twin, num_visual: int, num_contacts: int, params) -> GpisEstimate:
     bounds = mesh_bounds(gpis.contact_points, params.mesh_padding)
+    support = None
+    if params.support_z is not None:
+        bounds[0, 2] = params.support_z - 0.01  # down to the support, whatever was seen
+        bounds[1, 2] = max(bounds[1, 2], params.support_z + 0.02)
+        support = (np.array([0.0, 0.0, 1.0]), float(params.support_z))
     size = bounds[1] - bounds[0]
     res = np.maximum(3, np.round(params.mesh_resolution * size / size.max())).astype(int)
     try:
-        mesh, status = gpis.mesh(bounds, res), "ok"
+        mesh, status = gpis.mesh(bounds, res, support=support), "ok"
     except ValueError as err:  # no zero crossing inside the box
         mesh, status = None, f"no mesh: {err}"
     return GpisEstimate(
