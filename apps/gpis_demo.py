@@ -9,7 +9,6 @@ uncertain). Contacts are blue boxes with normal lines (Table 3.4).
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
 from pydrake.geometry import StartMeshcat
@@ -23,7 +22,12 @@ from vhdrake.surface_estimate import GpisParams
 from vhdrake.systems.contact_replay import ContactReplay
 from vhdrake.systems.gpis_estimator import AddGpisEstimator
 from vhdrake.tactile import perturb_normals, perturb_positions
-from vhdrake.visualization import OBJECT_YELLOW, GpisMeshcatVisualizer, draw_mesh
+from vhdrake.visualization import (
+    OBJECT_YELLOW,
+    GpisMeshcatVisualizer,
+    draw_mesh,
+    serve_until_interrupted,
+)
 
 
 def make_contacts(obj, n, seed, position_noise, normal_noise_deg, period):
@@ -99,12 +103,7 @@ def main(argv=None):
         print(f"{label}: {est.num_contacts} contacts, mesh {n_tri} triangles, {est.status}")
     if args.loop_once:
         return
-    print("Serving Meshcat; press Ctrl-C to quit.", flush=True)
-    try:
-        while True:
-            time.sleep(1.0)
-    except KeyboardInterrupt:
-        pass
+    serve_until_interrupted()
 
 
 if __name__ == "__main__":

@@ -34,7 +34,13 @@ from vhdrake.perception import make_point_cloud
 from vhdrake.surface_estimate import GpisParams
 from vhdrake.systems.gpis_estimator import AddGpisEstimator
 from vhdrake.systems.grasp_planner import AddGraspPlanner
-from vhdrake.visualization import OBJECT_YELLOW, draw_contacts, draw_estimate, draw_mesh
+from vhdrake.visualization import (
+    OBJECT_YELLOW,
+    draw_contacts,
+    draw_estimate,
+    draw_mesh,
+    serve_until_interrupted,
+)
 
 
 def build(cloud: PointCloud, contacts: list[Contact], params: PlannerParams, hand, seed: int):
@@ -130,12 +136,7 @@ def main(argv=None):
     )
     if args.loop_once:
         return
-    print("Ctrl-C to quit")
-    try:
-        while True:
-            time.sleep(1.0)
-    except KeyboardInterrupt:
-        pass
+    serve_until_interrupted()
 
 
 if __name__ == "__main__":

@@ -283,3 +283,15 @@ def add_exploration_visualization(
     builder.Connect(sensor.contacts_output_port(), viz.contacts_input_port())
     builder.Connect(planner.status_output_port(), viz.status_input_port())
     return viz
+
+
+def serve_until_interrupted() -> None:
+    """Keep an app's Meshcat server alive until Ctrl-C (apps call this after their run)."""
+    import time
+
+    print("Serving Meshcat; press Ctrl-C to quit.", flush=True)
+    try:
+        while True:
+            time.sleep(1.0)
+    except KeyboardInterrupt:
+        pass
