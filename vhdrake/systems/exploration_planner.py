@@ -26,10 +26,12 @@ class PlannerParams:
     candidate_spacing: float = 0.005  # marching-cubes grid of the candidate surface, m
     global_padding: float = 0.05  # GP-V/RND candidates: contacts' box grown by this, m
     igef: ex.IgefParams = field(default_factory=ex.IgefParams)
-    # IGEF: when every candidate within R0 lies closer than this Ψ1 level to a contact (the
-    # local surface is exhausted), rate the whole padded estimate instead (our addition; with
-    # R0 alone the fingertip random-walks over explored surface). None: thesis behaviour.
-    exhausted_psi1: float | None = 0.6
+    # IGEF: candidates with Ψ1 below this level lie so close to a contact that touching them
+    # adds hardly any surface (0.36: 2 cm = r_E with σ1 = 3 cm); they are not rated. With
+    # none left within R0 (the local surface is exhausted) the whole padded estimate is rated
+    # (our addition: Ψ3 = 1/length otherwise prefers 1 cm steps over explored surface, and
+    # the fingertip random-walks there). None: thesis behaviour.
+    min_psi1: float | None = 0.36
     # Widen the Bézier (larger k, REQ 3/4) until it clears the estimated surface (our
     # addition, all strategies; see exploration.clear_approach_trajectory). False: eq 3.83.
     avoid_estimate: bool = True
@@ -37,6 +39,13 @@ class PlannerParams:
     # skipped (our addition, all strategies): the estimate there was wrong, and re-planning
     # the same target from the same touch repeats the same miss. 0: off.
     taboo_radius: float = 0.02
+    # Candidates more than ``front_tolerance`` in front of the tangent plane of a contact
+    # within ``front_radius`` are skipped (our addition, all strategies): the thin-plate
+    # estimate grows sheets a few cm outside well-touched faces, and a target there is missed
+    # over and over (the real surface near a contact lies behind its tangent plane, except in
+    # concavities). None: off. Both m.
+    front_tolerance: float | None = 0.008
+    front_radius: float = 0.04
 
     def __post_init__(self):
         for name in ("v0", "kp_pos", "kp_ori", "delta_m", "candidate_spacing", "global_padding"):
@@ -246,7 +255,7 @@ class ExplorationPlanner(LeafSystem):
         seed = int(context.get_numeric_parameter(self._param_index).GetAtIndex(0))
         strategy = self.strategy(context)
         rng = _rng(seed, len(contacts))
-        C, _ = contacts_to_arrays(contacts)
+        C, N = contacts_to_arrays(contacts)
         v_n = s.v_n  # direction of motion just before the touch
         pts, nrm = np.empty((0, 3)), np.empty((0, 3))
         if strategy == "igef":
@@ -255,17 +264,14 @@ class ExplorationPlanner(LeafSystem):
                 estimate, np.array([r - R0, r + R0]), p.candidate_spacing
             )
             keep = np.linalg.norm(pts - r, axis=1) < R0
-            pts, nrm = pts[keep], nrm[keep]
-            if p.exhausted_psi1 is not None and len(pts):
-                psi1, *_ = ex.igef_terms(pts, nrm, C, r, v_n, R, p.igef)
-                if psi1.max() < p.exhausted_psi1:
-                    pts, nrm = np.empty((0, 3)), np.empty((0, 3))
-        pts, nrm = self._drop_taboo(s, pts, nrm)
+            pts, nrm = self._drop_explored(C, *self._drop_invalid(s, C, N, pts[keep], nrm[keep]))
         if len(pts) == 0:
             box = np.array([C.min(axis=0) - p.global_padding, C.max(axis=0) + p.global_padding])
-            pts, nrm = self._drop_taboo(
-                s, *ex.candidate_surface(estimate, box, p.candidate_spacing)
+            pts, nrm = self._drop_invalid(
+                s, C, N, *ex.candidate_surface(estimate, box, p.candidate_spacing)
             )
+            if strategy == "igef":
+                pts, nrm = self._drop_explored(C, pts, nrm, keep_all_if_none=True)
         if len(pts) == 0:  # no surface at all: touch the last contact again
             pts, nrm = C[-1:], contacts_to_arrays(contacts[-1:])[1]
         if strategy == "igef":
@@ -308,12 +314,34 @@ class ExplorationPlanner(LeafSystem):
             V_WF=np.concatenate([w, v]),
         )
 
-    def _drop_taboo(self, s: PlannerStatus, pts, nrm):
-        if not s.failed_targets or self._params.taboo_radius <= 0 or len(pts) == 0:
+    def _drop_explored(self, C, pts, nrm, keep_all_if_none: bool = False):
+        """IGEF candidates with Ψ1 ≥ ``min_psi1`` (all of them if none, when asked)."""
+        level = self._params.min_psi1
+        if level is None or len(pts) == 0:
             return pts, nrm
-        F = np.array(s.failed_targets)
-        d = np.min(np.linalg.norm(pts[:, None, :] - F[None], axis=2), axis=1)
-        keep = d > self._params.taboo_radius
+        d2 = np.min(np.sum((pts[:, None, :] - C[None]) ** 2, axis=2), axis=1)
+        keep = 1.0 - np.exp(-d2 / self._params.igef.sigma1**2) >= level
+        if keep_all_if_none and not np.any(keep):
+            return pts, nrm
+        return pts[keep], nrm[keep]
+
+    def _drop_invalid(self, s: PlannerStatus, C, N, pts, nrm):
+        """Candidates neither near a missed target nor in front of a nearby contact (all of
+        them if that leaves none)."""
+        p = self._params
+        if len(pts) == 0:
+            return pts, nrm
+        keep = np.ones(len(pts), dtype=bool)
+        if s.failed_targets and p.taboo_radius > 0:
+            F = np.array(s.failed_targets)
+            keep &= np.min(np.linalg.norm(pts[:, None, :] - F[None], axis=2), axis=1) > (
+                p.taboo_radius
+            )
+        if p.front_tolerance is not None:
+            diff = pts[:, None, :] - C[None]  # (K, N, 3)
+            near = np.sum(diff**2, axis=2) < p.front_radius**2
+            height = np.einsum("knj,nj->kn", diff, N)
+            keep &= ~np.any(near & (height > p.front_tolerance), axis=1)
         return (pts[keep], nrm[keep]) if np.any(keep) else (pts, nrm)
 
     # ------------------------------------------------------------------------------- outputs
