@@ -1,0 +1,636 @@
+"""TouchSupervisor: stage S2 (thesis §4.2.2) executed by the ARMAR-6 station's right arm.
+
+The touching part is the tip of the open middle finger (the longest finger: it leads the
+others by ≥ 12 mm when the fingers point along the approach), modelled for planning as a
+sphere of the finger capsule's radius (:func:`middle_fingertip`). A touch: the TCP goes up,
+across and down to the pre-touch pose (fingertip at ``plan.start``, fingers along
+``plan.direction``), settles, arms the :class:`~vhdrake.systems.contact_detector.ContactDetector`
+(F0 latched there), moves along the direction at ``touch_speed`` until the detector reports
+contact or ``max_travel`` is exceeded (a miss), then retreats to the pre-touch pose.
+
+Reachability (:class:`RightArmReach`): targets whose approach would point the fingers back at
+the robot or upwards are rejected up front; the best-rated remaining plans are checked by
+inverse kinematics of the pre-touch pose, and unreachable ones are excluded before replanning.
+The IK also picks the hand's roll about the approach (palm normal kept upwards, arm close to
+its nominal posture), so the pre-touch pose is one the arm can hold.
+
+Pure geometry lives in plain functions; the LeafSystem only sequences. All in W, m, s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import Capsule
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.inverse_kinematics import InverseKinematics
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.perception import PointCloud
+from pydrake.solvers import Solve
+from pydrake.systems.framework import Context, EventStatus, LeafSystem, State
+
+from vhdrake import armar6 as A
+from vhdrake import exploration as ex
+from vhdrake.contact import contacts_to_arrays
+from vhdrake.perception import make_point_cloud
+from vhdrake.surface_estimate import GpisEstimate
+from vhdrake.visuo_haptic import TouchPlan, TouchPlanParams, plan_touch
+
+FINGERTIP_BODY = "HandR_Middle3_link"
+
+
+# ----------------------------------------------------------------------------- pure geometry
+@dataclass(frozen=True)
+class TouchingPart:
+    """The hand's touching part as a sphere: centre ``p_GT`` (3,) in the TCP frame G (m) with
+    the fingers open (kinematically), the same centre ``p_BT`` in the frame of the plant body
+    named ``body``, and ``radius`` (m)."""
+
+    p_GT: np.ndarray
+    radius: float
+    body: str
+    p_BT: np.ndarray
+
+
+def middle_fingertip(plant: MultibodyPlant, scene_graph) -> TouchingPart:
+    """The open middle fingertip of ``plant``'s right hand (its ``scene_graph`` holds the
+    geometry): the end cap centre of the distal segment's collision capsule, fingers open."""
+    body = plant.GetBodyByName(FINGERTIP_BODY)
+    inspector = scene_graph.model_inspector()
+    capsules = [
+        (inspector.GetShape(g), inspector.GetPoseInFrame(g))
+        for g in plant.GetCollisionGeometriesForBody(body)
+        if isinstance(inspector.GetShape(g), Capsule)
+    ]
+    if len(capsules) != 1:
+        raise ValueError(f"{FINGERTIP_BODY}: expected one collision capsule, got {len(capsules)}")
+    shape, X_BS = capsules[0]
+    p_BT = X_BS.multiply([0.0, 0.0, shape.length() / 2])  # capsule axis is its z
+    if p_BT[0] < X_BS.translation()[0]:  # the cap farther along the finger (+x of the link)
+        p_BT = X_BS.multiply([0.0, 0.0, -shape.length() / 2])
+    ctx = plant.CreateDefaultContext()
+    for name in A.finger_joint_names("right"):
+        plant.GetJointByName(name).set_angle(ctx, 0.0)
+    X_GW = plant.GetFrameByName("right_tcp").CalcPoseInWorld(ctx).inverse()
+    p_WT = body.body_frame().CalcPoseInWorld(ctx).multiply(p_BT)
+    return TouchingPart(X_GW.multiply(p_WT), float(shape.radius()), FINGERTIP_BODY, p_BT)
+
+
+def touch_frame_rotation(R_WG) -> np.ndarray:
+    """R_WF (3, 3) of the touching part as :func:`plan_touch` wants it: +z away from the
+    touching side, i.e. against the fingers (−x of the TCP frame G)."""
+    R = np.asarray(R_WG.matrix() if isinstance(R_WG, RotationMatrix) else R_WG, dtype=float)
+    return np.column_stack([R[:, 2], R[:, 1], -R[:, 0]])
+
+
+def tcp_pose_for_touch(p_WT, direction_W, R_WG_hint, part: TouchingPart) -> RigidTransform:
+    """X_WG that puts the touching part's centre at ``p_WT`` with the fingers (G's x) along
+    unit ``direction_W``, rolled about it as close as possible to ``R_WG_hint``."""
+    d = np.asarray(direction_W, dtype=float)
+    d = d / np.linalg.norm(d)
+    hint = np.asarray(R_WG_hint.matrix(), dtype=float)
+    z = hint[:, 2] - np.dot(hint[:, 2], d) * d
+    if np.linalg.norm(z) < 1e-6:  # hint's palm normal along the fingers: use its y instead
+        z = np.cross(d, hint[:, 1])
+    z /= np.linalg.norm(z)
+    R = RotationMatrix(np.column_stack([d, np.cross(z, d), z]))
+    return RigidTransform(R, np.asarray(p_WT, dtype=float) - R.multiply(part.p_GT))
+
+
+def points_back_or_up(
+    points, normals, p_W_shoulder, x_nominal, max_up=0.5, min_out=-0.3, max_turn=0.7
+):
+    """Mask (K,) of targets whose approach (fingers along d = −normal) the right arm can
+    point: not upwards (d_z ≤ ``max_up``), not back towards the shoulder (horizontal d · the
+    horizontal unit shoulder→target ≥ ``min_out``) and within ``max_turn`` rad of the fingers'
+    direction ``x_nominal`` in the nominal posture (larger turns run the wrist into its
+    limits on the Cartesian controller's way there). True = acceptable."""
+    d = -np.asarray(normals, dtype=float).reshape(-1, 3)
+    out = np.asarray(points, dtype=float).reshape(-1, 3) - np.asarray(p_W_shoulder, dtype=float)
+    out[:, 2] = 0.0
+    out /= np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-9)
+    dh = d.copy()
+    dh[:, 2] = 0.0
+    turn = d @ np.asarray(x_nominal, dtype=float) >= np.cos(max_turn)
+    return (d[:, 2] <= max_up) & (np.einsum("kj,kj->k", dh, out) >= min_out) & turn
+
+
+class RightArmReach:
+    """Inverse kinematics of ARMAR-6's right arm for pre-touch poses.
+
+    Uses its own robot-only plant with the scenario's posture (torso, head, left arm and
+    fingers held there). :meth:`solve` finds arm joint positions that put the touching part
+    at ``p_WT`` with the fingers along ``direction_W`` (within ``angle_tol`` rad), the finger
+    row (G's y) within ``max_row_tilt`` rad of horizontal (so no other finger leads the
+    middle one onto a face it approaches squarely) and, given ``table_z`` (m), the open
+    thumb's and the pinky's tips at least ``table_margin`` above the table; closest to the
+    nominal arm posture and ``limit_margin`` rad inside the joint limits, tried from the
+    nominal posture and ``extra_seeds`` perturbed ones
+    (fixed seed). Returns the resulting TCP pose X_WG and the arm joint positions (8,), or
+    None when every attempt fails. :meth:`pose` is the TCP pose at arm positions q (8,).
+    """
+
+    def __init__(
+        self,
+        robot_config,
+        part: TouchingPart,
+        table_z: float | None = None,
+        angle_tol: float = 0.02,
+        max_row_tilt: float = 0.4,
+        table_margin: float = 0.02,
+        limit_margin: float = 0.1,
+        extra_seeds: int = 2,
+    ):
+        plant = MultibodyPlant(0.0)
+        instance = A.add_armar6(plant, posture=robot_config.posture)
+        if robot_config.joint_positions:
+            A.set_default_posture(plant, instance, robot_config.joint_positions)
+        plant.Finalize()
+        self._plant, self._part, self._angle_tol = plant, part, float(angle_tol)
+        self._max_row_tilt, self._table = float(max_row_tilt), table_z
+        self._table_margin = float(table_margin)
+        self._q0 = plant.GetDefaultPositions()
+        self._arm = np.array(A.joint_position_indices(plant, instance, A.arm_joint_names("right")))
+        # Joint limits shrunk by ``limit_margin`` rad: a solution at a limit stalls the
+        # Cartesian controller's joint-limit clipping on the way there.
+        lower = plant.GetPositionLowerLimits()[self._arm]
+        upper = plant.GetPositionUpperLimits()[self._arm]
+        self._lower = np.where(np.isfinite(lower), lower + limit_margin, lower)
+        self._upper = np.where(np.isfinite(upper), upper - limit_margin, upper)
+        self._tcp = plant.GetFrameByName("right_tcp", instance)
+        self._tips = [
+            (plant.GetFrameByName("HandR_Thumb2_link", instance), [A.THUMB_SEGMENTS[1], 0, 0]),
+            (
+                plant.GetFrameByName("HandR_Pinky3_link", instance),
+                [A.FINGER_SEGMENTS["Pinky"][2], 0, 0],
+            ),
+        ]
+        self._ctx = plant.CreateDefaultContext()
+        rng = np.random.default_rng(0)
+        mask = np.isin(np.arange(len(self._q0)), self._arm)
+        self._seeds = [self._q0] + [
+            self._q0 + mask * rng.normal(0.0, 1.0, len(self._q0)) for _ in range(extra_seeds)
+        ]
+        joint = plant.GetJointByName("ArmR2_Sho1", instance)
+        self.p_W_shoulder = joint.frame_on_child().CalcPoseInWorld(self._ctx).translation()
+        self.x_nominal = self._tcp.CalcPoseInWorld(self._ctx).rotation().col(0)
+
+    def pose(self, q_arm) -> RigidTransform:
+        q = self._q0.copy()
+        q[self._arm] = q_arm
+        self._plant.SetPositions(self._ctx, q)
+        return self._tcp.CalcPoseInWorld(self._ctx)
+
+    def solve(self, p_WT, direction_W, q_seed=None) -> tuple[RigidTransform, np.ndarray] | None:
+        plant, W = self._plant, self._plant.world_frame()
+        p = np.asarray(p_WT, dtype=float)
+        d = np.asarray(direction_W, dtype=float)
+        fixed = np.setdiff1d(np.arange(plant.num_positions()), self._arm)
+        row = (np.pi / 2 - self._max_row_tilt, np.pi / 2 + self._max_row_tilt)
+        seeds = self._seeds
+        if q_seed is not None:
+            first = self._q0.copy()
+            first[self._arm] = q_seed
+            seeds = [first] + seeds
+        for seed in seeds:
+            ik = InverseKinematics(plant, with_joint_limits=True)
+            q, prog = ik.q(), ik.get_mutable_prog()
+            prog.AddBoundingBoxConstraint(self._q0[fixed], self._q0[fixed], q[fixed])
+            prog.AddBoundingBoxConstraint(self._lower, self._upper, q[self._arm])
+            ik.AddPositionConstraint(self._tcp, self._part.p_GT, W, p - 1e-3, p + 1e-3)
+            ik.AddAngleBetweenVectorsConstraint(self._tcp, [1, 0, 0], W, d, 0.0, self._angle_tol)
+            ik.AddAngleBetweenVectorsConstraint(self._tcp, [0, 1, 0], W, [0, 0, 1], *row)
+            if self._table is not None:
+                low = [-np.inf, -np.inf, self._table + self._table_margin]
+                for frame, p_tip in self._tips:
+                    ik.AddPositionConstraint(frame, p_tip, W, low, [np.inf] * 3)
+            prog.AddQuadraticErrorCost(np.eye(len(self._arm)), self._q0[self._arm], q[self._arm])
+            prog.SetInitialGuess(q, seed)
+            result = Solve(prog)
+            if result.is_success():
+                q_arm = result.GetSolution(q)[self._arm]
+                return self.pose(q_arm), q_arm
+        return None
+
+
+def plan_reachable_touch(
+    estimate: GpisEstimate,
+    obs_p,
+    obs_n,
+    r,
+    R_WF,
+    params: TouchPlanParams,
+    reach: RightArmReach,
+    support_z: float | None = None,
+    failed_targets=(),
+    max_checks: int = 6,
+    rng: np.random.Generator | None = None,
+) -> tuple:
+    """:func:`plan_touch` restricted to what the right arm can reach: candidates whose
+    approach points the fingers back or up (:func:`points_back_or_up`) are never rated; the
+    chosen plan's pre-touch pose is checked by IK and, when unreachable, its target and
+    everything within ``touch_radius`` + 1 cm of it is excluded and the next best is planned
+    (at most ``max_checks`` IK checks). Returns (plan, (pre-touch TCP pose X_WG, arm q (8,)),
+    the unreachable targets found), or (None, None, ...) when no reachable target is left."""
+    unreachable: list[np.ndarray] = []
+    exclusion = params.touch_radius + 0.01
+
+    def accept(points, normals):
+        ok = points_back_or_up(points, normals, reach.p_W_shoulder, reach.x_nominal)
+        for u in unreachable:
+            ok &= np.linalg.norm(points - u, axis=1) > exclusion
+        return ok
+
+    for _ in range(max_checks):
+        plan = plan_touch(
+            estimate, obs_p, obs_n, r, R_WF, params, support_z, failed_targets, accept, rng
+        )
+        if plan is None:
+            break
+        solution = reach.solve(plan.start, plan.direction)
+        if solution is not None:
+            return plan, solution, unreachable
+        unreachable.append(plan.target)
+    return None, None, unreachable
+
+
+def safe_waypoints(
+    X_WG_now: RigidTransform,
+    q_now,
+    X_WG_pre: RigidTransform,
+    q_above,
+    reach: RightArmReach,
+    part: TouchingPart,
+    z_clear: float,
+    steps: int = 6,
+) -> list[RigidTransform]:
+    """TCP waypoints from ``X_WG_now`` (arm at ``q_now``) to the pre-touch pose ``X_WG_pre``:
+    up (orientation kept) until the TCP and the touching part are at least at height
+    ``z_clear`` (W, m); then the poses along the straight joint-space path to ``q_above`` (an
+    IK solution above the pre-touch pose; the Cartesian controller alone can get stuck at
+    joint limits on large reorientations), each raised to ``z_clear``; then down to it."""
+
+    def raised(X: RigidTransform) -> RigidTransform:
+        z = min(X.translation()[2], X.multiply(part.p_GT)[2])
+        return RigidTransform(X.rotation(), X.translation() + [0.0, 0.0, max(0.0, z_clear - z)])
+
+    q_now, q_above = np.asarray(q_now, dtype=float), np.asarray(q_above, dtype=float)
+    path = [raised(reach.pose(q_now + s * (q_above - q_now))) for s in np.linspace(0, 1, steps)]
+    return [raised(X_WG_now)] + path[1:] + [X_WG_pre]
+
+
+# ------------------------------------------------------------------------------- the system
+@dataclass(frozen=True, kw_only=True)
+class TouchSupervisorParams:
+    """Sequencing of the S2 touches (units in comments)."""
+
+    num_touches: int = 3  # stop after this many contacts
+    plan: TouchPlanParams = field(default_factory=TouchPlanParams)  # touch_radius is set
+    # from the touching part by the supervisor
+    touch_speed: float = 0.03  # m/s, constant approach speed along the direction
+    settle_time: float = 0.3  # s, at the pre-touch pose before arming
+    arm_lead: float = 0.05  # s, armed (F0 latched) before the approach starts
+    clearance: float = 0.1  # m, transit height above the visual cloud's top
+    waypoint_tolerance: float = 0.01  # m, intermediate waypoint reached
+    pretouch_tolerance: float = 0.003  # m (and 10 × this in rad), pre-touch pose reached
+    move_timeout: float = 8.0  # s, a waypoint not reached by then: the target is unreachable
+    max_attempts: int | None = None  # planned touches before giving up (3 × touches + 5)
+    seed: int = 0  # rng of the RND strategy and of IGEF's ties
+
+    def __post_init__(self):
+        if self.num_touches < 0:
+            raise ValueError(f"num_touches: expected ≥ 0, got {self.num_touches}")
+        for name in ("touch_speed", "settle_time", "clearance", "waypoint_tolerance"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"TouchSupervisorParams.{name}: expected > 0, got {v!r}")
+
+
+@dataclass(frozen=True)
+class SupervisorStatus:
+    """What the supervisor is doing: ``mode`` ("look", "plan", "move", "settle", "approach",
+    "retreat", "done"), the current plan, all plans so far, the misses (no contact within
+    ``max_travel``, or a contact farther than ``miss_distance`` from its target), the
+    targets rejected as unreachable, and ``reason`` once done."""
+
+    mode: str = "look"
+    plan: TouchPlan | None = None
+    plans: tuple[TouchPlan, ...] = ()
+    misses: int = 0
+    failed_targets: tuple[np.ndarray, ...] = ()
+    unreachable: tuple[np.ndarray, ...] = ()
+    reason: str = ""
+    # Sequencing (internal): visual cloud, TCP waypoints, mode start time, contacts before
+    # the current touch.
+    visual: tuple[np.ndarray, np.ndarray] | None = None
+    waypoints: tuple[RigidTransform, ...] = ()
+    t_mode: float = 0.0
+    n_before: int = 0
+    corrections: int = 0
+
+    def __deepcopy__(self, memo):
+        return self  # immutable
+
+
+class TouchSupervisor(LeafSystem):
+    """Sequences the S2 touches of the right hand on the station (see the module docstring).
+
+    Input ports:
+        visual_cloud: ``PointCloud`` in W with normals (ObjectCloudExtractor); latched once
+            it holds ``min_visual_points`` points.
+        estimate: ``GpisEstimate`` (GpisEstimator fed by this system's latched cloud and the
+            detector's contacts); planning waits until it includes all contacts.
+        contacts: ``list[Contact]`` from the ContactDetector.
+        body_poses: the plant's body poses (``plant.body_poses``), for the measured TCP pose.
+        plant_state: the plant's state [q; v] (``plant.state``), for the arm's positions.
+    Output ports:
+        X_WG_desired: ``RigidTransform``, commanded pose of the ``right_tcp`` frame in W.
+        armed: 1-vector, 1 while a touch is expected (ContactDetector ``armed``).
+        approach_direction_W: 3-vector, unit direction of the current touch in W.
+        latched_cloud: ``PointCloud``, the visual cloud the touches were planned from.
+        status: :class:`SupervisorStatus`.
+    State:
+        one abstract :class:`SupervisorStatus`.
+
+    A periodic unrestricted update every ``period`` s advances the mode; planning (GPIS
+    candidates, IGEF, IK) runs inside it.
+    """
+
+    def __init__(
+        self,
+        plant: MultibodyPlant,
+        scene_graph,
+        robot_config,
+        params: TouchSupervisorParams | None = None,
+        support_z: float | None = None,
+        period: float = 0.01,
+        min_visual_points: int = 10,
+    ):
+        super().__init__()
+        if not (np.isfinite(period) and period > 0):
+            raise ValueError(f"period: expected a positive period in s, got {period}")
+        self._part = middle_fingertip(plant, scene_graph)
+        params = params or TouchSupervisorParams()
+        self._params = replace(params, plan=replace(params.plan, touch_radius=self._part.radius))
+        self._reach = RightArmReach(robot_config, self._part, table_z=support_z)
+        self._support_z, self._min_points = support_z, int(min_visual_points)
+        tcp = plant.GetFrameByName("right_tcp")
+        self._tcp_body = int(tcp.body().index())
+        self._tip_body = int(plant.GetBodyByName(self._part.body).index())
+        self._X_BG = tcp.GetFixedPoseInBodyFrame()
+        self._X_WG0 = tcp.CalcPoseInWorld(plant.CreateDefaultContext())
+
+        self._cloud_port = self.DeclareAbstractInputPort(
+            "visual_cloud", AbstractValue.Make(PointCloud())
+        )
+        self._estimate_port = self.DeclareAbstractInputPort(
+            "estimate", AbstractValue.Make(GpisEstimate())
+        )
+        self._contacts_port = self.DeclareAbstractInputPort("contacts", AbstractValue.Make([]))
+        self._poses_port = self.DeclareAbstractInputPort(
+            "body_poses", AbstractValue.Make([RigidTransform()])
+        )
+        self._plant_state_port = self.DeclareVectorInputPort(
+            "plant_state", plant.num_positions() + plant.num_velocities()
+        )
+        robot = tcp.model_instance()
+        self._arm_q = np.array(A.joint_position_indices(plant, robot, A.arm_joint_names("right")))
+        self._state = self.DeclareAbstractState(AbstractValue.Make(SupervisorStatus()))
+        ticket = {self.abstract_state_ticket(self._state), self.time_ticket()}
+        self._X_port = self.DeclareAbstractOutputPort(
+            "X_WG_desired",
+            lambda: AbstractValue.Make(RigidTransform()),
+            self._calc_X,
+            prerequisites_of_calc=ticket,
+        )
+        self._armed_port = self.DeclareVectorOutputPort(
+            "armed", 1, self._calc_armed, prerequisites_of_calc=ticket
+        )
+        self._direction_port = self.DeclareVectorOutputPort(
+            "approach_direction_W", 3, self._calc_direction, prerequisites_of_calc=ticket
+        )
+        self._latched_port = self.DeclareAbstractOutputPort(
+            "latched_cloud",
+            lambda: AbstractValue.Make(PointCloud()),
+            self._calc_latched,
+            prerequisites_of_calc={self.abstract_state_ticket(self._state)},
+        )
+        self._status_port = self.DeclareAbstractOutputPort(
+            "status",
+            lambda: AbstractValue.Make(SupervisorStatus()),
+            lambda ctx, out: out.set_value(self._status(ctx)),
+            prerequisites_of_calc={self.abstract_state_ticket(self._state)},
+        )
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
+
+    # Accessors.
+    def visual_cloud_input_port(self):
+        return self._cloud_port
+
+    def estimate_input_port(self):
+        return self._estimate_port
+
+    def contacts_input_port(self):
+        return self._contacts_port
+
+    def body_poses_input_port(self):
+        return self._poses_port
+
+    def plant_state_input_port(self):
+        return self._plant_state_port
+
+    def X_WG_desired_output_port(self):
+        return self._X_port
+
+    def armed_output_port(self):
+        return self._armed_port
+
+    def approach_direction_output_port(self):
+        return self._direction_port
+
+    def latched_cloud_output_port(self):
+        return self._latched_port
+
+    def status_output_port(self):
+        return self._status_port
+
+    @property
+    def touching_part(self) -> TouchingPart:
+        return self._part
+
+    @property
+    def params(self) -> TouchSupervisorParams:
+        return self._params
+
+    @property
+    def reach(self) -> RightArmReach:
+        return self._reach
+
+    # Sequencing.
+    def _status(self, context: Context) -> SupervisorStatus:
+        return context.get_abstract_state(self._state).get_value()
+
+    def _tcp_pose(self, context: Context) -> RigidTransform:
+        return self._poses_port.Eval(context)[self._tcp_body].multiply(self._X_BG)
+
+    def _update(self, context: Context, state: State) -> EventStatus:
+        s = self._status(context)
+        new = getattr(self, f"_on_{s.mode}")(context, s)
+        if new is s:
+            return EventStatus.DidNothing()
+        state.get_mutable_abstract_state(self._state).set_value(new)
+        return EventStatus.Succeeded()
+
+    def _on_look(self, context, s):
+        cloud = self._cloud_port.Eval(context)
+        if cloud.size() < self._min_points or not cloud.has_normals():
+            return s
+        visual = (np.asarray(cloud.xyzs(), float).T.copy(), np.asarray(cloud.normals(), float).T)
+        return replace(s, mode="plan", visual=visual, t_mode=context.get_time())
+
+    def _on_plan(self, context, s):
+        p = self._params
+        contacts = list(self._contacts_port.Eval(context))
+        estimate = self._estimate_port.Eval(context)
+        if len(contacts) >= p.num_touches:
+            return replace(s, mode="done", plan=None, reason="touches done")
+        attempts = p.max_attempts if p.max_attempts is not None else 3 * p.num_touches + 5
+        if len(s.plans) >= attempts:
+            return replace(s, mode="done", plan=None, reason="out of attempts")
+        if estimate.is_empty or estimate.num_contacts != len(contacts):
+            return s  # the estimator has not fused the latest contact yet
+        X_now = self._tcp_pose(context)
+        cp, cn = contacts_to_arrays(contacts)
+        rng = np.random.default_rng([p.seed, len(s.plans)])
+        plan, solution, unreachable = plan_reachable_touch(
+            estimate,
+            np.vstack([s.visual[0], cp]),
+            np.vstack([s.visual[1], cn]),
+            X_now.multiply(self._part.p_GT),
+            touch_frame_rotation(X_now.rotation()),
+            p.plan,
+            self._reach,
+            support_z=self._support_z,
+            failed_targets=s.failed_targets + s.unreachable,
+            rng=rng,
+        )
+        unreachable = s.unreachable + tuple(unreachable)
+        if plan is None:
+            return replace(s, mode="done", plan=None, unreachable=unreachable, reason="no target")
+        X_pre, q_pre = solution
+        z_clear = float(s.visual[0][:, 2].max()) + p.clearance
+        lift = max(0.0, z_clear - min(X_pre.translation()[2], plan.start[2]))
+        above = self._reach.solve(plan.start + [0.0, 0.0, lift], plan.direction, q_pre)
+        q_now = self._plant_state_port.Eval(context)[self._arm_q]
+        q_above = q_pre if above is None else above[1]
+        waypoints = tuple(
+            safe_waypoints(X_now, q_now, X_pre, q_above, self._reach, self._part, z_clear)
+        )
+        return replace(
+            s,
+            mode="move",
+            plan=plan,
+            plans=s.plans + (plan,),
+            unreachable=unreachable,
+            waypoints=waypoints,
+            t_mode=context.get_time(),
+            n_before=len(contacts),
+        )
+
+    def _reached(self, context, X_target: RigidTransform, tolerance: float) -> bool:
+        X = self._tcp_pose(context)
+        angle = ex.rotation_angle(X.rotation().matrix(), X_target.rotation().matrix())
+        dp = np.linalg.norm(X.translation() - X_target.translation())
+        return dp < tolerance and angle < 10 * tolerance
+
+    def _on_move(self, context, s):
+        p, t = self._params, context.get_time()
+        last = len(s.waypoints) == 1
+        tol = p.pretouch_tolerance if last else p.waypoint_tolerance
+        if self._reached(context, s.waypoints[0], tol):
+            if last:
+                return replace(s, mode="settle", t_mode=t)
+            return replace(s, waypoints=s.waypoints[1:], t_mode=t)
+        if t - s.t_mode > p.move_timeout:  # the arm cannot get there: give the target up
+            return replace(
+                s,
+                mode="plan",
+                unreachable=s.unreachable + (s.plan.target,),
+                t_mode=t,
+            )
+        return s
+
+    def _on_settle(self, context, s):
+        t = context.get_time()
+        if t - s.t_mode < self._params.settle_time:
+            return s
+        # The open fingers sag under gravity and contact: put the measured fingertip (not the
+        # kinematic one) on the planned start by shifting the TCP command (at most twice).
+        p_WT = self._poses_port.Eval(context)[self._tip_body].multiply(self._part.p_BT)
+        error = s.plan.start - p_WT
+        if np.linalg.norm(error) > 1e-3 and s.corrections < 2:
+            X = s.waypoints[0]
+            shifted = RigidTransform(X.rotation(), X.translation() + error)
+            return replace(s, waypoints=(shifted,), t_mode=t, corrections=s.corrections + 1)
+        return replace(s, mode="approach", t_mode=t, corrections=0)
+
+    def _travel(self, context, s) -> float:
+        t = context.get_time() - s.t_mode - self._params.arm_lead
+        return float(np.clip(self._params.touch_speed * t, 0.0, self._params.plan.max_travel))
+
+    def _on_approach(self, context, s):
+        p, t = self._params, context.get_time()
+        contacts = self._contacts_port.Eval(context)
+        if len(contacts) > s.n_before:
+            miss = np.linalg.norm(contacts[-1].p_W - s.plan.target) > p.plan.miss_distance
+            return replace(
+                s,
+                mode="retreat",
+                misses=s.misses + int(miss),
+                failed_targets=s.failed_targets + ((s.plan.target,) if miss else ()),
+                t_mode=t,
+            )
+        if t - s.t_mode - p.arm_lead > p.plan.max_travel / p.touch_speed + p.settle_time:
+            return replace(
+                s,
+                mode="retreat",
+                misses=s.misses + 1,
+                failed_targets=s.failed_targets + (s.plan.target,),
+                t_mode=t,
+            )
+        return s
+
+    def _on_retreat(self, context, s):
+        if self._reached(context, s.waypoints[0], self._params.waypoint_tolerance):
+            return replace(s, mode="plan", t_mode=context.get_time())
+        return s
+
+    def _on_done(self, context, s):
+        return s
+
+    # Outputs.
+    def _calc_X(self, context: Context, output: AbstractValue) -> None:
+        s = self._status(context)
+        if s.mode in ("look", "plan", "done") and not s.waypoints:
+            X = self._X_WG0
+        elif s.mode == "approach":
+            X_pre = s.waypoints[0]
+            X = RigidTransform(
+                X_pre.rotation(), X_pre.translation() + self._travel(context, s) * s.plan.direction
+            )
+        else:
+            X = s.waypoints[0]
+        output.set_value(X)
+
+    def _calc_armed(self, context: Context, output) -> None:
+        output.SetFromVector([1.0 if self._status(context).mode == "approach" else 0.0])
+
+    def _calc_direction(self, context: Context, output) -> None:
+        s = self._status(context)
+        output.SetFromVector(s.plan.direction if s.plan is not None else [0.0, 0.0, -1.0])
+
+    def _calc_latched(self, context: Context, output: AbstractValue) -> None:
+        s = self._status(context)
+        output.set_value(make_point_cloud(*s.visual) if s.visual else PointCloud())
