@@ -8,11 +8,14 @@ across and down to the pre-touch pose (fingertip at ``plan.start``, fingers alon
 (F0 latched there), moves along the direction at ``touch_speed`` until the detector reports
 contact or ``max_travel`` is exceeded (a miss), then retreats to the pre-touch pose.
 
-Reachability (:class:`RightArmReach`): targets whose approach would point the fingers back at
-the robot or upwards are rejected up front; the best-rated remaining plans are checked by
-inverse kinematics of the pre-touch pose, and unreachable ones are excluded before replanning.
-The IK also picks the hand's roll about the approach (palm normal kept upwards, arm close to
-its nominal posture), so the pre-touch pose is one the arm can hold.
+Reachability: targets whose approach would point the fingers back at the robot, upwards or
+far (> 40°) from the fingers' nominal direction are rejected up front
+(:func:`points_back_or_up`); the best-rated remaining plans are checked by inverse kinematics
+of the pre-touch pose (:class:`RightArmReach`), and unreachable ones are excluded before
+replanning. The IK also picks the hand's roll about the approach (finger row horizontal, arm
+near its nominal posture and away from joint limits); the transit follows the joint-space
+path to that solution, and at the pre-touch pose the measured fingertip (the open fingers
+sag) is shifted onto ``plan.start`` before arming.
 
 Pure geometry lives in plain functions; the LeafSystem only sequences. All in W, m, s.
 """
@@ -127,9 +130,9 @@ class RightArmReach:
     middle one onto a face it approaches squarely) and, given ``table_z`` (m), the open
     thumb's and the pinky's tips at least ``table_margin`` above the table; closest to the
     nominal arm posture and ``limit_margin`` rad inside the joint limits, tried from the
-    nominal posture and ``extra_seeds`` perturbed ones
-    (fixed seed). Returns the resulting TCP pose X_WG and the arm joint positions (8,), or
-    None when every attempt fails. :meth:`pose` is the TCP pose at arm positions q (8,).
+    nominal posture and ``extra_seeds`` perturbed ones (fixed seed). Returns the resulting
+    TCP pose X_WG and the arm joint positions (8,), or None when every attempt fails.
+    :meth:`pose` is the TCP pose at arm positions q (8,).
     """
 
     def __init__(

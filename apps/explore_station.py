@@ -1,0 +1,84 @@
+#!/usr/bin/env python3
+"""Stage S2 on the simulated ARMAR-6 station, live in Meshcat: the head camera looks at the
+object, then the right hand's open middle fingertip touches it where the GPIS estimate is
+most informative and reachable (thesis §4.2.2).
+
+Shown: the station (robot, table, object), the visual cloud (blue), the touches (red, with
+normals) and the final estimate mesh (grey). ``--loop_once`` runs one touch headless and exits.
+"""
+
+import argparse
+import json
+
+import numpy as np
+
+from vhdrake.contact import contacts_to_arrays
+from vhdrake.station import SCENARIO_DIR, load_scenario
+from vhdrake.station_exploration import StationExploration
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--scenario_file", default=str(SCENARIO_DIR / "default.yaml"))
+    parser.add_argument("--scenario_text", default=None, help="YAML instead of the file")
+    parser.add_argument("--object", default=None, help="object library name (overrides)")
+    parser.add_argument("--touches", type=int, default=3)
+    parser.add_argument("--max_time", type=float, default=60.0, help="simulated s")
+    parser.add_argument("--loop_once", action="store_true", help="1 touch headless, then exit")
+    args = parser.parse_args(argv)
+    try:
+        if args.scenario_text is not None:
+            scenario = load_scenario(data=args.scenario_text)
+        else:
+            scenario = load_scenario(filename=args.scenario_file)
+    except (ValueError, FileNotFoundError) as err:
+        parser.error(str(err))
+    if args.object is not None:
+        scenario.object.name, scenario.object.params = args.object, {}
+        scenario.object.collision = "convex_hull"
+    if args.touches < 0:
+        parser.error(f"--touches: expected ≥ 0, got {args.touches}")
+    meshcat = None
+    if not args.loop_once:
+        from pydrake.geometry import StartMeshcat
+
+        meshcat = StartMeshcat()
+    try:
+        s2 = StationExploration(scenario, meshcat=meshcat)
+    except ValueError as err:
+        parser.error(str(err))
+    touches = 1 if args.loop_once else args.touches
+    result = s2.run(touches, max_time=args.max_time, realtime_rate=0.0 if meshcat is None else 1.0)
+    print(
+        json.dumps(
+            {
+                "reason": result.reason,
+                "contacts": [c.p_W.round(4).tolist() for c in result.contacts],
+                "plans": len(result.plans),
+                "misses": result.misses,
+                "unreachable": len(result.unreachable),
+                "sim_time": round(result.sim_time, 2),
+            },
+            indent=1,
+        )
+    )
+    if meshcat is not None:
+        from vhdrake.visualization import (
+            draw_contacts,
+            draw_mesh,
+            draw_points,
+            serve_until_interrupted,
+        )
+
+        if result.visual is not None:
+            draw_points(meshcat, "/vhdrake/s2/visual", result.visual[0], np.array([0.2, 0.4, 1.0]))
+        cp, cn = contacts_to_arrays(result.contacts)
+        if len(cp):
+            draw_contacts(meshcat, "/vhdrake/s2/contacts", cp, cn)
+        if result.estimate.mesh is not None:
+            draw_mesh(meshcat, "/vhdrake/s2/estimate", result.estimate.mesh)
+        serve_until_interrupted()
+
+
+if __name__ == "__main__":
+    main()
