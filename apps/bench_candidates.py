@@ -1,8 +1,9 @@
 """Benchmark: the conventional grasping baseline of Fig 4.6 (§4.4.1) on the 12 test objects.
 
-Each test object (DESIGN §6) rests on the table in 5 random orientations; from ~100 visual
-points and 1 touch (geometric stand-ins, ``vhdrake.grasping.scene``) a GPIS is fitted and 800
-grasp candidates are planned on its mesh (surface- and skeleton-based planners). For every
+Each test object (DESIGN §6) rests on the table in 5 random orientations; the station's head
+camera sees it (S1, ~100 points with normals), the next-best-touch planner touches its unseen
+back once (S2, executed geometrically), a GPIS fuses both and 800 grasp candidates are planned
+on its mesh (surface- and skeleton-based planners). For every
 candidate we record the planner's ε on the estimate and the true P(FC) on the ground-truth mesh
 (16 pose perturbations, Weisz & Allen). Reported per object:
 
@@ -15,7 +16,8 @@ candidate we record the planner's ε on the estimate and the true P(FC) on the g
 
 Runs on Ray actors via ``vhdrake.runner`` (``--workers``; 0 = in-process); per-scene records go
 to ``<json>.jsonl`` as they finish (``--resume`` continues an interrupted run).
-``--quick``: 1 orientation and 200 candidates per object.
+``--quick``: 1 orientation and 200 candidates per object; ``--inputs standin`` replaces S1/S2 by
+the fast geometric stand-ins of ``vhdrake.grasping.scene``.
 """
 
 from __future__ import annotations
@@ -32,6 +34,15 @@ from vhdrake.runner import run_tasks
 
 THRESHOLD_PFC = 0.8  # §4.4.1
 THESIS_BASELINE_FAILURE = 0.35  # §4.4.2: "the baseline fails in 35 % of the cases"
+
+
+INPUTS = {
+    "station": "S1: the station's head camera renders the object, the extractor keeps ~100 "
+    "points with normals; S2: 1 touch on the unseen back chosen by the next-best-touch "
+    "planner (IGEF) and executed geometrically (vhdrake.grasping.scene.sense_scene)",
+    "standin": "~100 visual points (visible side of the ground-truth mesh, 1 mm noise) + 1 "
+    "touch on the back (geometric stand-ins, vhdrake.grasping.scene.make_scene)",
+}
 
 
 def summarise(records: list[dict], eps_threshold: float) -> dict:
@@ -137,6 +148,13 @@ def main(argv=None):
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--resume", action="store_true", help="continue <json>.jsonl")
     parser.add_argument(
+        "--inputs",
+        choices=("station", "standin"),
+        default="station",
+        help="S1/S2 from the station camera and the next-best-touch planner, or the fast "
+        "geometric stand-ins",
+    )
+    parser.add_argument(
         "--plan_on",
         choices=("estimate", "ground_truth"),
         default="estimate",
@@ -151,6 +169,8 @@ def main(argv=None):
     n_orient = args.orientations or (1 if args.quick else 5)
     n_cand = args.num_candidates or (200 if args.quick else 800)
     extra = {} if args.plan_on == "estimate" else {"plan_on": args.plan_on}
+    if args.inputs != "station":
+        extra["inputs"] = args.inputs
     tasks = [
         dict(
             object=n,
@@ -191,8 +211,7 @@ def main(argv=None):
             resumed=args.resume,
             plan_on=args.plan_on,
             wall_s=wall,
-            inputs="~100 visual points (visible side of the ground-truth mesh, 1 mm noise) + 1 "
-            "touch on the back (geometric stand-ins, vhdrake.grasping.scene)",
+            inputs=INPUTS[args.inputs],
         ),
         thesis_baseline_success_rate=1 - THESIS_BASELINE_FAILURE,
         errors=errors,

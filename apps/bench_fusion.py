@@ -2,14 +2,14 @@
 
 Each object of the thesis test set (12 YCB objects, Fig 4.5) rests on the station's table.
 The head camera renders it, the S1 pipeline extracts about 100 points with normals, and one
-GPIS fuses them with touches on the back: each touch goes to the point of the current
-estimate's surface with the largest GP variance (GP-V, eq 3.57), approached along the
-estimate's inward normal (or, when that misses the object, towards the centroid of the seen
-points) and executed geometrically against the ground truth
-(:func:`vhdrake.touch.geometric_touch`, fingertip sphere r = 5 mm). Reported: symmetric
-surface RMSE of the estimate against the ground-truth mesh after 0, 1, 3 and 5 touches.
-``--support_plane`` adds what the thesis's GPIS does not use: the object rests on the table, so
-the estimate is cut at the table's plane.
+GPIS fuses them with touches on the unseen back: S2's next-best-touch planner (the rating of
+chapter 3, default IGEF, initialised with the visual points; ``vhdrake.visuo_haptic``) picks
+each target and the touch runs geometrically against the ground truth (fingertip sphere
+r = 5 mm, straight along the target's inward estimated normal). Reported: symmetric surface
+RMSE of the estimate against the ground-truth mesh after 0, 1, 3 and 5 touches, and the
+touches that missed their target by more than 2 cm. ``--support_plane`` adds what the
+thesis's GPIS does not use: the object rests on the table, so the estimate is cut at the
+table's plane.
 """
 
 from __future__ import annotations
@@ -24,94 +24,57 @@ import numpy as np
 import trimesh
 
 from vhdrake import objects
+from vhdrake.contact import contacts_to_arrays
+from vhdrake.exploration import STRATEGIES
+from vhdrake.grasping.scene import look_at
 from vhdrake.metrics import surface_error
-from vhdrake.station import load_scenario
 from vhdrake.surface_estimate import GpisParams, estimate_surface
-from vhdrake.systems.object_cloud_extractor import LookAtObject
-from vhdrake.touch import geometric_touch
+from vhdrake.visuo_haptic import TouchPlanParams, explore_geometric
 
 TOUCH_COUNTS = (0, 1, 3, 5)
-STANDOFF = 0.08  # m: a touch starts this far out along the estimated normal
-TABLE_MARGIN = 0.01  # m: touch targets lie at least this far above the table
+OBJECT_XY = (0.6, -0.15)  # m, W: the table spot in front of the robot
 
 
-def look(name: str, xy=(0.6, -0.15), yaw_deg: float = 0.0):
-    """Render the object on the station and extract its cloud: (points, normals, X_WO, table z)."""
-    scenario = load_scenario(
-        data=f"object:\n  name: {name}\n  collision: convex_hull\n  resting: true\n"
-        f"  xy: [{xy[0]}, {xy[1]}]\n  yaw_deg: {yaw_deg}\ncamera:\n  enabled: true\n"
-    )
-    cloud, status, X_WO = LookAtObject(scenario)
-    return cloud.points, cloud.normals, X_WO, scenario.table.top_height, status
-
-
-def next_touch_target(estimate, table_z: float, excluded: list[np.ndarray]):
-    """GP-V: the estimate's surface vertex of largest variance above the table."""
-    verts = np.asarray(estimate.mesh.vertices)
-    normals = estimate.surface_normals(verts)
-    ok = verts[:, 2] > table_z + TABLE_MARGIN
-    for p in excluded:  # targets whose touch missed
-        ok &= np.linalg.norm(verts - p, axis=1) > 0.02
-    if not np.any(ok):
-        return None, None
-    var = estimate.variance(verts[ok])
-    i = int(np.argmax(var))
-    return verts[ok][i], normals[ok][i]
-
-
-def run_object(name: str, params: GpisParams, max_touches: int, support_plane: bool) -> dict:
+def run_object(
+    name: str, params: GpisParams, max_touches: int, support_plane: bool, strategy: str
+) -> dict:
     t0 = time.perf_counter()
-    pts, nrm, X_WO, table_z, status = look(name)
+    cloud, X_WO, table_z = look_at(name, OBJECT_XY)
+    pts, nrm = cloud.points, cloud.normals
     obj = objects.load(name, collision="convex_hull")
     truth_W = trimesh.Trimesh(X_WO.multiply(obj.mesh.vertices.T).T, obj.mesh.faces)
     row = dict(
         object=name,
         visual_points=len(pts),
-        perception_status=status,
+        perception_status=cloud.status,
         rmse_mm={},
         misses=0,
         contacts=[],
     )
-    if status != "ok":
+    if cloud.status != "ok":
         return row
     if support_plane:  # the object rests on the table: the estimate is cut at its plane
         params = dataclasses.replace(params, support_z=table_z)
-    estimate = estimate_surface(pts, nrm, np.empty((0, 3)), np.empty((0, 3)), params)
-    centroid = pts.mean(axis=0)
-    excluded, touches = [], 0
-    while True:
-        if touches in TOUCH_COUNTS and estimate.mesh is not None:
-            row["rmse_mm"][str(touches)] = 1e3 * surface_error(estimate.mesh, truth_W).rmse
-        if touches >= max_touches or estimate.mesh is None:
-            break
-        target, n_est = next_touch_target(estimate, table_z, excluded)
-        if target is None:
-            break
-        start = target + STANDOFF * n_est
-        t = float(touches + 1)
-        try:
-            contact = geometric_touch(obj, X_WO, start, -n_est, max_travel=2 * STANDOFF, time=t)
-            blocked = False
-        except ValueError:  # the estimate's surface lies inside the object: start is blocked
-            contact, blocked = None, True
-        if contact is None:
-            excluded.append(target)  # do not pick this target again
-        if contact is None and not blocked:  # the estimate is off here: aim at the centroid
-            towards = centroid - start
-            travel = float(np.linalg.norm(towards)) + STANDOFF
-            contact = geometric_touch(obj, X_WO, start, towards, max_travel=travel, time=t)
-        seen = np.array([c[:3] for c in row["contacts"]]).reshape(-1, 3)
-        if contact is not None and np.any(np.linalg.norm(seen - contact.p_W, axis=1) < 0.01):
-            contact = None  # the same spot again: no new information
-        if contact is None:
-            row["misses"] += 1
-            excluded.append(target)
-            if row["misses"] > 20:
-                break
-            continue
-        touches += 1
-        row["contacts"].append(np.concatenate([contact.p_W, contact.n_W]).tolist())
-        estimate = estimate.with_contacts(contact.p_W[None], contact.n_W[None])
+    s2 = explore_geometric(
+        obj,
+        X_WO,
+        pts,
+        nrm,
+        max_touches,
+        params,
+        TouchPlanParams(strategy=strategy),
+        support_z=table_z,
+        viewpoint=cloud.viewpoint,
+        rng=np.random.default_rng(0),
+    )
+    cp, cn = contacts_to_arrays(s2.contacts)
+    for k in TOUCH_COUNTS:
+        if k <= len(cp):
+            est = estimate_surface(pts, nrm, cp[:k], cn[:k], params)
+            if est.mesh is not None:
+                row["rmse_mm"][str(k)] = 1e3 * surface_error(est.mesh, truth_W).rmse
+    row["misses"] = s2.misses
+    row["contacts"] = np.hstack([cp, cn]).round(6).tolist()
     row["wall_s"] = time.perf_counter() - t0
     return row
 
@@ -126,14 +89,20 @@ def main(argv=None):
         action="store_true",
         help="cut the estimate at the table plane (GpisParams.support_z; not in the thesis)",
     )
+    parser.add_argument("--strategy", default="igef", choices=STRATEGIES, help="S2 touch rating")
+    parser.add_argument(
+        "--radius_min", type=float, default=None, help="GpisParams.radius_min (thin-plate R), m"
+    )
     args = parser.parse_args(argv)
     names = args.objects or list(objects.TEST_SET_YCB)
     if args.quick:
         names = names[:3]
     params = GpisParams()
+    if args.radius_min is not None:
+        params = dataclasses.replace(params, radius_min=args.radius_min)
     rows = []
     for name in names:
-        row = run_object(name, params, max(TOUCH_COUNTS), args.support_plane)
+        row = run_object(name, params, max(TOUCH_COUNTS), args.support_plane, args.strategy)
         print(json.dumps({k: v for k, v in row.items() if k != "contacts"}), flush=True)
         rows.append(row)
     mean = {
@@ -146,6 +115,7 @@ def main(argv=None):
         benchmark="bench_fusion",
         quick=args.quick,
         support_plane=args.support_plane,
+        strategy=args.strategy,
         touches=TOUCH_COUNTS,
         gpis=vars(params),
         rows=rows,

@@ -48,7 +48,9 @@ def test_bench_fusion_on_one_object(tmp_path, run_app):
     run_app("apps/bench_fusion.py", "--objects", "057_racquetball", "--json", str(path))
     row = json.loads(path.read_text())["rows"][0]
     assert row["perception_status"] == "ok" and row["visual_points"] >= 80
-    assert set(row["rmse_mm"]) == {"0", "1", "3", "5"}
-    assert len(row["contacts"]) == 5
+    # A 6 cm ball: after a few touches no unseen surface is left 2 cm from every
+    # observation, and the planner stops offering targets.
+    assert 1 <= len(row["contacts"]) <= 5 and {"0", "1"} <= set(row["rmse_mm"])
+    last = str(max(k for k in (0, 1, 3, 5) if k <= len(row["contacts"])))
     # Touches on the unseen back bring the ball's estimate closer to the truth.
-    assert row["rmse_mm"]["5"] < row["rmse_mm"]["0"]
+    assert row["rmse_mm"][last] < row["rmse_mm"]["0"]

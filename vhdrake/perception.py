@@ -67,13 +67,15 @@ class ObjectCloud:
 
     ``status`` is ``"ok"``, ``"empty_depth"`` (no valid depth at all) or ``"no_object"`` (no
     points left after table removal and segmentation); ``table`` is the plane (n, d) with
-    ``n·p = d`` and n pointing up, or None.
+    ``n·p = d`` and n pointing up, or None; ``viewpoint`` the camera position (W, m) it was
+    seen from, or None.
     """
 
     points: np.ndarray
     normals: np.ndarray
     status: str
     table: tuple[np.ndarray, float] | None = None
+    viewpoint: np.ndarray | None = None
 
     @staticmethod
     def empty(status: str, table=None) -> ObjectCloud:
@@ -246,4 +248,4 @@ def extract_object_cloud(points_W, p_WC, params: PerceptionParams) -> ObjectClou
         return ObjectCloud.empty("no_object", table)
     normals = estimate_normals(pts, params.normal_neighbours, p_WC)
     p, nrm = downsample_to(pts, normals, params.target_points)
-    return ObjectCloud(p, nrm, "ok", table)
+    return ObjectCloud(p, nrm, "ok", table, p_WC)

@@ -1,8 +1,10 @@
 """The conventional baseline of Fig 4.6 as a runner worker: one scene → ε and P(FC) per candidate.
 
 For a task ``{"object", "orientation", "seed", "num_candidates", "n_samples", ...}`` the worker
-places the ground-truth object on the table at a random yaw, takes ~100 visual points and one
-touch from the geometric stand-ins of :mod:`vhdrake.grasping.scene`, fuses them into one GPIS
+places the ground-truth object on the table at a random yaw, takes ~100 visual points from the
+station's head camera (S1) and one touch on the unseen back from the next-best-touch planner
+(S2, executed geometrically) — with ``"inputs": "standin"`` the geometric stand-ins of
+:mod:`vhdrake.grasping.scene` instead — fuses them into one GPIS
 (§4.2.3), plans candidates on the estimate's mesh (both planners, §4.2.4; with ``"plan_on":
 "ground_truth"`` on the true mesh instead, a control without estimation error), labels every
 candidate with P(FC) on the ground-truth mesh (Weisz & Allen, §4.3.2). It returns the planner's
@@ -28,7 +30,7 @@ from vhdrake.grasping.candidates import (
 )
 from vhdrake.grasping.hand import HandModel
 from vhdrake.grasping.quality import force_closure_probabilities
-from vhdrake.grasping.scene import make_scene
+from vhdrake.grasping.scene import make_scene, sense_scene
 from vhdrake.grasping.sdf import MeshSdf
 from vhdrake.surface_estimate import GpisParams, estimate_surface
 
@@ -61,14 +63,21 @@ class CandidateBenchWorker:
         seed = int(task.get("seed", 0))
         rng = np.random.default_rng([seed, int(task.get("orientation", 0))])
         yaw = float(rng.uniform(0, 2 * np.pi))
+        inputs = task.get("inputs", "station")
+        if inputs not in ("station", "standin"):
+            raise ValueError(f"inputs: expected 'station' or 'standin', got {inputs!r}")
         t0 = time.perf_counter()
-        scene = make_scene(
-            task["object"],
-            yaw,
-            rng,
-            n_visual=int(task.get("n_visual", 100)),
-            n_touches=int(task.get("n_touches", 1)),
-        )
+        n_touches = int(task.get("n_touches", 1))
+        if inputs == "station":
+            scene = sense_scene(task["object"], yaw, rng, n_touches=n_touches)
+        else:
+            scene = make_scene(
+                task["object"],
+                yaw,
+                rng,
+                n_visual=int(task.get("n_visual", 100)),
+                n_touches=n_touches,
+            )
         t1 = time.perf_counter()
         est = estimate_surface(
             scene.visual_points,
@@ -101,6 +110,9 @@ class CandidateBenchWorker:
         return dict(
             object=task["object"],
             yaw=yaw,
+            inputs=inputs,
+            num_visual=len(scene.visual_points),
+            num_touches=len(scene.contact_points),
             num_candidates=len(cands),
             epsilon=[round(c.epsilon, 6) for c in cands],
             pfc=[float(p) for p in pfc],

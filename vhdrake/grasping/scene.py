@@ -1,4 +1,11 @@
-"""Geometric stand-ins for S1/S2 used by the grasp benchmark and app (no rendering, no robot).
+"""Benchmark scenes for grasp planning: an object on the table, what S1 saw and what S2 touched.
+
+* :func:`sense_scene` — the real stages: the station's head camera renders the object and the
+  S1 extractor returns ~100 points with normals (:func:`look_at`); S2 touches its unseen back
+  with the shared next-best-touch planner, executed geometrically against the ground truth
+  (:func:`vhdrake.visuo_haptic.explore_geometric`).
+
+Geometric stand-ins (no rendering, no robot; fast, for tests and quick looks):
 
 * :func:`visible_points` — "camera" points: surface samples of the ground-truth mesh that face
   a camera position and are not occluded (ray cast with trimesh), sub-sampled to about
@@ -8,10 +15,10 @@
   shot from behind the object (away from the camera) at the visual points' centroid. This
   stands in for one next-best touch (§4.2.2), whose target also lies on the unseen back.
 
-Everything is in the world frame W, metres. The real perception (``vhdrake.perception``) and
-exploration (``vhdrake.exploration``) stages replace these where the station runs.
+Everything is in the world frame W, metres.
 
-Public API: :class:`Scene`, :func:`make_scene`, :func:`visible_points`, :func:`back_touch`.
+Public API: :class:`Scene`, :func:`sense_scene`, :func:`look_at`, :func:`make_scene`,
+:func:`visible_points`, :func:`back_touch`.
 """
 
 from __future__ import annotations
@@ -40,7 +47,6 @@ class Scene:
     visual_normals: np.ndarray  # (N, 3) outward
     contact_points: np.ndarray  # (k, 3)
     contact_normals: np.ndarray  # (k, 3) outward
-    camera: np.ndarray  # (3,)
 
 
 def visible_points(
@@ -142,4 +148,64 @@ def make_scene(
         cns.append(cn)
     cp = np.vstack(cps) if cps else np.zeros((0, 3))
     cn = np.vstack(cns) if cns else np.zeros((0, 3))
-    return Scene(name, obj, X_WO, mesh_W, vp, vn, cp, cn, np.asarray(camera, dtype=float))
+    return Scene(name, obj, X_WO, mesh_W, vp, vn, cp, cn)
+
+
+def look_at(name: str, xy=OBJECT_XY, yaw_deg: float = 0.0):
+    """S1 on the station: the object ``name`` rests on the table at ``xy`` (W, m) turned by
+    ``yaw_deg``; the head camera renders it and the extractor segments it. Returns
+    ``(ObjectCloud, X_WO, table top z)``; the cloud's ``status`` says whether anything was
+    seen."""
+    from vhdrake.station import load_scenario
+    from vhdrake.systems.object_cloud_extractor import LookAtObject
+
+    scenario = load_scenario(
+        data=f"object:\n  name: {name}\n  collision: convex_hull\n  resting: true\n"
+        f"  xy: [{float(xy[0])}, {float(xy[1])}]\n  yaw_deg: {float(yaw_deg)}\n"
+        "camera:\n  enabled: true\n"
+    )
+    cloud, _, X_WO = LookAtObject(scenario)
+    return cloud, X_WO, scenario.table.top_height
+
+
+def sense_scene(
+    name: str,
+    yaw: float,
+    rng=None,
+    n_touches: int = 1,
+    touch_params=None,
+    gpis=None,
+    xy=OBJECT_XY,
+) -> Scene:
+    """S1 + S2 for one scene: ``name`` at ``xy`` turned by ``yaw`` (rad), seen by the station's
+    camera (:func:`look_at`) and touched ``n_touches`` times by the shared planner
+    (:class:`vhdrake.visuo_haptic.TouchPlanParams`, default IGEF) against the ground truth.
+    Raises ValueError when S1 sees nothing."""
+    from pydrake.math import RigidTransform
+
+    from vhdrake.contact import contacts_to_arrays
+    from vhdrake.surface_estimate import GpisParams
+    from vhdrake.visuo_haptic import explore_geometric
+
+    rng = np.random.default_rng(rng)
+    cloud, X_WO, table_z = look_at(name, xy, np.degrees(yaw))
+    if cloud.status != "ok":
+        raise ValueError(f"{name}: the head camera saw no object ({cloud.status})")
+    obj = objects.load(name, collision="convex_hull")
+    s2 = explore_geometric(
+        obj,
+        RigidTransform(X_WO),
+        cloud.points,
+        cloud.normals,
+        n_touches,
+        gpis or GpisParams(),
+        touch_params,
+        support_z=table_z,
+        viewpoint=cloud.viewpoint,
+        rng=rng,
+    )
+    cp, cn = contacts_to_arrays(s2.contacts)
+    X = X_WO.GetAsMatrix4()
+    mesh_W = obj.mesh.copy()
+    mesh_W.apply_transform(X)
+    return Scene(name, obj, X, mesh_W, cloud.points, cloud.normals, cp, cn)

@@ -26,26 +26,11 @@ class PlannerParams:
     candidate_spacing: float = 0.005  # marching-cubes grid of the candidate surface, m
     global_padding: float = 0.05  # GP-V/RND candidates: contacts' box grown by this, m
     igef: ex.IgefParams = field(default_factory=ex.IgefParams)
-    # IGEF: candidates with Ψ1 below this level lie so close to a contact that touching them
-    # adds hardly any surface (0.36: 2 cm = r_E with σ1 = 3 cm); they are not rated. With
-    # none left within R0 (the local surface is exhausted) the whole padded estimate is rated
-    # (our addition: Ψ3 = 1/length otherwise prefers 1 cm steps over explored surface, and
-    # the fingertip random-walks there). None: thesis behaviour.
-    min_psi1: float | None = 0.36
     # Widen the Bézier (larger k, REQ 3/4) until it clears the estimated surface (our
     # addition, all strategies; see exploration.clear_approach_trajectory). False: eq 3.83.
     avoid_estimate: bool = True
-    # Candidates within this distance of a target that a touch missed by more than Δm are
-    # skipped (our addition, all strategies): the estimate there was wrong, and re-planning
-    # the same target from the same touch repeats the same miss. 0: off.
-    taboo_radius: float = 0.02
-    # Candidates more than ``front_tolerance`` in front of the tangent plane of a contact
-    # within ``front_radius`` are skipped (our addition, all strategies): the thin-plate
-    # estimate grows sheets a few cm outside well-touched faces, and a target there is missed
-    # over and over (the real surface near a contact lies behind its tangent plane, except in
-    # concavities). None: off. Both m.
-    front_tolerance: float | None = 0.008
-    front_radius: float = 0.04
+    # Candidate filters added to Algorithm 2 (see exploration.CandidateRules).
+    rules: ex.CandidateRules = field(default_factory=ex.CandidateRules)
 
     def __post_init__(self):
         for name in ("v0", "kp_pos", "kp_ori", "delta_m", "candidate_spacing", "global_padding"):
@@ -257,31 +242,25 @@ class ExplorationPlanner(LeafSystem):
         rng = _rng(seed, len(contacts))
         C, N = contacts_to_arrays(contacts)
         v_n = s.v_n  # direction of motion just before the touch
-        pts, nrm = np.empty((0, 3)), np.empty((0, 3))
-        if strategy == "igef":
-            R0 = p.igef.R0
-            pts, nrm = ex.candidate_surface(
-                estimate, np.array([r - R0, r + R0]), p.candidate_spacing
-            )
-            keep = np.linalg.norm(pts - r, axis=1) < R0
-            pts, nrm = self._drop_explored(C, *self._drop_invalid(s, C, N, pts[keep], nrm[keep]))
-        if len(pts) == 0:
-            box = np.array([C.min(axis=0) - p.global_padding, C.max(axis=0) + p.global_padding])
-            pts, nrm = self._drop_invalid(
-                s, C, N, *ex.candidate_surface(estimate, box, p.candidate_spacing)
-            )
-            if strategy == "igef":
-                pts, nrm = self._drop_explored(C, pts, nrm, keep_all_if_none=True)
-        if len(pts) == 0:  # no surface at all: touch the last contact again
-            pts, nrm = C[-1:], contacts_to_arrays(contacts[-1:])[1]
-        if strategy == "igef":
-            ratings = ex.igef_rating(pts, nrm, C, r, v_n, R, p.igef)
-        elif strategy == "gpv":
-            ratings = ex.gpv_rating(estimate, pts)
-        else:
-            ratings = ex.rnd_rating(len(pts), rng)
-        i = ex.select_target(ratings, rng)
-        t_p, t_n = pts[i], nrm[i] / max(np.linalg.norm(nrm[i]), 1e-12)
+        box = np.array([C.min(axis=0) - p.global_padding, C.max(axis=0) + p.global_padding])
+        choice = ex.choose_touch(
+            strategy,
+            estimate,
+            C,
+            N,
+            r,
+            R,
+            v_n,
+            box,
+            igef=p.igef,
+            rules=p.rules,
+            spacing=p.candidate_spacing,
+            failed_targets=s.failed_targets,
+            rng=rng,
+        )
+        if choice is None:  # no surface at all: touch the last contact again
+            choice = ex.TouchChoice(C[-1], N[-1], C[-1:], N[-1:], np.ones(1))
+        t_p, t_n, pts, ratings = choice.target, choice.normal, choice.candidates, choice.ratings
         goal = t_p + p.fingertip_radius * t_n
         if np.linalg.norm(goal - r) < 1e-6:
             goal = goal + 1e-3 * t_n
@@ -313,36 +292,6 @@ class ExplorationPlanner(LeafSystem):
             ratings=ratings,
             V_WF=np.concatenate([w, v]),
         )
-
-    def _drop_explored(self, C, pts, nrm, keep_all_if_none: bool = False):
-        """IGEF candidates with Ψ1 ≥ ``min_psi1`` (all of them if none, when asked)."""
-        level = self._params.min_psi1
-        if level is None or len(pts) == 0:
-            return pts, nrm
-        d2 = np.min(np.sum((pts[:, None, :] - C[None]) ** 2, axis=2), axis=1)
-        keep = 1.0 - np.exp(-d2 / self._params.igef.sigma1**2) >= level
-        if keep_all_if_none and not np.any(keep):
-            return pts, nrm
-        return pts[keep], nrm[keep]
-
-    def _drop_invalid(self, s: PlannerStatus, C, N, pts, nrm):
-        """Candidates neither near a missed target nor in front of a nearby contact (all of
-        them if that leaves none)."""
-        p = self._params
-        if len(pts) == 0:
-            return pts, nrm
-        keep = np.ones(len(pts), dtype=bool)
-        if s.failed_targets and p.taboo_radius > 0:
-            F = np.array(s.failed_targets)
-            keep &= np.min(np.linalg.norm(pts[:, None, :] - F[None], axis=2), axis=1) > (
-                p.taboo_radius
-            )
-        if p.front_tolerance is not None:
-            diff = pts[:, None, :] - C[None]  # (K, N, 3)
-            near = np.sum(diff**2, axis=2) < p.front_radius**2
-            height = np.einsum("knj,nj->kn", diff, N)
-            keep &= ~np.any(near & (height > p.front_tolerance), axis=1)
-        return (pts[keep], nrm[keep]) if np.any(keep) else (pts, nrm)
 
     # ------------------------------------------------------------------------------- outputs
     def _calc_velocity(self, context: Context, output: BasicVector) -> None:
