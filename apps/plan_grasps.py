@@ -1,9 +1,9 @@
 """Grasp candidates on the visuo-haptic estimate, coloured by their true P(FC) (thesis Fig 4.8).
 
-A test object rests on the table. Its "camera cloud" (~100 points on the side visible from the
-head, orange) and one touch on the back (blue) are geometric stand-ins sampled from the
-ground-truth mesh (``vhdrake.grasping.scene``; the station's camera and exploration replace
-them there). A Diagram with the pipeline's ``GpisEstimator`` and ``GraspPlanner`` fuses them
+A test object rests on the station's table. The head camera renders it and S1 extracts ~100
+points with normals (orange); S2's next-best-touch planner touches its unseen back once (blue),
+executed geometrically against the ground truth (``vhdrake.grasping.scene.sense_scene``;
+``--standin`` samples both from the ground-truth mesh instead, without rendering). A Diagram with the pipeline's ``GpisEstimator`` and ``GraspPlanner`` fuses them
 and plans candidates on the GPIS mesh (grey); each candidate is then labelled with P(FC) on the
 ground truth (yellow, translucent) and drawn as an arrow along its approach: green where
 P(FC) > 0.8, red otherwise. The kinematic hand is shown at the best candidate, closed on the
@@ -28,7 +28,7 @@ from vhdrake.grasping.candidates import PlannerParams, candidate_poses, candidat
 from vhdrake.grasping.draw import draw_candidate_arrows, draw_cloud, draw_hand
 from vhdrake.grasping.hand import HandModel
 from vhdrake.grasping.quality import force_closure_probabilities
-from vhdrake.grasping.scene import make_scene
+from vhdrake.grasping.scene import make_scene, sense_scene
 from vhdrake.grasping.sdf import MeshSdf
 from vhdrake.perception import make_point_cloud
 from vhdrake.surface_estimate import GpisParams
@@ -68,18 +68,22 @@ def main(argv=None):
     parser.add_argument("--n_samples", type=int, default=16, help="perturbations per P(FC)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--loop_once", action="store_true", help="run once headless and exit")
+    parser.add_argument(
+        "--standin", action="store_true", help="geometric stand-ins for the camera and touch"
+    )
     args = parser.parse_args(argv)
     if args.num_candidates < 1:
         parser.error("--num_candidates: expected at least 1")
     try:
-        scene = make_scene(args.object, np.radians(args.yaw), rng=args.seed)
+        make = make_scene if args.standin else sense_scene
+        scene = make(args.object, np.radians(args.yaw), rng=args.seed)
     except (ValueError, FileNotFoundError) as err:
         parser.error(f"--object: {err}")
 
     hand = HandModel()
     cloud = make_point_cloud(scene.visual_points, scene.visual_normals)
     contacts = [
-        Contact(p_W=p, n_W=n, time=0.0, source="sampled")
+        Contact(p_W=p, n_W=n, time=0.0, source="sampled" if args.standin else "geometric")
         for p, n in zip(scene.contact_points, scene.contact_normals, strict=True)
     ]
     diagram = build(
