@@ -167,6 +167,20 @@ def test_planner_initialize_then_plan_on_estimate(strategy):
     assert len(status.ratings) == len(status.candidates) > 10
 
 
+def test_initialize_keeps_going_past_a_target_in_free_space():
+    # The centre of a bowl or mug is not on the object: INITIALIZE holds its straight line.
+    dut = ExplorationPlanner(period=0.01)
+    empty = estimate_surface(np.empty((0, 3)), np.empty((0, 3)), [], [], GpisParams())
+    context = _planner_context(dut, [0.0, 0.0, 0.2], [], empty, [0.0, 0.0, 0.0])
+    sim = Simulator(dut, context)
+    sim.AdvanceTo(0.01)
+    V = np.array(dut.V_WF_output_port().Eval(context))
+    dut.X_WF_input_port().FixValue(context, RigidTransform([0.0, 0.0, -0.05]))  # past it
+    sim.AdvanceTo(0.05)
+    np.testing.assert_allclose(dut.V_WF_output_port().Eval(context), V)
+    assert V[5] < 0 and dut.status_output_port().Eval(context).mode == "init"
+
+
 def test_planner_bad_inputs():
     with pytest.raises(ValueError, match="strategy"):
         ExplorationPlanner(strategy="greedy")

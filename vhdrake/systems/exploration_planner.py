@@ -82,9 +82,9 @@ class ExplorationPlanner(LeafSystem):
     """Next-best-touch exploration of one object with a velocity-controlled fingertip.
 
     Algorithm 2 of the thesis, one step per ``period`` s (periodic unrestricted update):
-    INITIALIZE moves straight at v0 towards ``initial_target`` until the first touch; after
-    each touch the fingertip stops until ``estimate`` includes all touches (ESTIMATESURFACE is
-    the GpisEstimator upstream), then RATEANDSELECTTARGET rates candidates on the estimate —
+    INITIALIZE moves straight at v0 towards ``initial_target`` (and on past it) until the first
+    touch; after each touch the fingertip stops until ``estimate`` includes all touches
+    (ESTIMATESURFACE is the GpisEstimator upstream), then RATEANDSELECTTARGET rates candidates on the estimate —
     ``igef``: Ψ1–Ψ4 on the marching-cubes surface within R0 of the fingertip (Algorithm 3;
     the whole padded estimate if nothing lies within R0); ``gpv``: GP variance (eq 3.57) and
     ``rnd``: uniformly random, both on the estimate over the contacts' box grown by
@@ -203,6 +203,8 @@ class ExplorationPlanner(LeafSystem):
                 V_WF=np.zeros(6),
             )
         if s.mode == "init":
+            if np.any(s.V_WF):  # a straight line through the target, also past it (the
+                return s  # centre of a bowl or mug lies in free space)
             if not self._target_port.HasValue(context):
                 raise ValueError("initial_target: input port is not connected")
             t0 = np.asarray(self._target_port.Eval(context), dtype=np.float64)
