@@ -6,8 +6,10 @@ GPIS fuses them with touches on the unseen back: S2's next-best-touch planner (t
 chapter 3, default IGEF, initialised with the visual points; ``vhdrake.visuo_haptic``) picks
 each target and the touch runs geometrically against the ground truth (fingertip sphere
 r = 5 mm, straight along the target's inward estimated normal). Reported: symmetric surface
-RMSE of the estimate against the ground-truth mesh after 0, 1, 3 and 5 touches, and the
-touches that missed their target by more than 2 cm. ``--support_plane`` adds what the
+RMSE of the estimate against the ground-truth mesh after 0, 1, 3 and 5 touches (when S2 stops
+early — no unseen surface left 2 cm away from every observation, or 20 attempts used up — the
+last estimate stands for the remaining counts), the touches made and the attempts that missed
+their target by more than 2 cm or found nothing new. ``--support_plane`` adds what the
 thesis's GPIS does not use: the object rests on the table, so the estimate is cut at the
 table's plane.
 """
@@ -68,11 +70,11 @@ def run_object(
         rng=np.random.default_rng(0),
     )
     cp, cn = contacts_to_arrays(s2.contacts)
-    for k in TOUCH_COUNTS:
-        if k <= len(cp):
-            est = estimate_surface(pts, nrm, cp[:k], cn[:k], params)
-            if est.mesh is not None:
-                row["rmse_mm"][str(k)] = 1e3 * surface_error(est.mesh, truth_W).rmse
+    for k in TOUCH_COUNTS:  # when S2 stopped early, the estimate stays as it was
+        est = estimate_surface(pts, nrm, cp[:k], cn[:k], params)
+        if est.mesh is not None:
+            row["rmse_mm"][str(k)] = 1e3 * surface_error(est.mesh, truth_W).rmse
+    row["touches"] = len(cp)
     row["misses"] = s2.misses
     row["contacts"] = np.hstack([cp, cn]).round(6).tolist()
     row["wall_s"] = time.perf_counter() - t0
