@@ -3,6 +3,7 @@
 :class:`StationExploration` builds the diagram once::
 
     station ─depth─► ObjectCloudExtractor ─cloud─► TouchSupervisor ─latched cloud─► GpisEstimator
+    station ─camera pose─► TouchSupervisor
     station ─wrench, contact results─► ContactDetector ─contacts─► GpisEstimator, TouchSupervisor
     GpisEstimator ─estimate─► TouchSupervisor ─X_WG_desired─► station; ─armed, direction─► detector
 
@@ -12,7 +13,7 @@ touches (the diagram is reused, so rendering is set up once). Positions in W, m;
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 from pydrake.geometry import Meshcat
@@ -57,8 +58,10 @@ class StationS2Result:
 class StationExploration:
     """The S2 diagram for ``scenario`` (camera enabled): built once, run many times.
 
-    ``params.num_touches`` is overridden per run; ``force_threshold`` is the detector's ΔF
-    (N); ``gpis.support_z`` defaults to the table top; ``meshcat`` shows the station.
+    ``force_threshold`` is the detector's ΔF (N): 1 N, as the touch on a box at 3 cm/s was
+    measured within 0.9 mm of the geometric touch at 1 N and 7.7 mm at 3 N (the fingertip
+    slides on while the force builds up); ``gpis.support_z`` defaults to the table top;
+    ``meshcat`` shows the station.
     """
 
     def __init__(
@@ -67,7 +70,7 @@ class StationExploration:
         params: TouchSupervisorParams | None = None,
         gpis: GpisParams | None = None,
         perception: PerceptionParams | None = None,
-        force_threshold: float = 3.0,
+        force_threshold: float = 1.0,
         meshcat: Meshcat | None = None,
     ):
         if not scenario.camera.enabled:
@@ -103,6 +106,7 @@ class StationExploration:
         supervisor.set_name("touch_supervisor")
         c = builder.Connect
         c(extractor.object_cloud_output_port(), supervisor.visual_cloud_input_port())
+        c(station.GetOutputPort("head_camera.X_WC"), supervisor.camera_pose_input_port())
         c(supervisor.latched_cloud_output_port(), estimator.visual_cloud_input_port())
         c(detector.contacts_output_port(), estimator.contacts_input_port())
         c(detector.contacts_output_port(), supervisor.contacts_input_port())
@@ -123,7 +127,6 @@ class StationExploration:
         self.station, self.supervisor, self.estimator = station, supervisor, estimator
         self.detector, self.extractor, self.scenario = detector, extractor, scenario
         self.gpis = gpis
-        self._params = supervisor.params
         self.simulator = Simulator(self.diagram)
 
     def run(
@@ -132,13 +135,11 @@ class StationExploration:
         """Looks, then touches until ``num_touches`` contacts, no reachable target, the
         attempts or ``max_time`` (s, simulated) run out. ``monitor(diagram_context)`` is
         called every 0.1 s of simulated time (e.g. to draw)."""
-        if num_touches < 0:
-            raise ValueError(f"num_touches: expected ≥ 0, got {num_touches}")
         if not (np.isfinite(max_time) and max_time > 0):
             raise ValueError(f"max_time: expected a positive time in s, got {max_time!r}")
         sup = self.supervisor
-        sup._params = replace(self._params, num_touches=num_touches)
         context = self.diagram.CreateDefaultContext()
+        sup.set_num_touches(sup.GetMyMutableContextFromRoot(context), num_touches)
         camera = self.station.GetSubsystemByName("head_camera")
         hold = self.station.GetSubsystemByName("head_camera_depth_hold")
         image = camera.depth_image_32F_output_port().Eval(camera.GetMyContextFromRoot(context))

@@ -8,14 +8,16 @@ across and down to the pre-touch pose (fingertip at ``plan.start``, fingers alon
 (F0 latched there), moves along the direction at ``touch_speed`` until the detector reports
 contact or ``max_travel`` is exceeded (a miss), then retreats to the pre-touch pose.
 
-Reachability: targets whose approach would point the fingers back at the robot, upwards or
-far (> 40°) from the fingers' nominal direction are rejected up front
-(:func:`points_back_or_up`); the best-rated remaining plans are checked by inverse kinematics
-of the pre-touch pose (:class:`RightArmReach`), and unreachable ones are excluded before
-replanning. The IK also picks the hand's roll about the approach (finger row horizontal, arm
-near its nominal posture and away from joint limits); the transit follows the joint-space
-path to that solution, and at the pre-touch pose the measured fingertip (the open fingers
-sag) is shifted onto ``plan.start`` before arming.
+Targets lie on the side the head camera did not see (its position is latched with the cloud).
+Reachability: each candidate is touched along the finger direction closest to its inward
+normal within the hand's reachable cone (:class:`ReachCone`: fingers pointing down and/or
+inward, never back at the robot), so faces turned away from the robot are touched obliquely;
+candidates without such a direction within the cone's obliquity are never rated. The
+best-rated plans are checked by inverse kinematics of the pre-touch pose
+(:class:`RightArmReach`) in rating order. The IK also picks the hand's roll about the
+approach (finger row horizontal, arm near its nominal posture and away from joint limits);
+the transit follows the joint-space path to that solution, and at the pre-touch pose the
+measured fingertip (the open fingers sag) is shifted onto ``plan.start`` before arming.
 
 Pure geometry lives in plain functions; the LeafSystem only sequences. All in W, m, s.
 """
@@ -32,7 +34,7 @@ from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.perception import PointCloud
 from pydrake.solvers import Solve
-from pydrake.systems.framework import Context, EventStatus, LeafSystem, State
+from pydrake.systems.framework import BasicVector, Context, EventStatus, LeafSystem, State
 
 from vhdrake import armar6 as A
 from vhdrake import exploration as ex
@@ -102,22 +104,97 @@ def tcp_pose_for_touch(p_WT, direction_W, R_WG_hint, part: TouchingPart) -> Rigi
     return RigidTransform(R, np.asarray(p_WT, dtype=float) - R.multiply(part.p_GT))
 
 
-def points_back_or_up(
-    points, normals, p_W_shoulder, x_nominal, max_up=0.5, min_out=-0.3, max_turn=0.7
-):
-    """Mask (K,) of targets whose approach (fingers along d = −normal) the right arm can
-    point: not upwards (d_z ≤ ``max_up``), not back towards the shoulder (horizontal d · the
-    horizontal unit shoulder→target ≥ ``min_out``) and within ``max_turn`` rad of the fingers'
-    direction ``x_nominal`` in the nominal posture (larger turns run the wrist into its
-    limits on the Cartesian controller's way there). True = acceptable."""
-    d = -np.asarray(normals, dtype=float).reshape(-1, 3)
-    out = np.asarray(points, dtype=float).reshape(-1, 3) - np.asarray(p_W_shoulder, dtype=float)
-    out[:, 2] = 0.0
-    out /= np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-9)
-    dh = d.copy()
-    dh[:, 2] = 0.0
-    turn = d @ np.asarray(x_nominal, dtype=float) >= np.cos(max_turn)
-    return (d[:, 2] <= max_up) & (np.einsum("kj,kj->k", dh, out) >= min_out) & turn
+def closest_direction_in_cone(u, caps) -> np.ndarray:
+    """Unit directions (K, 3) closest to unit ``u`` (K, 3) among those satisfying every cap
+    ``a · d ≥ c`` of ``caps`` (a list of (a unit (3,) or (K, 3), c float or (K,))); NaN rows
+    where no direction satisfies them all. Exact: the optimum is ``u`` itself, the closest
+    point of one cap's boundary circle, or a point where two boundary circles cross."""
+    u = np.asarray(u, dtype=float).reshape(-1, 3)
+    k = len(u)
+    caps = [
+        (np.broadcast_to(np.asarray(a, dtype=float), (k, 3)), np.broadcast_to(c, (k,)))
+        for a, c in caps
+    ]
+    options = [u]
+    for a, c in caps:  # the closest point of the circle a · d = c
+        w = u - np.sum(u * a, axis=1, keepdims=True) * a
+        along = np.linalg.norm(w, axis=1) < 1e-9  # u ∥ a: any perpendicular will do
+        w[along] = np.cross(a[along], [0.3, 0.5, 0.8])
+        w /= np.linalg.norm(w, axis=1, keepdims=True)
+        s = np.sqrt(np.clip(1.0 - c**2, 0.0, None))[:, None]
+        options.append(c[:, None] * a + s * w)
+    for i, (a1, c1) in enumerate(caps):  # where two circles cross
+        for a2, c2 in caps[i + 1 :]:
+            g = np.sum(a1 * a2, axis=1)
+            axis = np.cross(a1, a2)
+            sin2 = np.sum(axis**2, axis=1)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                alpha, beta = (c1 - g * c2) / sin2, (c2 - g * c1) / sin2
+                gamma = np.sqrt((1.0 - alpha * c1 - beta * c2) / sin2)  # NaN: no crossing
+                q = alpha[:, None] * a1 + beta[:, None] * a2
+                options += [q + gamma[:, None] * axis, q - gamma[:, None] * axis]
+    options = np.stack(options)  # (M, K, 3)
+    ok = np.all(np.isfinite(options), axis=2)
+    for a, c in caps:
+        ok &= np.sum(options * a, axis=2) >= c - 1e-9
+    score = np.where(ok, np.sum(options * u, axis=2), -np.inf)
+    best = options[np.argmax(score, axis=0), np.arange(k)]
+    best[~np.any(ok, axis=0)] = np.nan
+    return best
+
+
+@dataclass(frozen=True, kw_only=True)
+class ReachCone:
+    """The finger directions d (unit, W) the right hand can touch along, and how oblique a
+    touch may be.
+
+    Reachable: not upwards (d_z ≤ ``max_up``) and not back at the robot (d · ô ≥ ``min_out``,
+    ô the horizontal unit vector from the right shoulder to the target). The fingers may point
+    down and/or inward, so the hand reaches over and around the object; facing faces the
+    camera did not see (its right side, the top edge of its back) are touched squarely or
+    obliquely from above. At most ``max_obliquity`` rad between d and the inward normal:
+    beyond 70° the touch mostly slides along the face (the contact moves by the detection
+    delay × the tangential speed, and an estimate that is 1 cm off in depth shifts the contact
+    by tan(70°) ≈ 2.7 cm along the face). Measured with :class:`RightArmReach`'s IK on a
+    box at the default scenario's place: no reachable direction has d · ô < −0.1 or d_z > 0.45.
+    """
+
+    max_up: float = -0.35
+    min_out: float = 0.4
+    max_turn: float = np.deg2rad(60.0)
+    max_obliquity: float = np.deg2rad(70.0)
+
+    def __post_init__(self):
+        if not (0.0 < self.max_obliquity < np.pi / 2):
+            raise ValueError(
+                f"ReachCone.max_obliquity: expected an angle in (0, π/2) rad, "
+                f"got {self.max_obliquity!r}"
+            )
+        if not (0.0 < self.max_turn <= np.pi):
+            raise ValueError(
+                f"ReachCone.max_turn: expected an angle in (0, π] rad, got {self.max_turn!r}"
+            )
+        for name in ("max_up", "min_out"):
+            if not (-1.0 < getattr(self, name) < 1.0):
+                raise ValueError(f"ReachCone.{name}: expected a cosine in (−1, 1)")
+
+    def directions(self, points, normals, p_W_shoulder, x_nominal) -> tuple[np.ndarray, np.ndarray]:
+        """For targets ``points`` with outward unit ``normals`` (K, 3), W: the reachable
+        direction closest to −normal (K, 3) and whether it is within ``max_obliquity`` (K,)
+        (elsewhere the direction is −normal)."""
+        inward = -np.asarray(normals, dtype=float).reshape(-1, 3)
+        out = np.asarray(points, dtype=float).reshape(-1, 3) - np.asarray(p_W_shoulder, float)
+        out[:, 2] = 0.0
+        out /= np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-9)
+        caps = [
+            ([0.0, 0.0, -1.0], -self.max_up),
+            (out, self.min_out),
+            (np.asarray(x_nominal, dtype=float), np.cos(self.max_turn)),
+        ]
+        d = closest_direction_in_cone(inward, caps)
+        ok = np.all(np.isfinite(d), axis=1)
+        ok[ok] &= np.sum(d[ok] * inward[ok], axis=1) >= np.cos(self.max_obliquity)
+        return np.where(ok[:, None], d, inward), ok
 
 
 class RightArmReach:
@@ -126,13 +203,16 @@ class RightArmReach:
     Uses its own robot-only plant with the scenario's posture (torso, head, left arm and
     fingers held there). :meth:`solve` finds arm joint positions that put the touching part
     at ``p_WT`` with the fingers along ``direction_W`` (within ``angle_tol`` rad), the finger
-    row (G's y) within ``max_row_tilt`` rad of horizontal (so no other finger leads the
-    middle one onto a face it approaches squarely) and, given ``table_z`` (m), the open
-    thumb's and the pinky's tips at least ``table_margin`` above the table; closest to the
+    row (G's y) within ``max_row_tilt`` rad of horizontal and, given the target's outward
+    ``normal``, within ``row_tol`` rad of its tangent plane (so no other finger leads the
+    middle one onto a face approached obliquely) and, given ``table_z`` (m), the open
+    thumb's and the pinky's tips at least ``table_margin`` (+ ``descent``, m: how far the
+    approach from this pose will lower the hand) above the table; closest to the
     nominal arm posture and ``limit_margin`` rad inside the joint limits, tried from the
     nominal posture and ``extra_seeds`` perturbed ones (fixed seed). Returns the resulting
     TCP pose X_WG and the arm joint positions (8,), or None when every attempt fails.
-    :meth:`pose` is the TCP pose at arm positions q (8,).
+    :meth:`pose` is the TCP pose at arm positions q (8,). :meth:`approach` is the fast reach
+    model of :func:`~vhdrake.visuo_haptic.plan_touch` (``cone`` about the right shoulder).
     """
 
     def __init__(
@@ -145,7 +225,10 @@ class RightArmReach:
         table_margin: float = 0.02,
         limit_margin: float = 0.1,
         extra_seeds: int = 2,
+        row_tol: float = 0.3,
+        cone: ReachCone | None = None,
     ):
+        self.cone = cone or ReachCone()
         plant = MultibodyPlant(0.0)
         instance = A.add_armar6(plant, posture=robot_config.posture)
         if robot_config.joint_positions:
@@ -153,15 +236,19 @@ class RightArmReach:
         plant.Finalize()
         self._plant, self._part, self._angle_tol = plant, part, float(angle_tol)
         self._max_row_tilt, self._table = float(max_row_tilt), table_z
-        self._table_margin = float(table_margin)
+        self._table_margin, self._row_tol = float(table_margin), float(row_tol)
         self._q0 = plant.GetDefaultPositions()
         self._arm = np.array(A.joint_position_indices(plant, instance, A.arm_joint_names("right")))
         # Joint limits shrunk by ``limit_margin`` rad: a solution at a limit stalls the
-        # Cartesian controller's joint-limit clipping on the way there.
+        # Cartesian controller's joint-limit clipping on the way there. Continuous joints
+        # (limits beyond ±1000 rad) stay within ±π of the nominal posture: a wound-up solution
+        # has an unwound twin, and the controller would not get there.
+        q0_arm = self._q0[self._arm]
         lower = plant.GetPositionLowerLimits()[self._arm]
         upper = plant.GetPositionUpperLimits()[self._arm]
-        self._lower = np.where(np.isfinite(lower), lower + limit_margin, lower)
-        self._upper = np.where(np.isfinite(upper), upper - limit_margin, upper)
+        continuous = (lower < -1e3) | (upper > 1e3)
+        self._lower = np.where(continuous, q0_arm - np.pi, lower + limit_margin)
+        self._upper = np.where(continuous, q0_arm + np.pi, upper - limit_margin)
         self._tcp = plant.GetFrameByName("right_tcp", instance)
         self._tips = [
             (plant.GetFrameByName("HandR_Thumb2_link", instance), [A.THUMB_SEGMENTS[1], 0, 0]),
@@ -180,18 +267,26 @@ class RightArmReach:
         self.p_W_shoulder = joint.frame_on_child().CalcPoseInWorld(self._ctx).translation()
         self.x_nominal = self._tcp.CalcPoseInWorld(self._ctx).rotation().col(0)
 
+    def approach(self, points, normals) -> tuple[np.ndarray, np.ndarray]:
+        """Touch directions (K, 3) and feasibility (K,) for targets ``points`` / outward
+        ``normals`` (K, 3), W (:meth:`ReachCone.directions`)."""
+        return self.cone.directions(points, normals, self.p_W_shoulder, self.x_nominal)
+
     def pose(self, q_arm) -> RigidTransform:
         q = self._q0.copy()
         q[self._arm] = q_arm
         self._plant.SetPositions(self._ctx, q)
         return self._tcp.CalcPoseInWorld(self._ctx)
 
-    def solve(self, p_WT, direction_W, q_seed=None) -> tuple[RigidTransform, np.ndarray] | None:
+    def solve(
+        self, p_WT, direction_W, q_seed=None, descent: float = 0.0, normal=None
+    ) -> tuple[RigidTransform, np.ndarray] | None:
         plant, W = self._plant, self._plant.world_frame()
         p = np.asarray(p_WT, dtype=float)
         d = np.asarray(direction_W, dtype=float)
         fixed = np.setdiff1d(np.arange(plant.num_positions()), self._arm)
         row = (np.pi / 2 - self._max_row_tilt, np.pi / 2 + self._max_row_tilt)
+        oblique = normal is not None and np.linalg.norm(np.cross(d, normal)) > np.sin(self._row_tol)
         seeds = self._seeds
         if q_seed is not None:
             first = self._q0.copy()
@@ -205,8 +300,11 @@ class RightArmReach:
             ik.AddPositionConstraint(self._tcp, self._part.p_GT, W, p - 1e-3, p + 1e-3)
             ik.AddAngleBetweenVectorsConstraint(self._tcp, [1, 0, 0], W, d, 0.0, self._angle_tol)
             ik.AddAngleBetweenVectorsConstraint(self._tcp, [0, 1, 0], W, [0, 0, 1], *row)
+            if oblique:
+                tangent = (np.pi / 2 - self._row_tol, np.pi / 2 + self._row_tol)
+                ik.AddAngleBetweenVectorsConstraint(self._tcp, [0, 1, 0], W, normal, *tangent)
             if self._table is not None:
-                low = [-np.inf, -np.inf, self._table + self._table_margin]
+                low = [-np.inf, -np.inf, self._table + self._table_margin + descent]
                 for frame, p_tip in self._tips:
                     ik.AddPositionConstraint(frame, p_tip, W, low, [np.inf] * 3)
             prog.AddQuadraticErrorCost(np.eye(len(self._arm)), self._q0[self._arm], q[self._arm])
@@ -228,35 +326,43 @@ def plan_reachable_touch(
     reach: RightArmReach,
     support_z: float | None = None,
     failed_targets=(),
-    max_checks: int = 6,
+    viewpoint=None,
     rng: np.random.Generator | None = None,
 ) -> tuple:
-    """:func:`plan_touch` restricted to what the right arm can reach: candidates whose
-    approach points the fingers back or up (:func:`points_back_or_up`) are never rated; the
-    chosen plan's pre-touch pose is checked by IK and, when unreachable, its target and
-    everything within ``touch_radius`` + 1 cm of it is excluded and the next best is planned
-    (at most ``max_checks`` IK checks). Returns (plan, (pre-touch TCP pose X_WG, arm q (8,)),
-    the unreachable targets found), or (None, None, ...) when no reachable target is left."""
+    """:func:`plan_touch` with the right arm's reach model: candidates are touched along
+    :meth:`RightArmReach.approach` (skipped where it has no direction within the cone's
+    obliquity), and the best-rated ``params.max_plans`` plans are checked in rating order by
+    IK of their pre-touch pose, with the thumb and pinky clear of the table all along
+    ``params.max_travel``. ``viewpoint``: the camera position (W, m), so targets lie on
+    the side it did not see. Returns (plan, (pre-touch TCP pose X_WG, arm q (8,)), the
+    targets the IK rejected), or (None, None, ...) when no reachable target is left."""
     unreachable: list[np.ndarray] = []
-    exclusion = params.touch_radius + 0.01
+    solutions: list = []
 
-    def accept(points, normals):
-        ok = points_back_or_up(points, normals, reach.p_W_shoulder, reach.x_nominal)
-        for u in unreachable:
-            ok &= np.linalg.norm(points - u, axis=1) > exclusion
-        return ok
+    def reachable(plan: TouchPlan) -> bool:
+        descent = params.max_travel * max(0.0, -float(plan.direction[2]))
+        solution = reach.solve(plan.start, plan.direction, descent=descent, normal=plan.normal)
+        if solution is None:
+            unreachable.append(plan.target)
+            return False
+        solutions.append(solution)
+        return True
 
-    for _ in range(max_checks):
-        plan = plan_touch(
-            estimate, obs_p, obs_n, r, R_WF, params, support_z, failed_targets, accept, rng
-        )
-        if plan is None:
-            break
-        solution = reach.solve(plan.start, plan.direction)
-        if solution is not None:
-            return plan, solution, unreachable
-        unreachable.append(plan.target)
-    return None, None, unreachable
+    plan = plan_touch(
+        estimate,
+        obs_p,
+        obs_n,
+        r,
+        R_WF,
+        params,
+        support_z=support_z,
+        failed_targets=failed_targets,
+        rng=rng,
+        viewpoint=viewpoint,
+        approach=reach.approach,
+        accept_plan=reachable,
+    )
+    return plan, (solutions[-1] if plan is not None else None), unreachable
 
 
 def safe_waypoints(
@@ -289,9 +395,12 @@ def safe_waypoints(
 class TouchSupervisorParams:
     """Sequencing of the S2 touches (units in comments)."""
 
-    num_touches: int = 3  # stop after this many contacts
-    plan: TouchPlanParams = field(default_factory=TouchPlanParams)  # touch_radius is set
-    # from the touching part by the supervisor
+    num_touches: int = 3  # default of the context parameter: stop after this many contacts
+    # Touch planning; touch_radius is set from the touching part by the supervisor. An
+    # approach of max_travel lowers the hand by max_travel · |d_z|, and the thumb and pinky
+    # must clear the table all along: 12 cm (standoff + 4 cm for an estimate that bulges
+    # beyond the unseen face) keeps targets 5 cm above the table reachable.
+    plan: TouchPlanParams = field(default_factory=lambda: TouchPlanParams(max_travel=0.12))
     touch_speed: float = 0.03  # m/s, constant approach speed along the direction
     settle_time: float = 0.3  # s, at the pre-touch pose before arming
     arm_lead: float = 0.05  # s, armed (F0 latched) before the approach starts
@@ -325,9 +434,10 @@ class SupervisorStatus:
     failed_targets: tuple[np.ndarray, ...] = ()
     unreachable: tuple[np.ndarray, ...] = ()
     reason: str = ""
-    # Sequencing (internal): visual cloud, TCP waypoints, mode start time, contacts before
-    # the current touch.
+    # Sequencing (internal): visual cloud and camera position, TCP waypoints, mode start time,
+    # contacts before the current touch.
     visual: tuple[np.ndarray, np.ndarray] | None = None
+    viewpoint: np.ndarray | None = None
     waypoints: tuple[RigidTransform, ...] = ()
     t_mode: float = 0.0
     n_before: int = 0
@@ -343,6 +453,8 @@ class TouchSupervisor(LeafSystem):
     Input ports:
         visual_cloud: ``PointCloud`` in W with normals (ObjectCloudExtractor); latched once
             it holds ``min_visual_points`` points.
+        X_WC: ``RigidTransform``, the head camera's pose in W; its position is latched with
+            the cloud (targets face away from it).
         estimate: ``GpisEstimate`` (GpisEstimator fed by this system's latched cloud and the
             detector's contacts); planning waits until it includes all contacts.
         contacts: ``list[Contact]`` from the ContactDetector.
@@ -356,6 +468,8 @@ class TouchSupervisor(LeafSystem):
         status: :class:`SupervisorStatus`.
     State:
         one abstract :class:`SupervisorStatus`.
+    Parameters:
+        numeric [number of touches] (default ``params.num_touches``; :meth:`set_num_touches`).
 
     A periodic unrestricted update every ``period`` s advances the mode; planning (GPIS
     candidates, IGEF, IK) runs inside it.
@@ -385,8 +499,12 @@ class TouchSupervisor(LeafSystem):
         self._X_BG = tcp.GetFixedPoseInBodyFrame()
         self._X_WG0 = tcp.CalcPoseInWorld(plant.CreateDefaultContext())
 
+        self._touches = self.DeclareNumericParameter(BasicVector([float(params.num_touches)]))
         self._cloud_port = self.DeclareAbstractInputPort(
             "visual_cloud", AbstractValue.Make(PointCloud())
+        )
+        self._camera_port = self.DeclareAbstractInputPort(
+            "X_WC", AbstractValue.Make(RigidTransform())
         )
         self._estimate_port = self.DeclareAbstractInputPort(
             "estimate", AbstractValue.Make(GpisEstimate())
@@ -432,6 +550,9 @@ class TouchSupervisor(LeafSystem):
     def visual_cloud_input_port(self):
         return self._cloud_port
 
+    def camera_pose_input_port(self):
+        return self._camera_port
+
     def estimate_input_port(self):
         return self._estimate_port
 
@@ -471,6 +592,15 @@ class TouchSupervisor(LeafSystem):
     def reach(self) -> RightArmReach:
         return self._reach
 
+    def num_touches(self, context: Context) -> int:
+        return int(context.get_numeric_parameter(self._touches)[0])
+
+    def set_num_touches(self, context: Context, num_touches: int) -> None:
+        """Stop after ``num_touches`` contacts in runs from ``context`` (this system's)."""
+        if num_touches < 0:
+            raise ValueError(f"num_touches: expected ≥ 0, got {num_touches}")
+        context.get_mutable_numeric_parameter(self._touches).SetAtIndex(0, float(num_touches))
+
     # Sequencing.
     def _status(self, context: Context) -> SupervisorStatus:
         return context.get_abstract_state(self._state).get_value()
@@ -491,15 +621,18 @@ class TouchSupervisor(LeafSystem):
         if cloud.size() < self._min_points or not cloud.has_normals():
             return s
         visual = (np.asarray(cloud.xyzs(), float).T.copy(), np.asarray(cloud.normals(), float).T)
-        return replace(s, mode="plan", visual=visual, t_mode=context.get_time())
+        viewpoint = self._camera_port.Eval(context).translation().copy()
+        return replace(
+            s, mode="plan", visual=visual, viewpoint=viewpoint, t_mode=context.get_time()
+        )
 
     def _on_plan(self, context, s):
-        p = self._params
+        p, touches = self._params, self.num_touches(context)
         contacts = list(self._contacts_port.Eval(context))
         estimate = self._estimate_port.Eval(context)
-        if len(contacts) >= p.num_touches:
+        if len(contacts) >= touches:
             return replace(s, mode="done", plan=None, reason="touches done")
-        attempts = p.max_attempts if p.max_attempts is not None else 3 * p.num_touches + 5
+        attempts = p.max_attempts if p.max_attempts is not None else 3 * touches + 5
         if len(s.plans) >= attempts:
             return replace(s, mode="done", plan=None, reason="out of attempts")
         if estimate.is_empty or estimate.num_contacts != len(contacts):
@@ -517,6 +650,7 @@ class TouchSupervisor(LeafSystem):
             self._reach,
             support_z=self._support_z,
             failed_targets=s.failed_targets + s.unreachable,
+            viewpoint=s.viewpoint,
             rng=rng,
         )
         unreachable = s.unreachable + tuple(unreachable)
@@ -525,7 +659,9 @@ class TouchSupervisor(LeafSystem):
         X_pre, q_pre = solution
         z_clear = float(s.visual[0][:, 2].max()) + p.clearance
         lift = max(0.0, z_clear - min(X_pre.translation()[2], plan.start[2]))
-        above = self._reach.solve(plan.start + [0.0, 0.0, lift], plan.direction, q_pre)
+        above = self._reach.solve(
+            plan.start + [0.0, 0.0, lift], plan.direction, q_pre, normal=plan.normal
+        )
         q_now = self._plant_state_port.Eval(context)[self._arm_q]
         q_above = q_pre if above is None else above[1]
         waypoints = tuple(
