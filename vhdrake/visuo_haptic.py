@@ -205,11 +205,13 @@ def explore_geometric(
     max_attempts: int | None = None,
     rng: np.random.Generator | None = None,
     viewpoint=None,
+    approach=inward_approach,
+    accept_plan=None,
 ) -> GeometricS2Result:
     """S2 for data generation: ``num_touches`` touches planned by :func:`plan_touch` from the
     visual cloud (``visual_p`` / ``visual_n`` (N, 3), W) and executed as sphere sweeps against
-    the ground-truth ``obj`` at ``X_WO`` (``viewpoint``: the camera position, see
-    :func:`plan_touch`). A touch that meets nothing along the estimated normal
+    the ground-truth ``obj`` at ``X_WO`` (``viewpoint``, ``approach``, ``accept_plan``: the
+    camera position and the robot's reach model, see :func:`plan_touch`). A touch that meets nothing along the estimated normal
     (the estimate is off there) is retried from the same pre-touch point towards the visual
     centroid, as HANDLENOCONTACT heads back to known surface; both count as a miss, and so does
     a contact within ``min_novelty`` of an observation (it is dropped: nothing new). The
@@ -251,6 +253,8 @@ def explore_geometric(
             accept=accept,
             rng=rng,
             viewpoint=viewpoint,
+            approach=approach,
+            accept_plan=accept_plan,
         )
         if plan is None:
             break
