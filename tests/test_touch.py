@@ -7,7 +7,7 @@ import pytest
 from pydrake.math import RigidTransform, RotationMatrix
 
 from vhdrake import objects
-from vhdrake.touch import geometric_touch
+from vhdrake.touch import geometric_touch, sweep_spheres
 
 
 def test_touch_from_above_lands_on_the_top_face_with_its_normal():
@@ -28,6 +28,33 @@ def test_the_sphere_radius_matters_at_an_edge():
     assert geometric_touch(box, X_WO, start, [0, 0, -1], max_travel=0.3, radius=0.001) is None
     c = geometric_touch(box, X_WO, start, [0, 0, -1], max_travel=0.3, radius=0.005)
     assert c is not None and abs(c.p_W[2] - 0.06) < 1e-3
+
+
+def test_the_first_of_several_spheres_touches():
+    box = objects.load("box")  # +x face at x = 0.03, top at z = 0.06
+    X_WO = RigidTransform([0, 0, 0])
+    # Moving in −x at mid-height: the reference sphere would meet the +x face after 6.5 cm,
+    # the second one (3 cm further along −x, larger) 3.9 cm earlier.
+    start, offsets = [0.1, 0.0, 0.0], [[0.0, 0.0, 0.0], [-0.03, 0.01, 0.0]]
+    touch = sweep_spheres(box, X_WO, start, [-1, 0, 0], 0.3, [0.005, 0.009], offsets)
+    assert touch is not None and touch.sphere == 1
+    np.testing.assert_allclose(touch.contact.p_W, [0.03, 0.01, 0.0], atol=2e-4)
+    np.testing.assert_allclose(touch.contact.n_W, [1, 0, 0], atol=1e-9)
+    np.testing.assert_allclose(touch.travel, 0.1 - 0.03 - 0.009 - 0.03, atol=2e-4)
+    # Same spheres going down beside the box: the second one lands on the top face, the
+    # reference one (outside the box's footprint) would miss.
+    beside = sweep_spheres(box, X_WO, [0.05, 0.0, 0.2], [0, 0, -1], 0.3, 0.005, offsets)
+    assert beside.sphere == 1 and abs(beside.contact.p_W[2] - 0.06) < 2e-4
+    assert geometric_touch(box, X_WO, [0.05, 0.0, 0.2], [0, 0, -1], max_travel=0.3) is None
+    assert geometric_touch(
+        box, X_WO, [0.05, 0.0, 0.2], [0, 0, -1], max_travel=0.3, offsets_W=offsets
+    ).p_W == pytest.approx(beside.contact.p_W)
+    with pytest.raises(ValueError, match="offsets_W"):
+        sweep_spheres(box, X_WO, start, [-1, 0, 0], 0.3, 0.005, [0.0, 0.0, 0.0])
+    with pytest.raises(ValueError, match="radius"):
+        sweep_spheres(box, X_WO, start, [-1, 0, 0], 0.3, [0.005, 0.005, 0.005], offsets)
+    with pytest.raises(ValueError, match="start_W: sphere 1"):
+        sweep_spheres(box, X_WO, start, [-1, 0, 0], 0.3, 0.005, [[0, 0, 0], [-0.09, 0, 0]])
 
 
 def test_miss_and_bad_inputs():
