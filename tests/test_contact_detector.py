@@ -46,6 +46,22 @@ def test_detector_alone_latches_thresholds_and_rearms():
     assert len(dut.contacts_output_port().Eval(context)) == 1
 
 
+def test_detector_records_the_given_normal():
+    dut = ContactDetector(force_threshold=1.0, period=0.01)
+    context = dut.CreateDefaultContext()
+    dut.wrench_input_port().FixValue(context, np.zeros(6))
+    dut.armed_input_port().FixValue(context, [1.0])
+    dut.approach_direction_input_port().FixValue(context, [0.5, 0.0, -0.866])  # oblique
+    dut.normal_input_port().FixValue(context, [0.0, 0.0, 2.0])  # the estimate's, normalised
+    dut.touch_point_input_port().FixValue(context, [0.5, 0.1, 0.9])
+    sim = Simulator(dut, context)
+    sim.AdvanceTo(0.05)
+    dut.wrench_input_port().FixValue(context, [0.0, 0.0, 2.0, 0.0, 0.0, 0.0])
+    sim.AdvanceTo(0.1)
+    (contact,) = dut.contacts_output_port().Eval(context)
+    np.testing.assert_allclose(contact.n_W, [0, 0, 1])
+
+
 def test_bad_arguments():
     with pytest.raises(ValueError, match="force_threshold"):
         ContactDetector(force_threshold=0.0)

@@ -60,7 +60,10 @@ class ContactDetector(LeafSystem):
         wrench: 6-vector [f; τ] in the sensor frame, N and N·m (WristForceTorqueSensor).
         armed: 1-vector, > 0.5 while a touch is expected.
         approach_direction_W: 3-vector, direction of the hand's motion in W; the contact's
-            outward normal is taken as its opposite (the estimate can refine it later).
+            outward normal is taken as its opposite unless ``normal_W`` is connected.
+        normal_W: 3-vector, W (optional): the outward normal to record instead, e.g. the
+            surface estimate's normal at the planned target (right for oblique touches of a
+            face, where −direction is off by the approach angle).
         contact_results: ``ContactResults`` of the plant (optional): the contact position is
             the mean of the hand's contact points.
         touch_point_W: 3-vector, W, m (optional): the position used when no contact results
@@ -92,6 +95,7 @@ class ContactDetector(LeafSystem):
         self._wrench = self.DeclareVectorInputPort("wrench", 6)
         self._armed = self.DeclareVectorInputPort("armed", 1)
         self._direction = self.DeclareVectorInputPort("approach_direction_W", 3)
+        self._normal = self.DeclareVectorInputPort("normal_W", 3)
         self._results = self.DeclareAbstractInputPort(
             "contact_results", AbstractValue.Make(ContactResults())
         )
@@ -125,6 +129,9 @@ class ContactDetector(LeafSystem):
 
     def approach_direction_input_port(self):
         return self._direction
+
+    def normal_input_port(self):
+        return self._normal
 
     def contact_results_input_port(self):
         return self._results
@@ -160,9 +167,12 @@ class ContactDetector(LeafSystem):
             new = _DetectorState(s.F0, False, False, s.contacts)
         elif armed and not s.in_contact and np.linalg.norm(force - s.F0) > self._threshold:
             p = self._position(context)
-            d = np.asarray(self._direction.Eval(context), dtype=np.float64)
-            if p is not None and np.linalg.norm(d) > 1e-9:
-                contact = Contact(p_W=p, n_W=-d, time=context.get_time(), source="wrist_ft")
+            if self._normal.HasValue(context):
+                n = np.asarray(self._normal.Eval(context), dtype=np.float64)
+            else:
+                n = -np.asarray(self._direction.Eval(context), dtype=np.float64)
+            if p is not None and np.linalg.norm(n) > 1e-9:
+                contact = Contact(p_W=p, n_W=n, time=context.get_time(), source="wrist_ft")
                 new = _DetectorState(s.F0, True, True, s.contacts + (contact,))
         if new is s:
             return EventStatus.DidNothing()
