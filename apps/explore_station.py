@@ -4,7 +4,10 @@ object, then the right hand's open middle fingertip touches it where the GPIS es
 most informative and reachable (thesis §4.2.2).
 
 Shown: the station (robot, table, object), the visual cloud (blue), the touches (red, with
-normals) and the final estimate mesh (grey). ``--loop_once`` runs one touch headless and exits.
+normals) and the final estimate mesh (grey). Printed: each touch's contact next to its
+geometric version (the same fingertips swept along the same line against the ground truth),
+the fingertip that leads there and their distance. ``--loop_once`` runs one touch headless
+and exits.
 """
 
 import argparse
@@ -49,11 +52,25 @@ def main(argv=None):
         parser.error(str(err))
     touches = 1 if args.loop_once else args.touches
     result = s2.run(touches, max_time=args.max_time, realtime_rate=0.0 if meshcat is None else 1.0)
+    fingertips = [t.body for t in s2.supervisor.fingertips]
+    compared = []
+    for record, geo in zip(result.touches, s2.geometric_touches(result), strict=True):
+        row = {"target": record.plan.target.round(4).tolist(), "contact": None}
+        if record.contact is not None:
+            row["contact"] = record.contact.p_W.round(4).tolist()
+        if geo is not None:
+            row["geometric"] = geo.contact.p_W.round(4).tolist()
+            row["geometric_finger"] = fingertips[geo.sphere]
+        if record.contact is not None and geo is not None:
+            error = np.linalg.norm(record.contact.p_W - geo.contact.p_W)
+            row["agreement_mm"] = round(1000 * float(error), 2)
+        compared.append(row)
     print(
         json.dumps(
             {
                 "reason": result.reason,
                 "contacts": [c.p_W.round(4).tolist() for c in result.contacts],
+                "touches": compared,
                 "plans": len(result.plans),
                 "misses": result.misses,
                 "unreachable": len(result.unreachable),

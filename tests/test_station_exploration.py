@@ -1,5 +1,8 @@
 """Stage S2 on the station: targets are on the unseen side and reachable, the dynamic touch
-agrees with the geometric one, unreachable targets are rejected, bad inputs raise."""
+agrees with its geometric version (same fingertips, same line), unreachable targets are
+rejected, the app runs one touch, bad inputs raise."""
+
+import json
 
 import numpy as np
 import pytest
@@ -11,54 +14,81 @@ from vhdrake.systems.touch_supervisor import (
     ReachCone,
     TouchSupervisorParams,
     closest_direction_in_cone,
+    hand_spheres,
     plan_reachable_touch,
 )
-from vhdrake.touch import geometric_touch
+from vhdrake.touch import geometric_touch, sweep_spheres
 from vhdrake.visuo_haptic import TouchPlanParams
+
+DEFAULT = str(SCENARIO_DIR / "default.yaml")
 
 
 @pytest.fixture(scope="module")
-def default_run():
-    s2 = StationExploration(load_scenario(filename=str(SCENARIO_DIR / "default.yaml")))
+def default_s2():
+    return StationExploration(load_scenario(filename=DEFAULT))
+
+
+@pytest.fixture(scope="module")
+def mustard_run():
+    scenario = load_scenario(filename=DEFAULT)
+    scenario.object.name, scenario.object.params = "006_mustard_bottle", {}
+    scenario.object.collision = "convex_hull"
+    s2 = StationExploration(scenario)
     result = s2.run(1, max_time=30.0)
-    plan = result.plans[0]
-    geo = geometric_touch(
-        s2.station.object_model,
-        result.X_WO,
-        plan.start,
-        plan.direction,
-        max_travel=s2.supervisor.params.plan.max_travel,
-        radius=s2.supervisor.touching_part.radius,
-    )
-    return s2, result, geo
+    return s2, result, s2.geometric_touches(result)
 
 
-def test_first_target_is_on_the_unseen_side(default_run):
-    s2, result, geo = default_run
-    plan, (points, _) = result.plans[0], result.visual
+def test_first_target_is_on_the_unseen_side(mustard_run):
+    s2, result, geos = mustard_run
+    (points, _), plan, geo = result.visual, result.plans[0], geos[0]
     assert geo is not None, "the geometric touch from the planned start missed the object"
     camera = s2.station.GetSubsystemByName("plant").GetFrameByName("head_camera")
     p_WC = camera.CalcPoseInWorld(camera.GetParentPlant().CreateDefaultContext()).translation()
-    to_camera = (p_WC - geo.p_W) / np.linalg.norm(p_WC - geo.p_W)
-    print(f"first target {plan.target.round(3)}, estimated normal {plan.normal.round(2)}")
-    print(f"true normal there {geo.n_W.round(2)}, cosine to the camera {geo.n_W @ to_camera:.2f}")
+    to_camera = (p_WC - plan.target) / np.linalg.norm(p_WC - plan.target)
     nearest = np.min(np.linalg.norm(points - plan.target, axis=1))
-    print(f"nearest visual point {1000 * nearest:.1f} mm")
-    assert geo.n_W @ to_camera < 0.0  # the touched face is turned away from the camera
+    print(f"first target {plan.target.round(3)}, estimated normal {plan.normal.round(2)}")
+    print(f"cosine to the camera {plan.normal @ to_camera:.2f}, nearest visual point {nearest:.3f}")
+    # The target faces away from the camera (at most grazing it) and lies off the cloud.
+    assert plan.normal @ to_camera <= s2.supervisor.params.plan.max_view_cos
+    assert geo.contact.n_W @ to_camera < 0.05  # so does the touched surface
     assert nearest > 0.02
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="oblique touch of the box's right face: the index fingertip meets the box's front "
-    "edge before the middle fingertip meets the face (≈ 38 mm off)",
-)
-def test_station_touch_matches_the_geometric_touch(default_run):
-    _, result, geo = default_run
+def _agreement(s2, result, geos):
+    """Distance (m) of the first contact to its geometric version, and the finger that led."""
     assert len(result.contacts) == 1, result.reason
-    error = np.linalg.norm(result.contacts[0].p_W - geo.p_W)
-    print(f"dynamic vs geometric touch: {1000 * error:.1f} mm")
+    record, geo = result.touches[-1], geos[-1]
+    assert record.contact is not None and geo is not None
+    tips, part = s2.supervisor.fingertips, s2.supervisor.touching_part
+    # For the record: the kinematic (unsagged) hand, and the middle fingertip alone.
+    offsets, radii = hand_spheres(tips, part, record.X_WG.rotation())
+    kinematic = sweep_spheres(
+        s2.station.object_model, result.X_WO, record.plan.start, record.plan.direction, 0.12,
+        radii, offsets,
+    )  # fmt: skip
+    middle = geometric_touch(
+        s2.station.object_model, result.X_WO, record.plan.start, record.plan.direction, 0.12,
+        part.radius,
+    )  # fmt: skip
+    for name, c in (("kinematic hand", kinematic and kinematic.contact), ("middle", middle)):
+        if c is not None:
+            print(f"  {name} only: {1000 * np.linalg.norm(c.p_W - record.contact.p_W):.1f} mm")
+    return np.linalg.norm(record.contact.p_W - geo.contact.p_W), tips[geo.sphere].body
+
+
+def test_station_touch_matches_the_geometric_touch(mustard_run):
+    error, finger = _agreement(*mustard_run)
+    print(f"mustard: dynamic vs geometric touch {1000 * error:.1f} mm, led by {finger}")
     assert error < 0.005
+
+
+def test_loop_once_touches_the_default_box(run_app, tmp_path):
+    out = json.loads(run_app("apps/explore_station.py", "--loop_once", "--max_time", "30"))
+    print(json.dumps(out))
+    assert len(out["contacts"]) >= 1, out["reason"]
+    touch = next(t for t in out["touches"] if t["contact"] is not None)
+    print(f"box: agreement {touch['agreement_mm']} mm, led by {touch['geometric_finger']}")
+    assert touch["agreement_mm"] < 5.0
 
 
 def test_closest_direction_in_cone_is_exact():
@@ -77,12 +107,12 @@ def test_closest_direction_in_cone_is_exact():
     assert np.all(np.isnan(closest_direction_in_cone(u[:1], [([1, 0, 0], 0.5), ([-1, 0, 0], 0.5)])))
 
 
-def test_unreachable_targets_are_rejected(default_run):
-    s2, result, _ = default_run
-    reach = s2.supervisor.reach
+def test_unreachable_targets_are_rejected(default_s2):
+    reach = default_s2.supervisor.reach
+    x, y = default_s2.scenario.object.xy
     # The far face of the box seen from the robot: only fingers pointing back at the robot
     # would touch it within the cone's obliquity.
-    target = result.X_WO.translation() + [0.05, 0.0, 0.0]
+    target = np.array([x + 0.03, y, 0.9])
     _, feasible = reach.approach(target[None], [[1.0, 0.0, 0.0]])
     assert not feasible[0]
     # A side face: touched obliquely, the fingers pointing down and inward.
@@ -92,12 +122,13 @@ def test_unreachable_targets_are_rejected(default_run):
     assert reach.solve([1.6, -0.2, 0.93], [1.0, 0.0, 0.0]) is None
 
 
-def test_bad_inputs(default_run):
-    s2, _, _ = default_run
+def test_bad_inputs(default_s2):
     with pytest.raises(ValueError, match="num_touches"):
         TouchSupervisorParams(num_touches=-1)
+    with pytest.raises(ValueError, match="ik_replans"):
+        TouchSupervisorParams(ik_replans=-1)
     with pytest.raises(ValueError, match="num_touches"):
-        s2.run(-1)
+        default_s2.run(-1)
     with pytest.raises(ValueError, match="max_obliquity"):
         ReachCone(max_obliquity=np.pi / 2)
     with pytest.raises(ValueError, match="camera"):
@@ -110,5 +141,5 @@ def test_bad_inputs(default_run):
             np.zeros(3),
             np.eye(3),
             TouchPlanParams(),
-            s2.supervisor.reach,
+            default_s2.supervisor.reach,
         )

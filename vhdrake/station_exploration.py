@@ -5,7 +5,8 @@
     station ─depth─► ObjectCloudExtractor ─cloud─► TouchSupervisor ─latched cloud─► GpisEstimator
     station ─camera pose─► TouchSupervisor
     station ─wrench, contact results─► ContactDetector ─contacts─► GpisEstimator, TouchSupervisor
-    GpisEstimator ─estimate─► TouchSupervisor ─X_WG_desired─► station; ─armed, direction─► detector
+    GpisEstimator ─estimate─► TouchSupervisor ─X_WG_desired─► station
+    TouchSupervisor ─armed, direction, target normal─► ContactDetector
 
 and :meth:`StationExploration.run` simulates it from a fresh default context for a number of
 touches (the diagram is reused, so rendering is set up once). Positions in W, m; times in s.
@@ -31,21 +32,25 @@ from vhdrake.systems.gpis_estimator import AddGpisEstimator
 from vhdrake.systems.object_cloud_extractor import AddObjectCloudExtractor
 from vhdrake.systems.touch_supervisor import (
     SupervisorStatus,
+    TouchRecord,
     TouchSupervisor,
     TouchSupervisorParams,
 )
+from vhdrake.touch import SphereTouch, sweep_spheres
 from vhdrake.visuo_haptic import TouchPlan
 
 
 @dataclass
 class StationS2Result:
     """Outcome of :meth:`StationExploration.run`: the contacts (W), the plans in order, the
-    misses, the targets rejected as unreachable, the final estimate, the visual cloud
-    (points, normals (N, 3), W) the touches were planned from, the true object pose, why the
-    run ended and the simulated time (s)."""
+    approaches executed (:class:`~vhdrake.systems.touch_supervisor.TouchRecord`), the misses,
+    the targets rejected as unreachable, the final estimate, the visual cloud (points, normals
+    (N, 3), W) the touches were planned from, the true object pose, why the run ended and the
+    simulated time (s)."""
 
     contacts: list[Contact]
     plans: list[TouchPlan]
+    touches: list[TouchRecord]
     misses: int
     unreachable: list[np.ndarray]
     estimate: GpisEstimate
@@ -116,6 +121,7 @@ class StationExploration:
         c(supervisor.X_WG_desired_output_port(), station.GetInputPort("arm.X_WG_desired"))
         c(supervisor.armed_output_port(), detector.armed_input_port())
         c(supervisor.approach_direction_output_port(), detector.approach_direction_input_port())
+        c(supervisor.target_normal_output_port(), detector.normal_input_port())
         c(station.GetOutputPort("wrist_ft.wrench"), detector.wrench_input_port())
         c(station.GetOutputPort("plant.contact_results"), detector.contact_results_input_port())
         for name, value in (("finger", 0.0), ("thumb", 0.0)):  # open hand
@@ -128,6 +134,24 @@ class StationExploration:
         self.detector, self.extractor, self.scenario = detector, extractor, scenario
         self.gpis = gpis
         self.simulator = Simulator(self.diagram)
+
+    def geometric_touches(self, result: StationS2Result) -> list[SphereTouch | None]:
+        """The geometric version of each of ``result``'s touches: the open hand's fingertips
+        as measured when armed, swept from the plan's start along its direction against the
+        ground-truth mesh at ``result.X_WO`` (:func:`~vhdrake.touch.sweep_spheres`)."""
+        radii = [t.radius for t in self.supervisor.fingertips]
+        return [
+            sweep_spheres(
+                self.station.object_model,
+                result.X_WO,
+                r.plan.start,
+                r.plan.direction,
+                self.supervisor.params.plan.max_travel,
+                radii,
+                r.tip_offsets_W,
+            )
+            for r in result.touches
+        ]
 
     def run(
         self, num_touches: int, max_time: float = 60.0, realtime_rate: float = 0.0, monitor=None
@@ -170,6 +194,7 @@ class StationExploration:
         return StationS2Result(
             contacts=contacts,
             plans=list(status.plans),
+            touches=list(status.touches),
             misses=status.misses,
             unreachable=list(status.unreachable),
             estimate=estimate,

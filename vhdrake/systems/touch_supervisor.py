@@ -14,10 +14,17 @@ normal within the hand's reachable cone (:class:`ReachCone`: fingers pointing do
 inward, never back at the robot), so faces turned away from the robot are touched obliquely;
 candidates without such a direction within the cone's obliquity are never rated. The
 best-rated plans are checked by inverse kinematics of the pre-touch pose
-(:class:`RightArmReach`) in rating order. The IK also picks the hand's roll about the
+(:class:`RightArmReach`) in rating order; when all fail, planning is repeated with their
+targets excluded (``ik_replans`` rounds). The IK also picks the hand's roll about the
 approach (finger row horizontal, arm near its nominal posture and away from joint limits);
 the transit follows the joint-space path to that solution, and at the pre-touch pose the
 measured fingertip (the open fingers sag) is shifted onto ``plan.start`` before arming.
+The contact is recorded with the estimate's normal at the target (``target_normal_W``).
+
+The other fingertips move with the middle one and may touch first (e.g. the index on an edge
+next to a face touched obliquely): :func:`open_fingertips` and :func:`hand_spheres` give
+them all as spheres for the geometric version of a planned touch
+(:func:`~vhdrake.touch.sweep_spheres` from ``plan.start`` at the pre-touch orientation).
 
 Pure geometry lives in plain functions; the LeafSystem only sequences. All in W, m, s.
 """
@@ -38,7 +45,7 @@ from pydrake.systems.framework import BasicVector, Context, EventStatus, LeafSys
 
 from vhdrake import armar6 as A
 from vhdrake import exploration as ex
-from vhdrake.contact import contacts_to_arrays
+from vhdrake.contact import Contact, contacts_to_arrays
 from vhdrake.perception import make_point_cloud
 from vhdrake.surface_estimate import GpisEstimate
 from vhdrake.visuo_haptic import TouchPlan, TouchPlanParams, plan_touch
@@ -59,28 +66,49 @@ class TouchingPart:
     p_BT: np.ndarray
 
 
-def middle_fingertip(plant: MultibodyPlant, scene_graph) -> TouchingPart:
-    """The open middle fingertip of ``plant``'s right hand (its ``scene_graph`` holds the
-    geometry): the end cap centre of the distal segment's collision capsule, fingers open."""
-    body = plant.GetBodyByName(FINGERTIP_BODY)
+FINGERTIP_BODIES = tuple(f"HandR_{f}3_link" for f in A.FINGER_NAMES) + ("HandR_Thumb2_link",)
+
+
+def open_fingertips(plant: MultibodyPlant, scene_graph, bodies=FINGERTIP_BODIES) -> list:
+    """The open right hand's fingertips of ``plant`` (its ``scene_graph`` holds the geometry),
+    one :class:`TouchingPart` per body of ``bodies`` (default: index, middle, ring and pinky
+    distal segments, thumb distal segment): the centre of the collision capsule's end cap
+    farther from the body's origin (its joint), with the capsule's radius, fingers open."""
     inspector = scene_graph.model_inspector()
-    capsules = [
-        (inspector.GetShape(g), inspector.GetPoseInFrame(g))
-        for g in plant.GetCollisionGeometriesForBody(body)
-        if isinstance(inspector.GetShape(g), Capsule)
-    ]
-    if len(capsules) != 1:
-        raise ValueError(f"{FINGERTIP_BODY}: expected one collision capsule, got {len(capsules)}")
-    shape, X_BS = capsules[0]
-    p_BT = X_BS.multiply([0.0, 0.0, shape.length() / 2])  # capsule axis is its z
-    if p_BT[0] < X_BS.translation()[0]:  # the cap farther along the finger (+x of the link)
-        p_BT = X_BS.multiply([0.0, 0.0, -shape.length() / 2])
     ctx = plant.CreateDefaultContext()
-    for name in A.finger_joint_names("right"):
+    for name in A.finger_joint_names("right") + A.thumb_joint_names("right"):
         plant.GetJointByName(name).set_angle(ctx, 0.0)
     X_GW = plant.GetFrameByName("right_tcp").CalcPoseInWorld(ctx).inverse()
-    p_WT = body.body_frame().CalcPoseInWorld(ctx).multiply(p_BT)
-    return TouchingPart(X_GW.multiply(p_WT), float(shape.radius()), FINGERTIP_BODY, p_BT)
+    parts = []
+    for name in bodies:
+        body = plant.GetBodyByName(name)
+        capsules = [
+            (inspector.GetShape(g), inspector.GetPoseInFrame(g))
+            for g in plant.GetCollisionGeometriesForBody(body)
+            if isinstance(inspector.GetShape(g), Capsule)
+        ]
+        if len(capsules) != 1:
+            raise ValueError(f"{name}: expected one collision capsule, got {len(capsules)}")
+        shape, X_BS = capsules[0]
+        ends = [X_BS.multiply([0.0, 0.0, s * shape.length() / 2]) for s in (1.0, -1.0)]
+        p_BT = max(ends, key=np.linalg.norm)  # capsule axis is its z
+        p_WT = body.body_frame().CalcPoseInWorld(ctx).multiply(p_BT)
+        parts.append(TouchingPart(X_GW.multiply(p_WT), float(shape.radius()), name, p_BT))
+    return parts
+
+
+def middle_fingertip(plant: MultibodyPlant, scene_graph) -> TouchingPart:
+    """The open middle fingertip (:func:`open_fingertips`): the planned touching part."""
+    return open_fingertips(plant, scene_graph, (FINGERTIP_BODY,))[0]
+
+
+def hand_spheres(tips, part: TouchingPart, R_WG) -> tuple[np.ndarray, np.ndarray]:
+    """The fingertips ``tips`` (TouchingParts) as spheres for
+    :func:`~vhdrake.touch.sweep_spheres` swept with ``part``'s centre, the TCP frame at
+    orientation ``R_WG``: centres relative to ``part``'s (K, 3), W, m, and radii (K,), m."""
+    R = np.asarray(R_WG.matrix() if isinstance(R_WG, RotationMatrix) else R_WG, dtype=float)
+    offsets = np.array([R @ (t.p_GT - part.p_GT) for t in tips]).reshape(-1, 3)
+    return offsets, np.array([t.radius for t in tips])
 
 
 def touch_frame_rotation(R_WG) -> np.ndarray:
@@ -409,11 +437,18 @@ class TouchSupervisorParams:
     pretouch_tolerance: float = 0.003  # m (and 10 × this in rad), pre-touch pose reached
     move_timeout: float = 8.0  # s, a waypoint not reached by then: the target is unreachable
     max_attempts: int | None = None  # planned touches before giving up (3 × touches + 5)
+    # Planning rounds after one whose plan.max_plans plans all failed IK (their targets
+    # excluded) before giving up with "no target".
+    ik_replans: int = 2
     seed: int = 0  # rng of the RND strategy and of IGEF's ties
 
     def __post_init__(self):
         if self.num_touches < 0:
             raise ValueError(f"num_touches: expected ≥ 0, got {self.num_touches}")
+        if self.ik_replans < 0:
+            raise ValueError(
+                f"TouchSupervisorParams.ik_replans: expected ≥ 0, got {self.ik_replans}"
+            )
         for name in ("touch_speed", "settle_time", "clearance", "waypoint_tolerance"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
@@ -421,15 +456,29 @@ class TouchSupervisorParams:
 
 
 @dataclass(frozen=True)
+class TouchRecord:
+    """One executed approach: its plan, the measured TCP pose X_WG when armed, the measured
+    centres of the fingertips (:attr:`TouchSupervisor.fingertips`) relative to the middle one
+    then (K, 3), W, m (the open fingers sag), and the contact it gave (None: a miss)."""
+
+    plan: TouchPlan
+    X_WG: RigidTransform
+    tip_offsets_W: np.ndarray
+    contact: Contact | None = None
+
+
+@dataclass(frozen=True)
 class SupervisorStatus:
     """What the supervisor is doing: ``mode`` ("look", "plan", "move", "settle", "approach",
     "retreat", "done"), the current plan, all plans so far, the misses (no contact within
     ``max_travel``, or a contact farther than ``miss_distance`` from its target), the
-    targets rejected as unreachable, and ``reason`` once done."""
+    targets rejected as unreachable, the touches executed (:class:`TouchRecord`, one per
+    approach) and ``reason`` once done."""
 
     mode: str = "look"
     plan: TouchPlan | None = None
     plans: tuple[TouchPlan, ...] = ()
+    touches: tuple[TouchRecord, ...] = ()
     misses: int = 0
     failed_targets: tuple[np.ndarray, ...] = ()
     unreachable: tuple[np.ndarray, ...] = ()
@@ -442,6 +491,7 @@ class SupervisorStatus:
     t_mode: float = 0.0
     n_before: int = 0
     corrections: int = 0
+    replans: int = 0  # planning rounds in a row whose plans all failed IK
 
     def __deepcopy__(self, memo):
         return self  # immutable
@@ -464,6 +514,8 @@ class TouchSupervisor(LeafSystem):
         X_WG_desired: ``RigidTransform``, commanded pose of the ``right_tcp`` frame in W.
         armed: 1-vector, 1 while a touch is expected (ContactDetector ``armed``).
         approach_direction_W: 3-vector, unit direction of the current touch in W.
+        target_normal_W: 3-vector, the estimate's outward unit normal at the current target
+            in W (ContactDetector ``normal_W``: the normal recorded with the contact).
         latched_cloud: ``PointCloud``, the visual cloud the touches were planned from.
         status: :class:`SupervisorStatus`.
     State:
@@ -488,13 +540,15 @@ class TouchSupervisor(LeafSystem):
         super().__init__()
         if not (np.isfinite(period) and period > 0):
             raise ValueError(f"period: expected a positive period in s, got {period}")
-        self._part = middle_fingertip(plant, scene_graph)
+        self._tips = open_fingertips(plant, scene_graph)
+        self._part = next(t for t in self._tips if t.body == FINGERTIP_BODY)
         params = params or TouchSupervisorParams()
         self._params = replace(params, plan=replace(params.plan, touch_radius=self._part.radius))
         self._reach = RightArmReach(robot_config, self._part, table_z=support_z)
         self._support_z, self._min_points = support_z, int(min_visual_points)
         tcp = plant.GetFrameByName("right_tcp")
         self._tcp_body = int(tcp.body().index())
+        self._tip_bodies = [int(plant.GetBodyByName(t.body).index()) for t in self._tips]
         self._tip_body = int(plant.GetBodyByName(self._part.body).index())
         self._X_BG = tcp.GetFixedPoseInBodyFrame()
         self._X_WG0 = tcp.CalcPoseInWorld(plant.CreateDefaultContext())
@@ -544,6 +598,9 @@ class TouchSupervisor(LeafSystem):
             lambda ctx, out: out.set_value(self._status(ctx)),
             prerequisites_of_calc={self.abstract_state_ticket(self._state)},
         )
+        self._normal_port = self.DeclareVectorOutputPort(
+            "target_normal_W", 3, self._calc_normal, prerequisites_of_calc=ticket
+        )
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
 
     # Accessors.
@@ -574,6 +631,9 @@ class TouchSupervisor(LeafSystem):
     def approach_direction_output_port(self):
         return self._direction_port
 
+    def target_normal_output_port(self):
+        return self._normal_port
+
     def latched_cloud_output_port(self):
         return self._latched_port
 
@@ -583,6 +643,12 @@ class TouchSupervisor(LeafSystem):
     @property
     def touching_part(self) -> TouchingPart:
         return self._part
+
+    @property
+    def fingertips(self) -> list[TouchingPart]:
+        """The open hand's fingertips (:func:`open_fingertips`; the middle one is
+        :attr:`touching_part`)."""
+        return self._tips
 
     @property
     def params(self) -> TouchSupervisorParams:
@@ -654,6 +720,9 @@ class TouchSupervisor(LeafSystem):
             rng=rng,
         )
         unreachable = s.unreachable + tuple(unreachable)
+        if plan is None and len(unreachable) > len(s.unreachable) and s.replans < p.ik_replans:
+            # Every plan offered failed IK: plan again with those targets excluded.
+            return replace(s, unreachable=unreachable, replans=s.replans + 1)
         if plan is None:
             return replace(s, mode="done", plan=None, unreachable=unreachable, reason="no target")
         X_pre, q_pre = solution
@@ -676,6 +745,7 @@ class TouchSupervisor(LeafSystem):
             waypoints=waypoints,
             t_mode=context.get_time(),
             n_before=len(contacts),
+            replans=0,
         )
 
     def _reached(self, context, X_target: RigidTransform, tolerance: float) -> bool:
@@ -713,7 +783,12 @@ class TouchSupervisor(LeafSystem):
             X = s.waypoints[0]
             shifted = RigidTransform(X.rotation(), X.translation() + error)
             return replace(s, waypoints=(shifted,), t_mode=t, corrections=s.corrections + 1)
-        return replace(s, mode="approach", t_mode=t, corrections=0)
+        poses = self._poses_port.Eval(context)
+        tips = np.array(
+            [poses[b].multiply(t.p_BT) for b, t in zip(self._tip_bodies, self._tips, strict=True)]
+        )
+        record = TouchRecord(s.plan, self._tcp_pose(context), tips - p_WT)
+        return replace(s, mode="approach", t_mode=t, corrections=0, touches=s.touches + (record,))
 
     def _travel(self, context, s) -> float:
         t = context.get_time() - s.t_mode - self._params.arm_lead
@@ -724,9 +799,11 @@ class TouchSupervisor(LeafSystem):
         contacts = self._contacts_port.Eval(context)
         if len(contacts) > s.n_before:
             miss = np.linalg.norm(contacts[-1].p_W - s.plan.target) > p.plan.miss_distance
+            touched = replace(s.touches[-1], contact=contacts[-1])
             return replace(
                 s,
                 mode="retreat",
+                touches=s.touches[:-1] + (touched,),
                 misses=s.misses + int(miss),
                 failed_targets=s.failed_targets + ((s.plan.target,) if miss else ()),
                 t_mode=t,
@@ -769,6 +846,10 @@ class TouchSupervisor(LeafSystem):
     def _calc_direction(self, context: Context, output) -> None:
         s = self._status(context)
         output.SetFromVector(s.plan.direction if s.plan is not None else [0.0, 0.0, -1.0])
+
+    def _calc_normal(self, context: Context, output) -> None:
+        s = self._status(context)
+        output.SetFromVector(s.plan.normal if s.plan is not None else [0.0, 0.0, 1.0])
 
     def _calc_latched(self, context: Context, output: AbstractValue) -> None:
         s = self._status(context)
