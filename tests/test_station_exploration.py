@@ -143,3 +143,16 @@ def test_bad_inputs(default_s2):
             TouchPlanParams(),
             default_s2.supervisor.reach,
         )
+
+
+def test_targets_rejected_by_ik_are_replanned_around():
+    # The default box's best-rated target fails IK; with one plan per round, the supervisor
+    # stops at once without replanning and goes on to another target with it.
+    scenario = load_scenario(filename=DEFAULT)
+    plan = TouchPlanParams(max_travel=0.12, max_plans=1)
+    for replans, reason in ((0, "no target"), (5, "time out")):
+        params = TouchSupervisorParams(plan=plan, ik_replans=replans)
+        result = StationExploration(scenario, params).run(1, max_time=0.3)
+        print(f"ik_replans={replans}: {result.reason}, {len(result.unreachable)} rejected")
+        assert result.reason.startswith(reason) and len(result.unreachable) >= 1
+        assert len(result.plans) == (0 if replans == 0 else 1)
