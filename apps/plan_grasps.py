@@ -3,7 +3,8 @@
 A test object rests on the station's table. The head camera renders it and S1 extracts ~100
 points with normals (orange); S2's next-best-touch planner touches its unseen back once (blue),
 executed geometrically against the ground truth (``vhdrake.grasping.scene.sense_scene``;
-``--standin`` samples both from the ground-truth mesh instead, without rendering). A Diagram with the pipeline's ``GpisEstimator`` and ``GraspPlanner`` fuses them
+``--standin`` samples both from the ground-truth mesh instead, without rendering). A Diagram
+with the pipeline's ``GpisEstimator`` and ``GraspPlanner`` fuses them
 and plans candidates on the GPIS mesh (grey); each candidate is then labelled with P(FC) on the
 ground truth (yellow, translucent) and drawn as an arrow along its approach: green where
 P(FC) > 0.8, red otherwise. The kinematic hand is shown at the best candidate, closed on the

@@ -1,4 +1,4 @@
-"""The shared touch-target selection (exploration.choose_touch) and geometric S2 on a seen object."""
+"""Shared touch-target selection (exploration.choose_touch) and geometric S2 on a seen object."""
 
 import numpy as np
 import pytest

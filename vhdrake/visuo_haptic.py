@@ -211,13 +211,13 @@ def explore_geometric(
     """S2 for data generation: ``num_touches`` touches planned by :func:`plan_touch` from the
     visual cloud (``visual_p`` / ``visual_n`` (N, 3), W) and executed as sphere sweeps against
     the ground-truth ``obj`` at ``X_WO`` (``viewpoint``, ``approach``, ``accept_plan``: the
-    camera position and the robot's reach model, see :func:`plan_touch`). A touch that meets nothing along the estimated normal
-    (the estimate is off there) is retried from the same pre-touch point towards the visual
-    centroid, as HANDLENOCONTACT heads back to known surface; both count as a miss, and so does
-    a contact within ``min_novelty`` of an observation (it is dropped: nothing new). The
-    touching part starts at ``r0`` (default: 30 cm above the cloud's centroid) and after each
-    touch rests at that touch's pre-touch point.
-    Stops early when no candidate is left or after ``max_attempts`` (default 3 × touches + 5)."""
+    camera position and the robot's reach model, see :func:`plan_touch`). A touch that meets
+    nothing along the estimated normal (the estimate is off there) is retried from the same
+    pre-touch point towards the visual centroid, as HANDLENOCONTACT heads back to known surface;
+    both count as a miss, and so does a contact within ``min_novelty`` of an observation (it is
+    dropped: nothing new). The touching part starts at ``r0`` (default: 30 cm above the cloud's
+    centroid) and after each touch rests at that touch's pre-touch point. Stops early when no
+    candidate is left or after ``max_attempts`` (default 3 × touches + 5)."""
     params = params or TouchPlanParams()
     visual_p = np.asarray(visual_p, dtype=np.float64).reshape(-1, 3)
     visual_n = np.asarray(visual_n, dtype=np.float64).reshape(-1, 3)

@@ -84,14 +84,15 @@ class ExplorationPlanner(LeafSystem):
     Algorithm 2 of the thesis, one step per ``period`` s (periodic unrestricted update):
     INITIALIZE moves straight at v0 towards ``initial_target`` (and on past it) until the first
     touch; after each touch the fingertip stops until ``estimate`` includes all touches
-    (ESTIMATESURFACE is the GpisEstimator upstream), then RATEANDSELECTTARGET rates candidates on the estimate —
-    ``igef``: Ψ1–Ψ4 on the marching-cubes surface within R0 of the fingertip (Algorithm 3;
-    the whole padded estimate if nothing lies within R0); ``gpv``: GP variance (eq 3.57) and
-    ``rnd``: uniformly random, both on the estimate over the contacts' box grown by
-    ``global_padding`` — GENERATETRAJECTORY builds the Bézier of eq 3.83 for the fingertip
-    centre (target + ``fingertip_radius`` × normal) and FOLLOWTRAJECTORY tracks it (eqs
-    3.2–3.4), extended past τ = 1 up to Δm, then HANDLENOCONTACT (eq 3.86) back to the last
-    touch from inside. The planner never sees the ground truth.
+    (ESTIMATESURFACE is the GpisEstimator upstream), then RATEANDSELECTTARGET rates candidates
+    on the estimate — ``igef``: Ψ1–Ψ4 on the marching-cubes surface within R0 of the fingertip
+    (Algorithm 3; the whole padded estimate if nothing informative lies within R0); ``gpv``:
+    GP variance (eq 3.57) and ``rnd``: uniformly random, both on the estimate over the
+    contacts' box grown by ``global_padding`` (candidates filtered by ``rules``) —
+    GENERATETRAJECTORY builds the Bézier of eq 3.83 for the fingertip centre (target +
+    ``fingertip_radius`` × normal) and FOLLOWTRAJECTORY tracks it (eqs 3.2–3.4), extended past
+    τ = 1 up to Δm, then HANDLENOCONTACT (eq 3.86) back to the last touch from inside. The
+    planner never sees the ground truth.
 
     Input ports:
         X_WF: ``RigidTransform``, pose of the fingertip frame F in W (F's +z points away from
