@@ -28,20 +28,19 @@ import trimesh
 from vhdrake import objects
 from vhdrake.contact import contacts_to_arrays
 from vhdrake.exploration import STRATEGIES
-from vhdrake.grasping.scene import look_at
+from vhdrake.grasping.scene import SENSING_XY, look_at
 from vhdrake.metrics import surface_error
 from vhdrake.surface_estimate import GpisParams, estimate_surface
 from vhdrake.visuo_haptic import TouchPlanParams, explore_geometric
 
 TOUCH_COUNTS = (0, 1, 3, 5)
-OBJECT_XY = (0.6, -0.15)  # m, W: the table spot in front of the robot
 
 
 def run_object(
     name: str, params: GpisParams, max_touches: int, support_plane: bool, strategy: str
 ) -> dict:
     t0 = time.perf_counter()
-    cloud, X_WO, table_z = look_at(name, OBJECT_XY)
+    cloud, X_WO, table_z = look_at(name, SENSING_XY)
     pts, nrm = cloud.points, cloud.normals
     obj = objects.load(name, collision="convex_hull")
     truth_W = trimesh.Trimesh(X_WO.multiply(obj.mesh.vertices.T).T, obj.mesh.faces)

@@ -156,3 +156,14 @@ def test_geometric_s2_bad_input():
         TouchPlanParams(standoff=0.0)
     with pytest.raises(ValueError, match="strategy"):
         TouchPlanParams(strategy="closest")
+
+
+def test_sense_scene_sees_and_touches_the_object_not_the_robot():
+    from vhdrake.grasping.scene import sense_scene
+
+    scene = sense_scene("057_racquetball", 4.0, rng=0)
+    X_OW = np.linalg.inv(scene.X_WO)
+    for points in (scene.visual_points, scene.contact_points):
+        p_O = points @ X_OW[:3, :3].T + X_OW[:3, 3]
+        assert np.all(np.abs(objects.signed_distance(scene.object_model, p_O)) < 0.005)
+    assert len(scene.visual_points) >= 80 and len(scene.contact_points) == 1

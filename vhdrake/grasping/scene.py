@@ -33,6 +33,9 @@ from vhdrake import objects
 DEFAULT_CAMERA = np.array([0.05, -0.1, 1.55])  # m, W: about where ARMAR-6's head camera sits
 TABLE_HEIGHT = 0.85  # m
 OBJECT_XY = (0.55, -0.25)  # m, W: the table spot in front of the right hand
+# m, W: where the station's camera sees objects. Not OBJECT_XY: the right hand in its nominal
+# posture hangs above that spot, and S1 (no robot self-filter yet) would segment the hand.
+SENSING_XY = (0.6, -0.15)
 
 
 @dataclass(frozen=True)
@@ -151,7 +154,7 @@ def make_scene(
     return Scene(name, obj, X_WO, mesh_W, vp, vn, cp, cn)
 
 
-def look_at(name: str, xy=OBJECT_XY, yaw_deg: float = 0.0):
+def look_at(name: str, xy=SENSING_XY, yaw_deg: float = 0.0):
     """S1 on the station: the object ``name`` rests on the table at ``xy`` (W, m) turned by
     ``yaw_deg``; the head camera renders it and the extractor segments it. Returns
     ``(ObjectCloud, X_WO, table top z)``; the cloud's ``status`` says whether anything was
@@ -175,7 +178,7 @@ def sense_scene(
     n_touches: int = 1,
     touch_params=None,
     gpis=None,
-    xy=OBJECT_XY,
+    xy=SENSING_XY,
 ) -> Scene:
     """S1 + S2 for one scene: ``name`` at ``xy`` turned by ``yaw`` (rad), seen by the station's
     camera (:func:`look_at`) and touched ``n_touches`` times by the shared planner
