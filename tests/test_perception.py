@@ -12,8 +12,10 @@ from vhdrake.perception import (
     extract_object_cloud,
     fit_plane_ransac,
     make_point_cloud,
+    mask_depth_by_label,
 )
 from vhdrake.systems.object_cloud_extractor import LookAtObject, ObjectCloudExtractor
+from vhdrake.systems.robot_self_filter import RobotSelfFilter
 
 TABLE_Z = 0.85
 CAMERA = np.array([0.1, 0.0, 1.6])
@@ -160,3 +162,57 @@ def test_on_the_station_the_cloud_lies_on_the_object():
     obj = objects.load("cylinder")
     assert len(cloud.points) >= 80
     assert np.max(np.abs(objects.signed_distance(obj, p_O))) < 0.004
+
+
+def test_mask_depth_by_label():
+    depth = np.full((6, 8, 1), 1.5, dtype=np.float32)
+    label = np.zeros((6, 8, 1), dtype=np.int16)
+    label[2, 3] = 7  # a robot pixel
+    label[5, 7] = 9  # another label, kept
+    masked = mask_depth_by_label(depth, label, [7, 8])
+    assert masked.shape == depth.shape and masked.dtype == np.float32
+    assert np.isnan(masked[2, 3, 0]) and np.sum(np.isnan(masked)) == 1
+    assert np.all(depth == 1.5)  # the input is not modified
+    grown = mask_depth_by_label(depth[..., 0], label[..., 0], [7], margin=1)
+    assert np.array_equal(np.isnan(grown), np.pad(np.ones((3, 3), bool), ((1, 2), (2, 3))))
+    assert not np.any(np.isnan(mask_depth_by_label(depth, label, [])))
+    with pytest.raises(ValueError, match="label"):
+        mask_depth_by_label(depth, label[:5], [7])
+    with pytest.raises(ValueError, match="margin"):
+        mask_depth_by_label(depth, label, [7], margin=-1)
+    # The system: empty depth passes through; a frame without a label image comes out empty.
+    from pydrake.systems.sensors import ImageDepth32F, ImageLabel16I
+
+    dut = RobotSelfFilter([7], margin=0)
+    context = dut.CreateDefaultContext()
+    dut.depth_image_input_port().FixValue(context, ImageDepth32F())
+    assert dut.depth_image_output_port().Eval(context).size() == 0
+    image, labels = ImageDepth32F(8, 6), ImageLabel16I(8, 6)
+    image.mutable_data[:] = depth
+    dut.depth_image_input_port().FixValue(context, image)
+    dut.label_image_input_port().FixValue(context, ImageLabel16I())
+    assert dut.depth_image_output_port().Eval(context).size() == 0
+    labels.mutable_data[:] = label
+    dut.label_image_input_port().FixValue(context, labels)
+    out = dut.depth_image_output_port().Eval(context).data
+    np.testing.assert_array_equal(np.isnan(out), label == 7)
+
+
+def test_on_the_station_the_robot_hand_is_filtered_out():
+    """At xy (0.55, -0.25) the right hand (nominal posture) hangs above the object; without
+    the self-filter S1 segmented the hand (12 cm above the object)."""
+    from vhdrake.station import load_scenario
+
+    scenario = load_scenario(
+        data="object:\n  name: 057_racquetball\n  collision: convex_hull\n  resting: true\n"
+        "  xy: [0.55, -0.25]\ncamera:\n  enabled: true\n"
+    )
+    cloud, status, X_WO = LookAtObject(scenario)
+    assert status == "ok" and len(cloud.points) >= 80
+    p_O = X_WO.inverse().multiply(cloud.points.T).T
+    obj = objects.load("057_racquetball", collision="convex_hull")
+    assert np.max(np.abs(objects.signed_distance(obj, p_O))) < 0.005
+    # The scene does exercise the filter: without it, S1 sees the hand.
+    cloud, _, _ = LookAtObject(scenario, PerceptionParams(self_filter=False))
+    p_O = X_WO.inverse().multiply(cloud.points.T).T
+    assert np.median(np.abs(objects.signed_distance(obj, p_O))) > 0.05

@@ -14,6 +14,11 @@ wraps :func:`extract_object_cloud` as a Drake system. The pipeline:
    (a camera sees the outside, so these are outward normals);
 5. voxel down-sampling to about ``target_points`` points (the thesis used about 100 to keep
    the GPIS small), averaging positions and normals per voxel.
+
+Before step 1, on the station, the robot's own pixels are dropped from the depth image
+(:func:`mask_depth_by_label` on the camera's label image, see
+:class:`~vhdrake.systems.robot_self_filter.RobotSelfFilter`): a real robot filters its body out
+using its kinematic model, and otherwise a hand above the object is segmented as the object.
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.perception import BaseField, Fields, PointCloud
+from scipy.ndimage import binary_dilation
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
@@ -59,6 +65,9 @@ class PerceptionParams:
     target_points: int = 100  # voxel down-sampling target (§4.2.3)
     min_points: int = 10  # fewer object points than this: "no object"
     seed: int = 0  # RANSAC sampling seed
+    # Robot self-filter (used by AddObjectCloudExtractor, before the cloud is built):
+    self_filter: bool = True  # drop depth pixels the label image assigns to the robot
+    self_filter_margin: int = 2  # px, grow the robot's mask by this much (8-connected)
 
 
 @dataclass(frozen=True)
@@ -80,6 +89,33 @@ class ObjectCloud:
     @staticmethod
     def empty(status: str, table=None) -> ObjectCloud:
         return ObjectCloud(np.empty((0, 3)), np.empty((0, 3)), status, table)
+
+
+def mask_depth_by_label(depth, label, labels, margin: int = 0) -> np.ndarray:
+    """A copy of ``depth`` with the pixels whose label is in ``labels`` set to NaN (no depth).
+
+    Args:
+        depth: depth image (H, W) or (H, W, 1), m.
+        label: the pixel-aligned label image (same shape), ``RenderLabel`` values.
+        labels: the labels to drop (e.g. the robot's bodies).
+        margin: grow the dropped region by this many pixels (8-connected), px.
+    Returns:
+        float32 array of ``depth``'s shape.
+    """
+    d = np.array(depth, dtype=np.float32)  # a copy
+    lab = np.asarray(label)
+    if d.ndim not in (2, 3) or (d.ndim == 3 and d.shape[2] != 1):
+        raise ValueError(f"depth: expected shape (H, W) or (H, W, 1), got {d.shape}")
+    if lab.shape != d.shape:
+        raise ValueError(f"label: expected the depth image's shape {d.shape}, got {lab.shape}")
+    if int(margin) != margin or margin < 0:
+        raise ValueError(f"margin: expected a non-negative number of pixels, got {margin!r}")
+    drop = np.isin(lab, np.asarray(list(labels), dtype=np.int64))
+    if margin > 0 and drop.any():
+        structure = np.ones((3, 3) if d.ndim == 2 else (3, 3, 1), dtype=bool)
+        drop = binary_dilation(drop, structure=structure, iterations=int(margin))
+    d[drop] = np.nan
+    return d
 
 
 def fit_plane_ransac(points, iterations: int, threshold: float, rng: np.random.Generator):

@@ -17,6 +17,7 @@ from pydrake.systems.framework import (
 from pydrake.systems.sensors import PixelType
 
 from vhdrake.perception import ObjectCloud, PerceptionParams, extract_object_cloud, make_point_cloud
+from vhdrake.systems.robot_self_filter import RobotSelfFilter, model_render_labels
 
 
 class ObjectCloudExtractor(LeafSystem):
@@ -118,28 +119,44 @@ def AddObjectCloudExtractor(
     period: float | None = None,
     name: str = "object_cloud_extractor",
 ) -> ObjectCloudExtractor:
-    """Wire station depth → ``DepthImageToPointCloud`` → :class:`ObjectCloudExtractor`.
+    """Wire station depth → :class:`RobotSelfFilter` → ``DepthImageToPointCloud`` →
+    :class:`ObjectCloudExtractor`.
 
     ``station`` is the diagram of :func:`vhdrake.station.MakeVhStation` (added to ``builder``);
     without an explicit crop the workspace box comes from the scenario's table. The period
-    defaults to the camera's frame period.
+    defaults to the camera's frame period. With ``params.self_filter`` (default) the depth
+    pixels that the head camera's label image assigns to ``station.robot_instance`` are dropped
+    (the label renders only when the extractor updates).
     """
-    from vhdrake.station import camera_info
+    from vhdrake.station import camera_info, station_plant
 
     if not scenario.camera.enabled:
         raise ValueError("scenario.camera.enabled: the object cloud needs the head camera")
     params = params or PerceptionParams()
     if params.crop_lower is None or params.crop_upper is None:
         params.crop_lower, params.crop_upper = workspace_crop(scenario)
+    depth_port = station.GetOutputPort("head_camera.depth_image")
+    if params.self_filter:
+        robot = getattr(station, "robot_instance", None)
+        if robot is None:
+            raise ValueError("station: the robot self-filter needs MakeVhStation's robot_instance")
+        labels = model_render_labels(
+            station_plant(station), station.GetSubsystemByName("scene_graph"), robot
+        )
+        self_filter = builder.AddSystem(RobotSelfFilter(labels, params.self_filter_margin))
+        self_filter.set_name(f"{name}_self_filter")
+        builder.Connect(depth_port, self_filter.depth_image_input_port())
+        builder.Connect(
+            station.GetOutputPort("head_camera.label_image"), self_filter.label_image_input_port()
+        )
+        depth_port = self_filter.depth_image_output_port()
     to_cloud = builder.AddSystem(
         DepthImageToPointCloud(
             camera_info(scenario.camera), PixelType.kDepth32F, 1.0, BaseField.kXYZs
         )
     )
     to_cloud.set_name(f"{name}_depth_to_cloud")
-    builder.Connect(
-        station.GetOutputPort("head_camera.depth_image"), to_cloud.depth_image_input_port()
-    )
+    builder.Connect(depth_port, to_cloud.depth_image_input_port())
     builder.Connect(station.GetOutputPort("head_camera.X_WC"), to_cloud.camera_pose_input_port())
     extractor = builder.AddSystem(
         ObjectCloudExtractor(params, period or 1.0 / scenario.camera.rate_hz)
@@ -154,7 +171,8 @@ def LookAtObject(scenario, params: PerceptionParams | None = None, duration: flo
     """Simulate the station for ``duration`` s and return what S1 saw and where the object is.
 
     Returns ``(object_cloud, status, X_WO)``: the extractor's ``ObjectCloud`` (W, m), its
-    status string and the true object pose (for evaluation only). The arm holds its pose.
+    status string and the true object pose (for evaluation only). The arm holds its pose; the
+    robot's own pixels are filtered out unless ``params.self_filter`` is False.
     """
     from pydrake.systems.analysis import Simulator
 
