@@ -33,8 +33,9 @@ from vhdrake import objects
 DEFAULT_CAMERA = np.array([0.05, -0.1, 1.55])  # m, W: about where ARMAR-6's head camera sits
 TABLE_HEIGHT = 0.85  # m
 OBJECT_XY = (0.55, -0.25)  # m, W: the table spot in front of the right hand
-# m, W: where the station's camera sees objects. Not OBJECT_XY: the right hand in its nominal
-# posture hangs above that spot, and S1 (no robot self-filter yet) would segment the hand.
+# m, W: where the benchmarks let the station's camera see objects: clear of the right hand,
+# which hangs above OBJECT_XY in its nominal posture (S1 filters the robot out of the depth
+# image, but the hand would still hide part of the object).
 SENSING_XY = (0.6, -0.15)
 
 
