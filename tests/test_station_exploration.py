@@ -156,3 +156,51 @@ def test_targets_rejected_by_ik_are_replanned_around():
         print(f"ik_replans={replans}: {result.reason}, {len(result.unreachable)} rejected")
         assert result.reason.startswith(reason) and len(result.unreachable) >= 1
         assert len(result.plans) == (0 if replans == 0 else 1)
+
+
+def test_supervisor_alone_looks_then_stops_after_zero_touches():
+    from pydrake.common.value import AbstractValue
+    from pydrake.math import RigidTransform
+    from pydrake.systems.analysis import Simulator
+
+    from vhdrake.perception import make_point_cloud
+    from vhdrake.station import MakeVhStation, station_plant
+    from vhdrake.systems.touch_supervisor import TouchSupervisor
+
+    scenario = load_scenario(filename=DEFAULT)
+    scenario.camera.enabled = False
+    station = MakeVhStation(scenario)
+    plant = station_plant(station)
+    dut = TouchSupervisor(
+        plant, station.GetSubsystemByName("scene_graph"), scenario.robot, support_z=0.85
+    )
+    context = dut.CreateDefaultContext()
+    plant_context = plant.CreateDefaultContext()
+    X_WG0 = plant.GetFrameByName("right_tcp").CalcPoseInWorld(plant_context)
+    dut.visual_cloud_input_port().FixValue(
+        context, AbstractValue.Make(make_point_cloud(np.empty((0, 3)), np.empty((0, 3))))
+    )
+    dut.camera_pose_input_port().FixValue(context, RigidTransform([0.0, 0.0, 1.6]))
+    dut.estimate_input_port().FixValue(context, GpisEstimate())
+    dut.contacts_input_port().FixValue(context, AbstractValue.Make([]))
+    dut.body_poses_input_port().FixValue(
+        context, AbstractValue.Make(list(plant.get_body_poses_output_port().Eval(plant_context)))
+    )
+    dut.plant_state_input_port().FixValue(context, plant.GetPositionsAndVelocities(plant_context))
+    sim = Simulator(dut, context)
+    sim.AdvanceTo(0.05)
+    status = dut.status_output_port().Eval(context)
+    assert status.mode == "look"  # no cloud yet: it waits and holds the nominal pose
+    assert dut.armed_output_port().Eval(context)[0] == 0.0
+    assert dut.X_WG_desired_output_port().Eval(context).IsNearlyEqualTo(X_WG0, 1e-12)
+    rng = np.random.default_rng(0)
+    n = rng.normal(size=(50, 3))
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    cloud = make_point_cloud([0.65, -0.15, 0.9] + 0.03 * n, n)
+    dut.visual_cloud_input_port().FixValue(context, AbstractValue.Make(cloud))
+    dut.set_num_touches(context, 0)
+    sim.AdvanceTo(0.1)
+    status = dut.status_output_port().Eval(context)
+    assert status.mode == "done" and status.reason == "touches done" and not status.plans
+    np.testing.assert_allclose(status.viewpoint, [0.0, 0.0, 1.6])
+    assert dut.latched_cloud_output_port().Eval(context).size() == 50
