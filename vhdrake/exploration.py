@@ -522,15 +522,23 @@ def informative_candidates(pts, obs_p, sigma1: float, min_psi1: float | None) ->
 
 @dataclass(frozen=True)
 class TouchChoice:
-    """RATEANDSELECTTARGET's answer: target point and outward unit normal on the estimate
-    (W, m), and the rated candidates (K, 3) with their outward normals (K, 3) and ratings
-    (K,)."""
+    """RATEANDSELECTTARGET's answer: the rated candidates (K, 3) on the estimate (W, m) with
+    their outward normals (K, 3) and ratings (K,), and the ``index`` of the selected one."""
 
-    target: np.ndarray
-    normal: np.ndarray
     candidates: np.ndarray
     candidate_normals: np.ndarray
     ratings: np.ndarray
+    index: int
+
+    @property
+    def target(self) -> np.ndarray:
+        return self.candidates[self.index]
+
+    @property
+    def normal(self) -> np.ndarray:
+        """Outward unit normal at the target."""
+        n = self.candidate_normals[self.index]
+        return n / max(float(np.linalg.norm(n)), 1e-12)
 
 
 def choose_touch(
@@ -599,9 +607,7 @@ def choose_touch(
         ratings = gpv_rating(estimate, pts)
     else:
         ratings = rnd_rating(len(pts), rng if rng is not None else np.random.default_rng())
-    i = select_target(ratings, rng)
-    n = nrm[i] / max(float(np.linalg.norm(nrm[i])), 1e-12)
-    return TouchChoice(pts[i], n, pts, nrm, ratings)
+    return TouchChoice(pts, nrm, ratings, select_target(ratings, rng))
 
 
 # ---------------------------------------------------------------------------------- termination

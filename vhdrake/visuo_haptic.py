@@ -161,8 +161,7 @@ def plan_touch(
         return None
     pts, nrm = choice.candidates, choice.candidate_normals
     nrm = nrm / np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-12)
-    first = int(np.flatnonzero(np.all(pts == choice.target, axis=1))[0])
-    order = [first] + [int(i) for i in np.argsort(-choice.ratings) if i != first]
+    order = [choice.index] + [int(i) for i in np.argsort(-choice.ratings) if i != choice.index]
     informative = ex.informative_candidates(pts, obs_p, params.igef.sigma1, params.rules.min_psi1)
     directions, _ = approach(pts, nrm)
     tried = 0

@@ -262,7 +262,7 @@ class ExplorationPlanner(LeafSystem):
             rng=rng,
         )
         if choice is None:  # no surface at all: touch the last contact again
-            choice = ex.TouchChoice(C[-1], N[-1], C[-1:], N[-1:], np.ones(1))
+            choice = ex.TouchChoice(C[-1:], N[-1:], np.ones(1), 0)
         t_p, t_n, pts, ratings = choice.target, choice.normal, choice.candidates, choice.ratings
         goal = t_p + p.fingertip_radius * t_n
         if np.linalg.norm(goal - r) < 1e-6:
