@@ -30,7 +30,7 @@ class GpisParams:
     # Lower bound on the thin-plate radius R, m, so the estimate exists from the first touch.
     # With R near the object's size (R = the data extent, eq 3.44) a camera cloud plus one
     # touch on the back grows detached sheets 1–3 cm off the object; R ≥ 10 cm does not
-    # (bench_fusion: mean RMSE after 1 touch 18.4 → 15.4 mm).
+    # (bench_fusion: mean RMSE after 1 touch 17.0 → 15.9 mm).
     radius_min: float = 0.1
     # σ of the squared-exponential twin fitted for variances when kernel is thin plate, m;
     # None: no twin (variance queries then raise for thin plate).
