@@ -230,7 +230,7 @@ def explore_geometric(
     empty = np.empty((0, 3))
     estimate = estimate_surface(visual_p, visual_n, empty, empty, gpis)
     r = visual_p.mean(axis=0) + [0.0, 0.0, 0.3] if r0 is None else np.asarray(r0, dtype=np.float64)
-    R = ex.align_z(np.eye(3), [0.0, 0.0, 1.0])
+    R = np.eye(3)  # touching part's +z up, away from the table
     contacts: list[Contact] = []
     plans: list[TouchPlan] = []
     failed: list[np.ndarray] = []

@@ -29,6 +29,9 @@ import numpy as np
 import trimesh
 
 from vhdrake import objects
+from vhdrake.contact import contacts_to_arrays
+from vhdrake.surface_estimate import GpisParams
+from vhdrake.visuo_haptic import explore_geometric
 
 DEFAULT_CAMERA = np.array([0.05, -0.1, 1.55])  # m, W: about where ARMAR-6's head camera sits
 TABLE_HEIGHT = 0.85  # m
@@ -185,12 +188,6 @@ def sense_scene(
     camera (:func:`look_at`) and touched ``n_touches`` times by the shared planner
     (:class:`vhdrake.visuo_haptic.TouchPlanParams`, default IGEF) against the ground truth.
     Raises ValueError when S1 sees nothing."""
-    from pydrake.math import RigidTransform
-
-    from vhdrake.contact import contacts_to_arrays
-    from vhdrake.surface_estimate import GpisParams
-    from vhdrake.visuo_haptic import explore_geometric
-
     rng = np.random.default_rng(rng)
     cloud, X_WO, table_z = look_at(name, xy, np.degrees(yaw))
     if cloud.status != "ok":
@@ -198,7 +195,7 @@ def sense_scene(
     obj = objects.load(name, collision="convex_hull")
     s2 = explore_geometric(
         obj,
-        RigidTransform(X_WO),
+        X_WO,
         cloud.points,
         cloud.normals,
         n_touches,
