@@ -118,20 +118,6 @@ def touch_frame_rotation(R_WG) -> np.ndarray:
     return np.column_stack([R[:, 2], R[:, 1], -R[:, 0]])
 
 
-def tcp_pose_for_touch(p_WT, direction_W, R_WG_hint, part: TouchingPart) -> RigidTransform:
-    """X_WG that puts the touching part's centre at ``p_WT`` with the fingers (G's x) along
-    unit ``direction_W``, rolled about it as close as possible to ``R_WG_hint``."""
-    d = np.asarray(direction_W, dtype=float)
-    d = d / np.linalg.norm(d)
-    hint = np.asarray(R_WG_hint.matrix(), dtype=float)
-    z = hint[:, 2] - np.dot(hint[:, 2], d) * d
-    if np.linalg.norm(z) < 1e-6:  # hint's palm normal along the fingers: use its y instead
-        z = np.cross(d, hint[:, 1])
-    z /= np.linalg.norm(z)
-    R = RotationMatrix(np.column_stack([d, np.cross(z, d), z]))
-    return RigidTransform(R, np.asarray(p_WT, dtype=float) - R.multiply(part.p_GT))
-
-
 def closest_direction_in_cone(u, caps) -> np.ndarray:
     """Unit directions (K, 3) closest to unit ``u`` (K, 3) among those satisfying every cap
     ``a · d ≥ c`` of ``caps`` (a list of (a unit (3,) or (K, 3), c float or (K,))); NaN rows
