@@ -37,6 +37,9 @@ def test_rules_drop_taboo_and_front_candidates():
     )
     keep = ex.valid_candidates(pts, np.zeros_like(pts), obs_p, obs_n, [[0.0, 0.035, 0.0]], rules)
     np.testing.assert_array_equal(keep, [False, True, True, False])
+    for bad in (dict(min_psi1=1.0), dict(taboo_radius=-0.01), dict(front_radius=np.nan)):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            ex.CandidateRules(**bad)
     off = ex.CandidateRules(front_tolerance=None, taboo_radius=0.0)
     assert ex.valid_candidates(pts, pts, obs_p, obs_n, [[0.0, 0.035, 0.0]], off).all()
 

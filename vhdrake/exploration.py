@@ -493,6 +493,21 @@ class CandidateRules:
     front_tolerance: float | None = 0.008
     front_radius: float = 0.04
 
+    def __post_init__(self):
+        if self.min_psi1 is not None and not 0.0 <= self.min_psi1 < 1.0:
+            raise ValueError(
+                f"CandidateRules.min_psi1: expected None or [0, 1), got {self.min_psi1!r}"
+            )
+        for name in ("taboo_radius", "front_tolerance"):
+            v = getattr(self, name)
+            if v is not None and not (np.isfinite(v) and v >= 0.0):
+                raise ValueError(f"CandidateRules.{name}: expected a length ≥ 0 in m, got {v!r}")
+        if not (np.isfinite(self.front_radius) and self.front_radius > 0.0):
+            raise ValueError(
+                f"CandidateRules.front_radius: expected a positive length in m, got "
+                f"{self.front_radius!r}"
+            )
+
 
 def valid_candidates(pts, nrm, obs_p, obs_n, failed_targets, rules: CandidateRules) -> np.ndarray:
     """Mask (K,) of candidates neither near a missed target nor in front of a nearby
