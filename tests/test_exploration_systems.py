@@ -167,6 +167,41 @@ def test_planner_initialize_then_plan_on_estimate(strategy):
     assert len(status.ratings) == len(status.candidates) > 10
 
 
+def test_a_repeated_touch_fails_its_target_and_leaves_along_the_normals():
+    # Wedged in a crease: the touch after a planned move lands 2 mm from the last contact
+    # (and within Δm of the target, so it is no miss).
+    dut = ExplorationPlanner(PlannerParams(delta_m=0.1), "igef", period=0.01)
+    first = Contact(p_W=[0.0, 0.0, 0.05], n_W=[0.0, 0.0, 1.0], time=0.0)
+    estimate = estimate_surface(
+        np.empty((0, 3)), np.empty((0, 3)), [first.p_W], [first.n_W], GpisParams(radius_min=0.1)
+    )
+    r = [0.0, 0.0, 0.05 + RADIUS]
+    context = _planner_context(dut, r, [first], estimate, [0.0, 0.0, 0.0])
+    sim = Simulator(dut, context)
+    sim.AdvanceTo(0.02)
+    planned = dut.status_output_port().Eval(context)
+    assert planned.mode == "follow" and not planned.failed_targets
+    again = Contact(p_W=[0.002, 0.0, 0.05], n_W=[1.0, 0.0, 0.0], time=0.02)
+    dut.contacts_input_port().FixValue(context, [first, again])
+    sim.AdvanceTo(0.03)
+    status = dut.status_output_port().Eval(context)
+    assert status.mode == "wait"
+    np.testing.assert_allclose(status.failed_targets[-1], planned.target)
+    np.testing.assert_allclose(status.v_n, -np.array([1.0, 0.0, 1.0]) / np.sqrt(2), atol=1e-12)
+    # Off, the same touch is an ordinary one.
+    off = ExplorationPlanner(PlannerParams(delta_m=0.1, repeat_radius=0.0), "igef", period=0.01)
+    context = _planner_context(off, r, [first], estimate, [0.0, 0.0, 0.0])
+    sim = Simulator(off, context)
+    sim.AdvanceTo(0.02)
+    off.contacts_input_port().FixValue(context, [first, again])
+    sim.AdvanceTo(0.03)
+    status = off.status_output_port().Eval(context)
+    assert not status.failed_targets
+    assert not np.allclose(status.v_n, -np.array([1.0, 0.0, 1.0]) / np.sqrt(2), atol=1e-3)
+    with pytest.raises(ValueError, match="repeat_radius"):
+        PlannerParams(repeat_radius=-0.01)
+
+
 def test_initialize_keeps_going_past_a_target_in_free_space():
     # The centre of a bowl or mug is not on the object: INITIALIZE holds its straight line.
     dut = ExplorationPlanner(period=0.01)
@@ -231,6 +266,8 @@ def test_closed_loop_igef_explores_sphere(sphere_sim):
     assert result.num_contacts < 45
     assert result.prediction_error < 0.01  # local targets: the estimate predicts them well
     assert result.surface_rmse < 0.004
+    # The RMSE is of the estimate of every contact, the last one included.
+    assert sphere_sim.final_estimate_mesh()[1].num_contacts == result.num_contacts
     # Progress is recorded per touch and is monotone in distance.
     d = np.array(result.progress)[:, 0]
     assert len(d) == result.num_contacts and np.all(np.diff(d) >= 0)

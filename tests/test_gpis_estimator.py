@@ -91,6 +91,16 @@ def test_refits_only_when_inputs_change_and_appends_contacts():
     np.testing.assert_allclose(grown.mean(q), full.mean(q), atol=1e-12)
     assert first.num_contacts == 10  # the earlier snapshot is untouched
 
+    # Between periodic updates the output lags the inputs; current_estimate does not, and
+    # leaves the state as it was.
+    latest = more + contacts_from(p[:5] + 0.001, n[:5], t0=200.0)
+    dut.contacts_input_port().FixValue(context, latest)
+    assert dut.estimate_output_port().Eval(context) is grown
+    assert dut.current_estimate(context).num_contacts == 25
+    assert dut.estimate_output_port().Eval(context) is grown
+    dut.contacts_input_port().FixValue(context, more)
+    assert dut.current_estimate(context) is grown
+
     # A changed cloud refits everything.
     dut.visual_cloud_input_port().FixValue(context, make_point_cloud(p[:10], n[:10]))
     run_update(dut, context)

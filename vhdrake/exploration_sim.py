@@ -356,11 +356,10 @@ class ExplorationSim:
         return self._result(strategy, seed, outcome["termination"], progress, t_wall)
 
     def final_estimate_mesh(self):
-        """The last estimate's zero level set at ``final_mesh_spacing`` over the contacts' box."""
+        """The estimate of every contact made (the estimator's output lags the last contact
+        by up to ``estimator_period``), meshed at ``final_mesh_spacing`` over the contacts' box."""
         context = self.simulator.get_context()
-        est = self.estimator.estimate_output_port().Eval(
-            self.estimator.GetMyContextFromRoot(context)
-        )
+        est = self.estimator.current_estimate(self.estimator.GetMyContextFromRoot(context))
         if est.gpis is None:
             return None, est
         bounds = mesh_bounds(est.gpis.contact_points, self.params.gpis.mesh_padding)

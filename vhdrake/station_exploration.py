@@ -188,9 +188,7 @@ class StationExploration:
         X_WO = plant.EvalBodyPoseInWorld(
             plant.GetMyContextFromRoot(context), plant.GetBodyByName("body")
         )
-        estimate = self.estimator.estimate_output_port().Eval(
-            self.estimator.GetMyContextFromRoot(context)
-        )
+        estimate = self.estimator.current_estimate(self.estimator.GetMyContextFromRoot(context))
         return StationS2Result(
             contacts=contacts,
             plans=list(status.plans),

@@ -25,6 +25,12 @@ class PlannerParams:
     fingertip_radius: float = 0.005  # offset of the fingertip centre from its pad, m
     candidate_spacing: float = 0.005  # marching-cubes grid of the candidate surface, m
     global_padding: float = 0.05  # GP-V/RND candidates: contacts' box grown by this, m
+    # A touch this close to an earlier contact adds no surface: the way to its target is
+    # blocked (a fingertip wedged in a concave crease touches the same two spots over and
+    # over). The target then counts as failed like a miss by more than Δm, and the next path
+    # leaves along the two contacts' outward normals instead of back along the approach
+    # (our addition), m. 0: off.
+    repeat_radius: float = 0.005
     igef: ex.IgefParams = field(default_factory=ex.IgefParams)
     # Widen the Bézier (larger k, REQ 3/4) until it clears the estimated surface (our
     # addition, all strategies; see exploration.clear_approach_trajectory). False: eq 3.83.
@@ -37,8 +43,10 @@ class PlannerParams:
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"PlannerParams.{name}: expected a positive number, got {v!r}")
-        if not (np.isfinite(self.fingertip_radius) and self.fingertip_radius >= 0):
-            raise ValueError("PlannerParams.fingertip_radius: expected a number ≥ 0")
+        for name in ("fingertip_radius", "repeat_radius"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v >= 0):
+                raise ValueError(f"PlannerParams.{name}: expected a length ≥ 0 in m, got {v!r}")
 
 
 @dataclass(frozen=True)
@@ -51,8 +59,9 @@ class PlannerStatus:
     ``target`` / ``target_normal`` the selected t_p / t_n on the estimate; ``candidates`` (K, 3)
     and ``ratings`` (K,) the last rated candidates; ``predictions`` one (t_p, c_p) pair per
     touch that ended a planned action (prediction error of Table 3.5); ``recoveries`` counts
-    HANDLENOCONTACT calls; ``failed_targets`` the targets a touch missed by more than Δm
-    (skipped within ``taboo_radius``); ``v_n`` the unit direction of motion at the last touch;
+    HANDLENOCONTACT calls; ``failed_targets`` the targets a touch missed by more than Δm, or
+    reached only by touching next to an earlier contact (``repeat_radius``; both skipped
+    within ``taboo_radius``); ``v_n`` the unit direction of motion at the last touch;
     ``V_WF`` the commanded [ω, v].
     """
 
@@ -76,6 +85,16 @@ class PlannerStatus:
 
 def _rng(seed: int, n: int) -> np.random.Generator:
     return np.random.default_rng([int(seed), int(n), 7])
+
+
+def _repeated_contact(contacts, radius: float):
+    """The earlier contact nearest the last one when it lies within ``radius`` m, else None."""
+    if radius <= 0 or len(contacts) < 2:
+        return None
+    P, _ = contacts_to_arrays(contacts[:-1])
+    d = np.linalg.norm(P - np.asarray(contacts[-1].p_W), axis=1)
+    i = int(np.argmin(d))
+    return contacts[i] if d[i] < radius else None
 
 
 class ExplorationPlanner(LeafSystem):
@@ -188,12 +207,18 @@ class ExplorationPlanner(LeafSystem):
         if len(contacts) > s.handled:  # a touch: stop, remember the approach direction
             c_p = contacts[-1].p_W
             preds, failed = s.predictions, s.failed_targets
+            repeat = _repeated_contact(contacts, p.repeat_radius)
             if s.mode in ("follow", "recover") and s.target is not None:
                 preds = preds + ((np.asarray(s.target), np.asarray(c_p)),)
-                if np.linalg.norm(np.asarray(s.target) - c_p) > p.delta_m:
+                missed = np.linalg.norm(np.asarray(s.target) - c_p) > p.delta_m
+                if missed or repeat is not None:
                     failed = failed + (np.asarray(s.target),)
             v = s.V_WF[3:]
             v_n = v / np.linalg.norm(v) if np.linalg.norm(v) > 1e-12 else s.v_n
+            if repeat is not None:  # wedged: leave along both contacts' outward normals
+                n = np.asarray(contacts[-1].n_W) + np.asarray(repeat.n_W)
+                if np.linalg.norm(n) > 1e-6:
+                    v_n = -n / np.linalg.norm(n)
             return replace(
                 s,
                 mode="wait",

@@ -110,7 +110,8 @@ class GpisEstimator(LeafSystem):
         contacts_to_arrays(contacts)  # validates the element types, naming the bad index
         return contacts
 
-    def _update(self, context: Context, state: State) -> EventStatus:
+    def _refit(self, context: Context) -> _FitRecord | None:
+        """The fit record for the current inputs, or None when the state already matches."""
         record: _FitRecord = context.get_abstract_state(self._state_index).get_value()
         cloud = self._cloud_port.Eval(context) if self._cloud_port.HasValue(context) else None
         key, vp, vn = _cloud_key(cloud or PointCloud(), self._params.use_normals)
@@ -121,7 +122,7 @@ class GpisEstimator(LeafSystem):
             and len(contacts) == len(fitted)
             and all(a.same_as(b) for a, b in zip(contacts, fitted, strict=True))
         ):
-            return EventStatus.DidNothing()
+            return None
         is_extension = (
             key == record.cloud_key
             and len(contacts) > len(fitted)
@@ -133,10 +134,23 @@ class GpisEstimator(LeafSystem):
         else:
             cp, cn = contacts_to_arrays(contacts)
             estimate = estimate_surface(vp, vn, cp, cn, self._params)
-        state.get_mutable_abstract_state(self._state_index).set_value(
-            _FitRecord(estimate, key, contacts)
-        )
+        return _FitRecord(estimate, key, contacts)
+
+    def _update(self, context: Context, state: State) -> EventStatus:
+        record = self._refit(context)
+        if record is None:
+            return EventStatus.DidNothing()
+        state.get_mutable_abstract_state(self._state_index).set_value(record)
         return EventStatus.Succeeded()
+
+    def current_estimate(self, context: Context) -> GpisEstimate:
+        """The estimate of the inputs as they are now, without waiting for the next periodic
+        update (the output port lags the inputs by up to ``update_period``); the state is not
+        changed. For reading the final estimate after a simulation stops."""
+        record = self._refit(context)
+        if record is None:
+            record = context.get_abstract_state(self._state_index).get_value()
+        return record.estimate
 
     def _calc_estimate(self, context: Context, output: AbstractValue) -> None:
         record = context.get_abstract_state(self._state_index).get_value()
