@@ -7,7 +7,8 @@ default, ``--address`` joins a cluster); results are appended to ``<json>.runs.j
 arrive and ``--resume`` continues an interrupted benchmark. Writes the summary (Table 3.5 per
 object and averaged, with the IGEF-vs-GP-V improvement) to ``--json`` and the plots of Fig
 3.31 (explored surface over distance) and Fig 3.37 (distance vs surface area) beside it.
-``--sweep`` adds an IGEF sensitivity sweep of σ1, σ3, μ3, σα (×0.5 and ×2 each).
+``--sweep`` adds an IGEF sensitivity sweep of σ1, σ3, μ3, σα (×0.5 and ×2 each) on
+six objects of varied shape (``--sweep_objects``), ``--sweep_runs`` seeds each.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import numpy as np
 
 from vhdrake import exploration as ex
 from vhdrake import objects
+from vhdrake.exploration_sim import ExplorationSimParams
 from vhdrake.runner import run_tasks
 
 QUICK_OBJECTS = ("sphere", "box", "054_softball")
@@ -34,6 +36,15 @@ METRICS = (  # key, Table 3.5 label, unit scale, unit
     ("num_contacts", "Avg. number of contacts", 1.0, ""),
 )
 SWEEP_FACTORS = (0.5, 2.0)
+# Sweep objects of varied shape: elongated, flat box, concave, thin tool, ball, box.
+SWEEP_OBJECTS = (
+    "011_banana",
+    "026_sponge",
+    "025_mug",
+    "043_phillips_screwdriver",
+    "054_softball",
+    "box",
+)
 
 
 def _mean(values) -> float:
@@ -201,13 +212,27 @@ def main(argv=None):
     parser.add_argument("--address", default=None, help="Ray cluster address to join")
     parser.add_argument("--resume", action="store_true", help="continue <json>.runs.jsonl")
     parser.add_argument("--sweep", action="store_true", help="add the IGEF sensitivity sweep")
-    parser.add_argument("--sweep_runs", type=int, default=2)
+    parser.add_argument("--sweep_runs", type=int, default=3, help="sweep runs per object")
+    parser.add_argument(
+        "--sweep_objects",
+        nargs="*",
+        default=None,
+        help=f"sweep objects (default: those of {SWEEP_OBJECTS} in the set, else the first 3)",
+    )
     parser.add_argument("--collision", default="coacd", choices=("coacd", "convex_hull"))
     parser.add_argument("--plot_object", default=None, help="object of the Fig 3.31 plot")
+    parser.add_argument(
+        "--radius_min",
+        type=float,
+        default=None,
+        help="lower bound on the GPIS thin-plate R, m (default: ExplorationSimParams')",
+    )
     args = parser.parse_args(argv)
     for s in args.strategies:
         if s not in ex.STRATEGIES:
             parser.error(f"--strategies: unknown strategy {s!r} (choose from {ex.STRATEGIES})")
+    if args.radius_min is not None and not (math.isfinite(args.radius_min) and args.radius_min > 0):
+        parser.error(f"--radius_min: expected a positive length in m, got {args.radius_min}")
     names = list(args.objects or (QUICK_OBJECTS if args.quick else objects.EXPLORATION_SET))
     runs = args.runs or (2 if args.quick else 10)
     for n in names:  # fail fast on a bad name, and build CoACD caches before the workers
@@ -224,7 +249,9 @@ def main(argv=None):
         for seed in range(runs)
         for s in args.strategies
     ]
-    sweep_objs = names[: min(3, len(names))]
+    sweep_objs = args.sweep_objects or [o for o in SWEEP_OBJECTS if o in names] or names[:3]
+    if missing := sorted(set(sweep_objs) - set(names)):  # the default row comes from main runs
+        parser.error(f"--sweep_objects: {missing} are not among the benchmark's objects")
     if args.sweep:
         tasks += sweep_tasks(sweep_objs, args.sweep_runs)
     t0 = time.time()
@@ -232,7 +259,7 @@ def main(argv=None):
         tasks,
         "vhdrake.exploration_sim:ExplorationWorker",
         runs_path,
-        worker_kwargs={"collision": args.collision},
+        worker_kwargs={"collision": args.collision, "gpis_radius_min": args.radius_min},
         num_workers=args.workers,
         address=args.address,
         resume=args.resume,
@@ -279,6 +306,7 @@ def main(argv=None):
         "runs_per_strategy": runs,
         "strategies": args.strategies,
         "collision": args.collision,
+        "gpis_radius_min": args.radius_min or ExplorationSimParams().gpis.radius_min,
         "total_runs": len(main_runs),
         "failed_runs": [{"task": e["task"], "error": e["error"]} for e in errors],
         "elapsed_s": time.time() - t0,

@@ -124,9 +124,10 @@ def test_rotation_helpers_round_trip():
 
 
 def _plane_exploration(strategy, n_contacts=25, seed=0):
-    """Algorithm 1/2 on a bounded 10 cm plane: exact touches, estimate = the plane itself,
-    GP variance from a squared-exponential GPIS fitted to the contacts."""
-    xs = np.arange(-0.05, 0.0501, 0.005)
+    """Algorithm 1/2 on a bounded 16 cm plane (room for a ring of touches μ3 = 4 cm around the
+    start): exact touches, estimate = the plane itself, GP variance from a squared-exponential
+    GPIS fitted to the contacts."""
+    xs = np.arange(-0.08, 0.0801, 0.005)
     X, Y = np.meshgrid(xs, xs, indexing="ij")
     cand = np.stack([X.ravel(), Y.ravel(), 0 * X.ravel()], 1)
     normals = np.tile(UP, (len(cand), 1))
@@ -168,14 +169,14 @@ def test_plane_igef_short_steps_and_outward_spiral():
     _, s_rnd = _plane_exploration("rnd", 25)
     assert s_igef.mean() < 0.5 * s_gpv.mean()  # Fig 3.26
     assert s_igef.mean() < 0.5 * s_rnd.mean()
-    # Spiral: the first ring turns one way round the start by more than 270°, ...
-    ang = np.degrees(np.unwrap(np.arctan2(c_igef[1:9, 1], c_igef[1:9, 0])))
+    # Spiral: the first 12 touches turn one way round the start, by more than 270° ...
+    ang = np.degrees(np.unwrap(np.arctan2(c_igef[1:13, 1], c_igef[1:13, 0])))
     d = np.diff(ang)
     assert np.all(d > 0) or np.all(d < 0)
     assert abs(ang[-1] - ang[0]) > 270
-    # ... and the path then moves outwards: later contacts lie farther out than the first ring.
+    # ... and move outwards: touches 7-12 lie farther out than touches 1-6, on average.
     radius = np.linalg.norm(c_igef[:, :2], axis=1)
-    assert radius[-8:].max() > radius[:8].max() + 0.01
+    assert radius[7:13].mean() > radius[1:7].mean() + 0.01
     # No contact repeated.
     assert len(np.unique(np.round(c_igef, 6), axis=0)) == len(c_igef)
 

@@ -104,3 +104,54 @@ def test_bench_exploration_app_smoke(tmp_path):
     assert (tmp_path / "bench_progress.png").stat().st_size > 1000
     assert (tmp_path / "bench_distance_vs_area.png").stat().st_size > 1000
     assert len(runner.read_results(tmp_path / "bench.runs.jsonl")) == 3
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--radius_min", "-0.1"], "--radius_min: expected a positive length"),
+        (["--sweep", "--sweep_objects", "box"], "--sweep_objects: ['box'] are not among"),
+        (["--objects", "no_such_object"], "--objects"),
+    ],
+)
+def test_bench_exploration_app_bad_arguments(tmp_path, args, message):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    app = Path(__file__).resolve().parents[1] / "apps" / "bench_exploration.py"
+    base = ["--json", str(tmp_path / "b.json"), "--objects", "sphere", "--workers", "0"]
+    done = subprocess.run(
+        [sys.executable, str(app), *base, *args], capture_output=True, text=True, timeout=120
+    )
+    assert done.returncode == 2 and message in done.stderr
+    assert not (tmp_path / "b.runs.jsonl").exists()
+
+
+def test_tune_exploration_app(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    app = Path(__file__).resolve().parents[1] / "apps" / "tune_exploration.py"
+    out = tmp_path / "tune.json"
+    base = [sys.executable, str(app), "--json", str(out), "--objects", "sphere", "--workers", "0"]
+    done = subprocess.run(
+        [*base, "--seeds", "1", "--variants", '[{}, {"sigma1": 0.045}]'],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stderr
+    rows = json.loads(out.read_text())["variants"]
+    assert [r["igef"] for r in rows] == [{}, {"sigma1": 0.045}]
+    assert all(r["runs"] == 1 and r["distance"] > 0 and r["surface_rmse"] > 0 for r in rows)
+    for variants, message in (
+        ('[{"sigma_one": 0.04}]', "not a set of IgefParams fields"),
+        ("{not json", "not valid JSON"),
+        ('[{"sigma1": -1}]', "IgefParams.sigma1"),
+    ):
+        bad = subprocess.run(
+            [*base, "--variants", variants], capture_output=True, text=True, timeout=120
+        )
+        assert bad.returncode == 2 and message in bad.stderr, bad.stderr

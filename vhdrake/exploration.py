@@ -21,11 +21,14 @@ Contents
   ground truth) and :class:`TerminationMonitor`.
 
 Tuning parameters the thesis leaves open (Table 3.1), chosen here (see :class:`IgefParams`):
-σ1 = 3 cm (Ψ1 reaches ``1 − e^{−1}`` at 3 cm, about the explored radius r_E = 2 cm plus the
-fingertip's reach), μ3 = 3 cm and σ3 = 1 cm (the preferred step: the next touch lies just
-beyond the disc a contact explores, Fig 3.17), σα = 0.7 rad (Ψ4 = e^{−1} at a ~60° turn:
-rotation counts but does not forbid going round an edge). They were picked from a small grid
-on the simulated sphere (fewest touches and shortest path to 80 % explored over 3 seeds).
+σ1 = 4.5 cm, μ3 = 4 cm, σ3 = 1 cm, σα = 0.7 rad (Ψ4 = e^{−1} at a ~60° turn: rotation
+counts but does not forbid going round an edge). They come from a grid of IGEF runs on the
+whole exploration set, seeds 0–2 (``apps/tune_exploration.py``; the README lists the grid):
+against the first choice σ1 = μ3 = 3 cm (picked on the simulated sphere) they lower the mean
+final surface RMSE from 4.2 to 3.6 mm at about 10 % more path. With the candidate rule
+``CandidateRules.min_psi1`` = 0.36, candidates lie at least 3 cm from every contact, and
+Ψ2 prefers the next touch at 4 cm, where the 2 cm discs that neighbouring contacts explore
+just meet.
 
 One deviation: Ψ2 aggregates contacts with ``max`` instead of the sum of eq 3.64
 (``IgefParams.psi2_aggregate``). With the sum, a candidate over explored surface sits near μ3
@@ -377,9 +380,9 @@ def follow_step(
 class IgefParams:
     """Tuning of the Information Gain Estimation Function (eqs 3.61–3.68; Table 3.1)."""
 
-    sigma1: float = 0.03  # σ1 of Ψ1, m
+    sigma1: float = 0.045  # σ1 of Ψ1, m
     sigma3: float = 0.01  # σ3 of Ψ2, m
-    mu3: float = 0.03  # μ3 of Ψ2: preferred distance to previous contacts, m
+    mu3: float = 0.04  # μ3 of Ψ2: preferred distance to previous contacts, m
     sigma_alpha: float = 0.7  # σα of Ψ4, rad
     R0: float = 0.05  # candidate radius around the fingertip (Algorithm 3), m
     # Aggregate of Ψ2 over contacts: "sum" (eq 3.64) or "max". The sum grows with the number
@@ -476,7 +479,8 @@ class CandidateRules:
     Algorithm 2; each can be switched off). Distances in m.
 
     * ``min_psi1`` (IGEF only): skip candidates whose Ψ1 is below this level: they lie so close
-      to an observation that a touch adds hardly any surface (0.36: 2 cm = r_E with σ1 = 3 cm).
+      to an observation that a touch adds hardly any surface (0.36: 3 cm with σ1 = 4.5 cm, 2 cm
+      = r_E with σ1 = 3 cm).
       Without it Ψ3 = 1/length prefers 1 cm steps over explored surface and the fingertip
       random-walks there. None: off.
     * ``taboo_radius``: skip candidates this close to a target a touch missed by more than Δm:

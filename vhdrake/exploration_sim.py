@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -163,9 +163,11 @@ class ExplorationSimParams:
     estimator_period: float = 0.05  # GPIS refit check period, s (the planner waits for it)
     coverage_samples: int = 3000  # ground-truth surface samples for E_n (eq 3.49)
     final_mesh_spacing: float = 0.004  # grid of the final estimate's mesh for the RMSE, m
-    # GPIS of the exploration: thin plate with R ≥ 10 cm (the default 2 cm lets the estimate
-    # grow spurious sheets a few cm from clustered early contacts), coarse mesh for display.
-    gpis: GpisParams = field(default_factory=lambda: GpisParams(mesh_resolution=24, radius_min=0.1))
+    # GPIS of the exploration: thin plate with R ≥ 30 cm, coarse mesh for display. R near the
+    # data extent (eq 3.44) lets the estimate grow spurious sheets a few cm from clustered
+    # early contacts and bulge over unexplored patches; on the exploration set the final
+    # surface RMSE falls for both GP-V and IGEF from R ≥ 10 cm to R ≥ 30 cm (README).
+    gpis: GpisParams = field(default_factory=lambda: GpisParams(mesh_resolution=24, radius_min=0.3))
     planner: PlannerParams = field(default_factory=PlannerParams)
     sensor: TactileSensorParams = field(default_factory=TactileSensorParams)
 
@@ -421,7 +423,8 @@ class ExplorationWorker:
 
     Task: ``{"object": name, "strategy": "rnd"|"gpv"|"igef", "seed": int,
     "igef": {IgefParams overrides}}`` (``igef`` optional). Returns
-    :meth:`ExplorationResult.to_dict`.
+    :meth:`ExplorationResult.to_dict`. ``gpis_radius_min`` (m) overrides the thin-plate R
+    bound of the exploration's GPIS for every task.
     """
 
     def __init__(
@@ -430,8 +433,12 @@ class ExplorationWorker:
         max_contacts: int = 150,
         max_distance: float = 10.0,
         cache_size: int = 4,
+        gpis_radius_min: float | None = None,
     ):
         self._base = dict(collision=collision, max_contacts=max_contacts, max_distance=max_distance)
+        if gpis_radius_min is not None:  # else the ExplorationSimParams default
+            gpis = replace(ExplorationSimParams().gpis, radius_min=float(gpis_radius_min))
+            self._base["gpis"] = gpis
         self._cache_size = cache_size
         self._sims: dict[tuple, ExplorationSim] = {}
 

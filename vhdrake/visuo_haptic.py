@@ -31,7 +31,9 @@ class TouchPlanParams:
     """Touch planning after the visual view (units in comments)."""
 
     strategy: str = "igef"  # "igef" (the thesis), "gpv" or "rnd"
-    igef: ex.IgefParams = field(default_factory=ex.IgefParams)
+    # σ1 = μ3 = 3 cm: the tuning bench_fusion was measured with. The fingertip exploration's
+    # defaults (IgefParams, tuned on touch-only exploration) have not been rerun for S2.
+    igef: ex.IgefParams = field(default_factory=lambda: ex.IgefParams(sigma1=0.03, mu3=0.03))
     rules: ex.CandidateRules = field(default_factory=ex.CandidateRules)
     candidate_spacing: float = 0.005  # marching-cubes grid of the candidates, m
     padding: float = 0.05  # candidate box: observations' box grown by this, m
