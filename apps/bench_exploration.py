@@ -227,12 +227,22 @@ def main(argv=None):
         default=None,
         help="lower bound on the GPIS thin-plate R, m (default: ExplorationSimParams')",
     )
+    parser.add_argument(
+        "--radius_factor",
+        type=float,
+        default=None,
+        help="GPIS thin-plate R as a multiple of the data extent (default: ExplorationSimParams')",
+    )
     args = parser.parse_args(argv)
     for s in args.strategies:
         if s not in ex.STRATEGIES:
             parser.error(f"--strategies: unknown strategy {s!r} (choose from {ex.STRATEGIES})")
     if args.radius_min is not None and not (math.isfinite(args.radius_min) and args.radius_min > 0):
         parser.error(f"--radius_min: expected a positive length in m, got {args.radius_min}")
+    if args.radius_factor is not None and not (
+        math.isfinite(args.radius_factor) and args.radius_factor > 0
+    ):
+        parser.error(f"--radius_factor: expected a positive number, got {args.radius_factor}")
     names = list(args.objects or (QUICK_OBJECTS if args.quick else objects.EXPLORATION_SET))
     runs = args.runs or (2 if args.quick else 10)
     for n in names:  # fail fast on a bad name, and build CoACD caches before the workers
@@ -259,7 +269,11 @@ def main(argv=None):
         tasks,
         "vhdrake.exploration_sim:ExplorationWorker",
         runs_path,
-        worker_kwargs={"collision": args.collision, "gpis_radius_min": args.radius_min},
+        worker_kwargs={
+            "collision": args.collision,
+            "gpis_radius_min": args.radius_min,
+            "gpis_radius_factor": args.radius_factor,
+        },
         num_workers=args.workers,
         address=args.address,
         resume=args.resume,
@@ -307,6 +321,7 @@ def main(argv=None):
         "strategies": args.strategies,
         "collision": args.collision,
         "gpis_radius_min": args.radius_min or ExplorationSimParams().gpis.radius_min,
+        "gpis_radius_factor": args.radius_factor or ExplorationSimParams().gpis.radius_factor,
         "total_runs": len(main_runs),
         "failed_runs": [{"task": e["task"], "error": e["error"]} for e in errors],
         "elapsed_s": time.time() - t0,

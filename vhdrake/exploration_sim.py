@@ -163,11 +163,15 @@ class ExplorationSimParams:
     estimator_period: float = 0.05  # GPIS refit check period, s (the planner waits for it)
     coverage_samples: int = 3000  # ground-truth surface samples for E_n (eq 3.49)
     final_mesh_spacing: float = 0.004  # grid of the final estimate's mesh for the RMSE, m
-    # GPIS of the exploration: thin plate with R ≥ 30 cm, coarse mesh for display. R near the
-    # data extent (eq 3.44) lets the estimate grow spurious sheets a few cm from clustered
-    # early contacts and bulge over unexplored patches; on the exploration set the final
-    # surface RMSE falls for both GP-V and IGEF from R ≥ 10 cm to R ≥ 30 cm (README).
-    gpis: GpisParams = field(default_factory=lambda: GpisParams(mesh_resolution=24, radius_min=0.3))
+    # GPIS of the exploration: thin plate with R = max(30 cm, 2 × data extent), coarse mesh
+    # for display. R near the data extent (eq 3.44) lets the estimate grow spurious sheets a
+    # few cm from clustered early contacts and bulge over unexplored patches; and with R
+    # just above the extent one eigenvalue of the indefinite joint covariance crosses zero
+    # and the far field blows up (sheets at the grid box on the pitcher). With R ≥ 2 × extent
+    # the gradient-gradient block 6(R − 2d) is positive for every pair (README).
+    gpis: GpisParams = field(
+        default_factory=lambda: GpisParams(mesh_resolution=24, radius_min=0.3, radius_factor=2.0)
+    )
     planner: PlannerParams = field(default_factory=PlannerParams)
     sensor: TactileSensorParams = field(default_factory=TactileSensorParams)
 
@@ -423,8 +427,8 @@ class ExplorationWorker:
 
     Task: ``{"object": name, "strategy": "rnd"|"gpv"|"igef", "seed": int,
     "igef": {IgefParams overrides}}`` (``igef`` optional). Returns
-    :meth:`ExplorationResult.to_dict`. ``gpis_radius_min`` (m) overrides the thin-plate R
-    bound of the exploration's GPIS for every task.
+    :meth:`ExplorationResult.to_dict`. ``gpis_radius_min`` (m) and ``gpis_radius_factor``
+    override the thin-plate R = max(radius_min, radius_factor × extent) of every task's GPIS.
     """
 
     def __init__(
@@ -434,11 +438,15 @@ class ExplorationWorker:
         max_distance: float = 10.0,
         cache_size: int = 4,
         gpis_radius_min: float | None = None,
+        gpis_radius_factor: float | None = None,
     ):
         self._base = dict(collision=collision, max_contacts=max_contacts, max_distance=max_distance)
-        if gpis_radius_min is not None:  # else the ExplorationSimParams default
-            gpis = replace(ExplorationSimParams().gpis, radius_min=float(gpis_radius_min))
-            self._base["gpis"] = gpis
+        gpis = ExplorationSimParams().gpis  # overrides of its thin-plate R, if any
+        if gpis_radius_min is not None:
+            gpis = replace(gpis, radius_min=float(gpis_radius_min))
+        if gpis_radius_factor is not None:
+            gpis = replace(gpis, radius_factor=float(gpis_radius_factor))
+        self._base["gpis"] = gpis
         self._cache_size = cache_size
         self._sims: dict[tuple, ExplorationSim] = {}
 

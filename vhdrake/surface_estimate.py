@@ -32,6 +32,9 @@ class GpisParams:
     # touch on the back grows detached sheets 1–3 cm off the object; R ≥ 10 cm does not
     # (bench_fusion: mean RMSE after 1 touch 17.0 → 15.9 mm).
     radius_min: float = 0.1
+    # Thin-plate R as a multiple of the data extent (eq 3.44 uses 1); R = max(radius_min,
+    # radius_factor × extent).
+    radius_factor: float = 1.0
     # σ of the squared-exponential twin fitted for variances when kernel is thin plate, m;
     # None: no twin (variance queries then raise for thin plate).
     variance_length_scale: float | None = 0.05
@@ -50,6 +53,7 @@ class GpisParams:
             use_normals=self.use_normals,
             prior_mean=self.prior_mean,
             radius_min=self.radius_min,
+            radius_factor=self.radius_factor,
         )
 
     def make_variance_gpis(self) -> Gpis | None:
