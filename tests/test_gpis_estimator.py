@@ -189,3 +189,17 @@ def test_empty_cloud_is_fine():
     dut.visual_cloud_input_port().FixValue(context, PointCloud())
     run_update(dut, context)
     assert dut.estimate_output_port().Eval(context).status == "empty"
+
+
+def test_radius_factor_sets_the_thin_plate_radius():
+    from scipy.spatial.distance import pdist
+
+    p, n = sphere(40)
+    params = GpisParams(radius_min=0.05, radius_factor=2.0, mesh_resolution=16)
+    est = estimate_surface(np.empty((0, 3)), np.empty((0, 3)), p[:20], n[:20], params)
+    assert est.gpis.kernel.scale == pytest.approx(2.0 * pdist(p[:20]).max())
+    grown = est.with_contacts(p[20:], n[20:])  # a wider extent refits with the same factor
+    assert grown.gpis.kernel.scale == pytest.approx(2.0 * pdist(p).max())
+    floor = GpisParams(radius_min=1.0, radius_factor=2.0, mesh_resolution=16)
+    est = estimate_surface(np.empty((0, 3)), np.empty((0, 3)), p, n, floor)
+    assert est.gpis.kernel.scale == pytest.approx(1.0)
