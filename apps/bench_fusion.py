@@ -94,6 +94,9 @@ def main(argv=None):
     parser.add_argument(
         "--radius_min", type=float, default=None, help="GpisParams.radius_min (thin-plate R), m"
     )
+    parser.add_argument(
+        "--radius_factor", type=float, default=None, help="GpisParams.radius_factor (R / extent)"
+    )
     args = parser.parse_args(argv)
     names = args.objects or list(objects.TEST_SET_YCB)
     if args.quick:
@@ -101,6 +104,8 @@ def main(argv=None):
     params = GpisParams()
     if args.radius_min is not None:
         params = dataclasses.replace(params, radius_min=args.radius_min)
+    if args.radius_factor is not None:
+        params = dataclasses.replace(params, radius_factor=args.radius_factor)
     rows = []
     for name in names:
         row = run_object(name, params, max(TOUCH_COUNTS), args.support_plane, args.strategy)
