@@ -23,7 +23,7 @@ import numpy as np
 
 from vhdrake import exploration as ex
 from vhdrake import objects
-from vhdrake.exploration_sim import ExplorationSimParams
+from vhdrake.exploration_sim import exploration_gpis
 from vhdrake.runner import run_tasks
 
 QUICK_OBJECTS = ("sphere", "box", "054_softball")
@@ -189,6 +189,48 @@ def plot_distance_vs_area(results, strategies, path: Path) -> dict:
     return fits
 
 
+def add_gpis_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--radius_min`` / ``--radius_factor``: the exploration GPIS's thin-plate R."""
+    parser.add_argument(
+        "--radius_min",
+        type=float,
+        default=None,
+        help="lower bound on the GPIS thin-plate R, m (default: ExplorationSimParams')",
+    )
+    parser.add_argument(
+        "--radius_factor",
+        type=float,
+        default=None,
+        help="GPIS thin-plate R as a multiple of the data extent (default: ExplorationSimParams')",
+    )
+
+
+def gpis_worker_kwargs(parser: argparse.ArgumentParser, args) -> dict:
+    """The checked GPIS arguments as :class:`ExplorationWorker` keyword arguments."""
+    for flag, value, what in (
+        ("--radius_min", args.radius_min, "a positive length in m"),
+        ("--radius_factor", args.radius_factor, "a positive number"),
+    ):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            parser.error(f"{flag}: expected {what}, got {value}")
+    return {"gpis_radius_min": args.radius_min, "gpis_radius_factor": args.radius_factor}
+
+
+def gpis_report(gpis_kwargs: dict) -> dict:
+    """The thin-plate R setting the workers ran with, defaults resolved, for a report."""
+    gpis = exploration_gpis(gpis_kwargs["gpis_radius_min"], gpis_kwargs["gpis_radius_factor"])
+    return {"gpis_radius_min": gpis.radius_min, "gpis_radius_factor": gpis.radius_factor}
+
+
+def check_objects(parser: argparse.ArgumentParser, names, collision: str = "coacd") -> None:
+    """Fail fast on a bad object name, and build the CoACD caches before the workers start."""
+    for n in names:
+        try:
+            objects.load(n, collision=collision)
+        except (ValueError, FileNotFoundError) as err:
+            parser.error(f"--objects: {err}")
+
+
 def sweep_tasks(objects_, runs) -> list[dict]:
     base = ex.IgefParams()
     tasks = []
@@ -221,35 +263,15 @@ def main(argv=None):
     )
     parser.add_argument("--collision", default="coacd", choices=("coacd", "convex_hull"))
     parser.add_argument("--plot_object", default=None, help="object of the Fig 3.31 plot")
-    parser.add_argument(
-        "--radius_min",
-        type=float,
-        default=None,
-        help="lower bound on the GPIS thin-plate R, m (default: ExplorationSimParams')",
-    )
-    parser.add_argument(
-        "--radius_factor",
-        type=float,
-        default=None,
-        help="GPIS thin-plate R as a multiple of the data extent (default: ExplorationSimParams')",
-    )
+    add_gpis_arguments(parser)
     args = parser.parse_args(argv)
     for s in args.strategies:
         if s not in ex.STRATEGIES:
             parser.error(f"--strategies: unknown strategy {s!r} (choose from {ex.STRATEGIES})")
-    if args.radius_min is not None and not (math.isfinite(args.radius_min) and args.radius_min > 0):
-        parser.error(f"--radius_min: expected a positive length in m, got {args.radius_min}")
-    if args.radius_factor is not None and not (
-        math.isfinite(args.radius_factor) and args.radius_factor > 0
-    ):
-        parser.error(f"--radius_factor: expected a positive number, got {args.radius_factor}")
+    gpis_kwargs = gpis_worker_kwargs(parser, args)
     names = list(args.objects or (QUICK_OBJECTS if args.quick else objects.EXPLORATION_SET))
     runs = args.runs or (2 if args.quick else 10)
-    for n in names:  # fail fast on a bad name, and build CoACD caches before the workers
-        try:
-            objects.load(n, collision=args.collision)
-        except (ValueError, FileNotFoundError) as err:
-            parser.error(f"--objects: {err}")
+    check_objects(parser, names, args.collision)
 
     out = Path(args.json)
     runs_path = out.with_suffix(".runs.jsonl")
@@ -269,11 +291,7 @@ def main(argv=None):
         tasks,
         "vhdrake.exploration_sim:ExplorationWorker",
         runs_path,
-        worker_kwargs={
-            "collision": args.collision,
-            "gpis_radius_min": args.radius_min,
-            "gpis_radius_factor": args.radius_factor,
-        },
+        worker_kwargs={"collision": args.collision, **gpis_kwargs},
         num_workers=args.workers,
         address=args.address,
         resume=args.resume,
@@ -320,8 +338,7 @@ def main(argv=None):
         "runs_per_strategy": runs,
         "strategies": args.strategies,
         "collision": args.collision,
-        "gpis_radius_min": args.radius_min or ExplorationSimParams().gpis.radius_min,
-        "gpis_radius_factor": args.radius_factor or ExplorationSimParams().gpis.radius_factor,
+        **gpis_report(gpis_kwargs),
         "total_runs": len(main_runs),
         "failed_runs": [{"task": e["task"], "error": e["error"]} for e in errors],
         "elapsed_s": time.time() - t0,

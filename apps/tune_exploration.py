@@ -15,10 +15,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 from pathlib import Path
 
 import numpy as np
+from bench_exploration import add_gpis_arguments, check_objects, gpis_report, gpis_worker_kwargs
 
 from vhdrake import exploration as ex
 from vhdrake import objects
@@ -70,8 +70,7 @@ def main(argv=None):
     parser.add_argument("--seeds", type=int, default=3, help="seeds 0 .. N-1 per object")
     parser.add_argument("--objects", nargs="*", help="object names (default: EXPLORATION_SET)")
     parser.add_argument("--quick", action="store_true", help=f"objects {QUICK_OBJECTS}, 1 seed")
-    parser.add_argument("--radius_min", type=float, default=None, help="GPIS R bound, m")
-    parser.add_argument("--radius_factor", type=float, default=None, help="GPIS R / extent")
+    add_gpis_arguments(parser)
     parser.add_argument("--workers", type=int, default=None, help="Ray actors (0: in-process)")
     parser.add_argument("--address", default=None, help="Ray cluster address to join")
     parser.add_argument("--resume", action="store_true", help="continue <json>.runs.jsonl")
@@ -82,19 +81,10 @@ def main(argv=None):
         parser.error(str(err))
     if args.seeds < 1:
         parser.error(f"--seeds: expected at least 1, got {args.seeds}")
-    if args.radius_min is not None and not (math.isfinite(args.radius_min) and args.radius_min > 0):
-        parser.error(f"--radius_min: expected a positive length in m, got {args.radius_min}")
-    if args.radius_factor is not None and not (
-        math.isfinite(args.radius_factor) and args.radius_factor > 0
-    ):
-        parser.error(f"--radius_factor: expected a positive number, got {args.radius_factor}")
+    gpis_kwargs = gpis_worker_kwargs(parser, args)
     names = list(args.objects or (QUICK_OBJECTS if args.quick else objects.EXPLORATION_SET))
     seeds = 1 if args.quick else args.seeds
-    for n in names:
-        try:
-            objects.load(n)
-        except (ValueError, FileNotFoundError) as err:
-            parser.error(f"--objects: {err}")
+    check_objects(parser, names)
     out = Path(args.json)
     tasks = [
         {"object": o, "strategy": "igef", "seed": s, "igef": v}
@@ -106,10 +96,7 @@ def main(argv=None):
         tasks,
         "vhdrake.exploration_sim:ExplorationWorker",
         out.with_suffix(".runs.jsonl"),
-        worker_kwargs={
-            "gpis_radius_min": args.radius_min,
-            "gpis_radius_factor": args.radius_factor,
-        },
+        worker_kwargs=gpis_kwargs,
         num_workers=args.workers,
         address=args.address,
         resume=args.resume,
@@ -120,8 +107,7 @@ def main(argv=None):
     report = {
         "objects": names,
         "seeds": seeds,
-        "gpis_radius_min": args.radius_min,
-        "gpis_radius_factor": args.radius_factor,
+        **gpis_report(gpis_kwargs),
         "variants": rows,
         "failed_runs": [{"task": e["task"], "error": e["error"]} for e in errors],
     }

@@ -422,6 +422,17 @@ class ExplorationSim:
         )
 
 
+def exploration_gpis(radius_min: float | None = None, radius_factor: float | None = None):
+    """The exploration's :class:`GpisParams` (``ExplorationSimParams().gpis``) with its
+    thin-plate R = max(radius_min (m), radius_factor × extent) overridden where not None."""
+    gpis = ExplorationSimParams().gpis
+    if radius_min is not None:
+        gpis = replace(gpis, radius_min=float(radius_min))
+    if radius_factor is not None:
+        gpis = replace(gpis, radius_factor=float(radius_factor))
+    return gpis
+
+
 class ExplorationWorker:
     """Worker for :mod:`vhdrake.runner`: one exploration per task, diagrams cached per object.
 
@@ -441,12 +452,7 @@ class ExplorationWorker:
         gpis_radius_factor: float | None = None,
     ):
         self._base = dict(collision=collision, max_contacts=max_contacts, max_distance=max_distance)
-        gpis = ExplorationSimParams().gpis  # overrides of its thin-plate R, if any
-        if gpis_radius_min is not None:
-            gpis = replace(gpis, radius_min=float(gpis_radius_min))
-        if gpis_radius_factor is not None:
-            gpis = replace(gpis, radius_factor=float(gpis_radius_factor))
-        self._base["gpis"] = gpis
+        self._base["gpis"] = exploration_gpis(gpis_radius_min, gpis_radius_factor)
         self._cache_size = cache_size
         self._sims: dict[tuple, ExplorationSim] = {}
 
