@@ -14,10 +14,10 @@ candidate we record the planner's ε on the estimate and the true P(FC) on the g
 * label throughput: P(FC) labels (n_samples = 16) per second per core (wall clock of a
   single-threaded worker, and per CPU second, which other load on the core does not lower).
 
-Runs on Ray actors via ``vhdrake.runner`` (``--workers``; 0 = in-process); per-scene records go
+Runs on Ray actors via ``vhdrake.experiments.runner`` (``--workers``; 0 = in-process); per-scene records go
 to ``<json>.jsonl`` as they finish (``--resume`` continues an interrupted run).
 ``--quick``: 1 orientation and 200 candidates per object; ``--inputs standin`` replaces S1/S2 by
-the fast geometric stand-ins of ``vhdrake.grasping.scene``.
+the fast geometric stand-ins of ``vhdrake.station.grasp_scene``.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from vhdrake import objects
-from vhdrake.runner import run_tasks
+from vhdrake.experiments.runner import run_tasks
 
 THRESHOLD_PFC = 0.8  # §4.4.1
 THESIS_BASELINE_FAILURE = 0.35  # §4.4.2: "the baseline fails in 35 % of the cases"
@@ -39,9 +39,9 @@ THESIS_BASELINE_FAILURE = 0.35  # §4.4.2: "the baseline fails in 35 % of the ca
 INPUTS = {
     "station": "S1: the station's head camera renders the object, the extractor keeps ~100 "
     "points with normals; S2: 1 touch on the unseen back chosen by the next-best-touch "
-    "planner (IGEF) and executed geometrically (vhdrake.grasping.scene.sense_scene)",
+    "planner (IGEF) and executed geometrically (vhdrake.station.grasp_scene.sense_scene)",
     "standin": "~100 visual points (visible side of the ground-truth mesh, 1 mm noise) + 1 "
-    "touch on the back (geometric stand-ins, vhdrake.grasping.scene.make_scene)",
+    "touch on the back (geometric stand-ins, vhdrake.station.grasp_scene.make_scene)",
 }
 
 
@@ -187,7 +187,7 @@ def main(argv=None):
     t = time.perf_counter()
     records = run_tasks(
         tasks,
-        "vhdrake.grasping.bench:CandidateBenchWorker",
+        "vhdrake.experiments.candidate_worker:CandidateBenchWorker",
         jsonl,
         num_workers=args.workers,
         resume=args.resume,

@@ -23,8 +23,8 @@ import numpy as np
 
 from vhdrake import exploration as ex
 from vhdrake import objects
-from vhdrake.exploration_sim import exploration_gpis
-from vhdrake.runner import run_tasks
+from vhdrake.experiments.exploration_sim import exploration_gpis
+from vhdrake.experiments.runner import run_tasks
 
 QUICK_OBJECTS = ("sphere", "box", "054_softball")
 METRICS = (  # key, Table 3.5 label, unit scale, unit
@@ -289,7 +289,7 @@ def main(argv=None):
     t0 = time.time()
     records = run_tasks(
         tasks,
-        "vhdrake.exploration_sim:ExplorationWorker",
+        "vhdrake.experiments.exploration_sim:ExplorationWorker",
         runs_path,
         worker_kwargs={"collision": args.collision, **gpis_kwargs},
         num_workers=args.workers,

@@ -3,7 +3,7 @@
 Each object of the thesis test set (12 YCB objects, Fig 4.5) rests on the station's table.
 The head camera renders it, the S1 pipeline extracts about 100 points with normals, and one
 GPIS fuses them with touches on the unseen back: S2's next-best-touch planner (the rating of
-chapter 3, default IGEF, initialised with the visual points; ``vhdrake.visuo_haptic``) picks
+chapter 3, default IGEF, initialised with the visual points; ``vhdrake.exploration.visuo_haptic``) picks
 each target and the touch runs geometrically against the ground truth (fingertip sphere
 r = 5 mm, straight along the target's inward estimated normal). Reported: symmetric surface
 RMSE of the estimate against the ground-truth mesh after 0, 1, 3 and 5 touches (when S2 stops
@@ -26,12 +26,12 @@ import numpy as np
 import trimesh
 
 from vhdrake import objects
-from vhdrake.contact import contacts_to_arrays
+from vhdrake.core.contact import contacts_to_arrays
+from vhdrake.experiments.metrics import surface_error
 from vhdrake.exploration import STRATEGIES
-from vhdrake.grasping.scene import SENSING_XY, look_at
-from vhdrake.metrics import surface_error
-from vhdrake.surface_estimate import GpisParams, estimate_surface
-from vhdrake.visuo_haptic import TouchPlanParams, explore_geometric
+from vhdrake.exploration.visuo_haptic import TouchPlanParams, explore_geometric
+from vhdrake.station.grasp_scene import SENSING_XY, look_at
+from vhdrake.surface.estimate import GpisParams, estimate_surface
 
 TOUCH_COUNTS = (0, 1, 3, 5)
 

@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from vhdrake import gpis as gpis_module
-from vhdrake.gpis import Gpis
+from vhdrake.surface import gpis as gpis_module
+from vhdrake.surface.gpis import Gpis
 
 LENGTH_SCALE = 0.05  # m
 NOISE_VALUE = 1e-3  # std of value observations

@@ -18,9 +18,13 @@ from pathlib import Path
 import numpy as np
 
 from vhdrake import objects
-from vhdrake.metrics import surface_error
-from vhdrake.surface_estimate import GpisParams, estimate_surface
-from vhdrake.tactile import THESIS_NORMAL_ERROR_DEG, perturb_normals, perturb_positions
+from vhdrake.experiments.metrics import surface_error
+from vhdrake.perception.tactile_noise import (
+    THESIS_NORMAL_ERROR_DEG,
+    perturb_normals,
+    perturb_positions,
+)
+from vhdrake.surface.estimate import GpisParams, estimate_surface
 
 OBJECTS = ("box", "sphere", "cylinder", "011_banana")
 THESIS_TABLE_3_6 = {  # simulation rows: (RMSE mm, normal error deg) without / with normals

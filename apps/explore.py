@@ -12,7 +12,7 @@ import argparse
 import json
 
 from vhdrake import exploration as ex
-from vhdrake.exploration_sim import ExplorationSim, ExplorationSimParams
+from vhdrake.experiments.exploration_sim import ExplorationSim, ExplorationSimParams
 
 
 def main(argv=None):

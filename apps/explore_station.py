@@ -15,9 +15,9 @@ import json
 
 import numpy as np
 
-from vhdrake.contact import contacts_to_arrays
+from vhdrake.core.contact import contacts_to_arrays
 from vhdrake.station import SCENARIO_DIR, load_scenario
-from vhdrake.station_exploration import StationExploration
+from vhdrake.station.touch_exploration import StationExploration
 
 
 def main(argv=None):

@@ -17,11 +17,11 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from vhdrake import objects
-from vhdrake.contact import Contact
-from vhdrake.surface_estimate import GpisParams
-from vhdrake.systems.contact_replay import ContactReplay
-from vhdrake.systems.gpis_estimator import AddGpisEstimator
-from vhdrake.tactile import perturb_normals, perturb_positions
+from vhdrake.core.contact import Contact
+from vhdrake.perception.tactile_noise import perturb_normals, perturb_positions
+from vhdrake.surface.estimate import GpisParams
+from vhdrake.systems.estimators.gpis_estimator import AddGpisEstimator
+from vhdrake.systems.sensors.contact_replay import ContactReplay
 from vhdrake.visualization import (
     OBJECT_YELLOW,
     GpisMeshcatVisualizer,

@@ -2,7 +2,7 @@
 
 A test object rests on the station's table. The head camera renders it and S1 extracts ~100
 points with normals (orange); S2's next-best-touch planner touches its unseen back once (blue),
-executed geometrically against the ground truth (``vhdrake.grasping.scene.sense_scene``;
+executed geometrically against the ground truth (``vhdrake.station.grasp_scene.sense_scene``;
 ``--standin`` samples both from the ground-truth mesh instead, without rendering). A Diagram
 with the pipeline's ``GpisEstimator`` and ``GraspPlanner`` fuses them
 and plans candidates on the GPIS mesh (grey); each candidate is then labelled with P(FC) on the
@@ -24,17 +24,16 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantValueSource
 
-from vhdrake.contact import Contact
+from vhdrake.core.contact import Contact
 from vhdrake.grasping.candidates import PlannerParams, candidate_poses, candidate_preshapes
-from vhdrake.grasping.draw import draw_candidate_arrows, draw_cloud, draw_hand
 from vhdrake.grasping.hand import HandModel
 from vhdrake.grasping.quality import force_closure_probabilities
-from vhdrake.grasping.scene import make_scene, sense_scene
 from vhdrake.grasping.sdf import MeshSdf
-from vhdrake.perception import make_point_cloud
-from vhdrake.surface_estimate import GpisParams
-from vhdrake.systems.gpis_estimator import AddGpisEstimator
-from vhdrake.systems.grasp_planner import AddGraspPlanner
+from vhdrake.perception.object_cloud import make_point_cloud
+from vhdrake.station.grasp_scene import make_scene, sense_scene
+from vhdrake.surface.estimate import GpisParams
+from vhdrake.systems.estimators.gpis_estimator import AddGpisEstimator
+from vhdrake.systems.planners.grasp_planner import AddGraspPlanner
 from vhdrake.visualization import (
     OBJECT_YELLOW,
     draw_contacts,
@@ -42,6 +41,7 @@ from vhdrake.visualization import (
     draw_mesh,
     serve_until_interrupted,
 )
+from vhdrake.visualization.grasps import draw_candidate_arrows, draw_cloud, draw_hand
 
 
 def build(cloud: PointCloud, contacts: list[Contact], params: PlannerParams, hand, seed: int):

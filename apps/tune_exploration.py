@@ -3,7 +3,7 @@
 Each variant (a JSON object of :class:`~vhdrake.exploration.IgefParams` overrides; ``{}`` is
 the current default) explores every object of the set with IGEF from seeds ``0 ..
 --seeds - 1`` (the first seeds of ``bench_exploration.py``, whose later seeds stay held out).
-Runs go through :mod:`vhdrake.runner` (Ray actors, ``<json>.runs.jsonl``, ``--resume``).
+Runs go through :mod:`vhdrake.experiments.runner` (Ray actors, ``<json>.runs.jsonl``, ``--resume``).
 Writes, per variant, the means over objects of per-object means (as Table 3.5) to ``--json``
 and prints them as a table::
 
@@ -22,7 +22,7 @@ from bench_exploration import add_gpis_arguments, check_objects, gpis_report, gp
 
 from vhdrake import exploration as ex
 from vhdrake import objects
-from vhdrake.runner import run_tasks
+from vhdrake.experiments.runner import run_tasks
 
 QUICK_OBJECTS = ("sphere", "box")
 METRICS = ("surface_rmse", "distance", "num_contacts", "prediction_error")
@@ -94,7 +94,7 @@ def main(argv=None):
     ]
     records = run_tasks(
         tasks,
-        "vhdrake.exploration_sim:ExplorationWorker",
+        "vhdrake.experiments.exploration_sim:ExplorationWorker",
         out.with_suffix(".runs.jsonl"),
         worker_kwargs=gpis_kwargs,
         num_workers=args.workers,

@@ -15,7 +15,7 @@ import numpy as np
 from pydrake.geometry import StartMeshcat
 from pydrake.systems.analysis import Simulator
 
-from vhdrake import armar6 as A
+from vhdrake.robot import armar6 as A
 from vhdrake.station import (
     SCENARIO_DIR,
     MakeVhStation,
@@ -23,7 +23,7 @@ from vhdrake.station import (
     load_scenario,
     station_plant,
 )
-from vhdrake.systems.cartesian_nullspace_controller import ArmKinematics
+from vhdrake.systems.controllers.cartesian_nullspace_controller import ArmKinematics
 
 
 def main(argv=None):

@@ -9,7 +9,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JointIndex
 from pydrake.solvers import Solve
 
-from vhdrake import armar6 as A
+from vhdrake.robot import armar6 as A
 
 
 def make_plant(posture="nominal"):

@@ -6,7 +6,6 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.plant import MultibodyPlant
 
-from vhdrake import armar6 as A
 from vhdrake.control.cartesian import (
     CartesianGains,
     bounded_twist,
@@ -18,7 +17,8 @@ from vhdrake.control.cartesian import (
     nullspace_velocity,
     pose_error,
 )
-from vhdrake.systems.cartesian_nullspace_controller import (
+from vhdrake.robot import armar6 as A
+from vhdrake.systems.controllers.cartesian_nullspace_controller import (
     ArmKinematics,
     CartesianNullspaceController,
 )

@@ -8,8 +8,8 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
 from vhdrake import objects
-from vhdrake.systems.contact_detector import ContactDetector
-from vhdrake.touch import geometric_touch
+from vhdrake.exploration.geometric_touch import geometric_touch
+from vhdrake.systems.sensors.contact_detector import ContactDetector
 
 
 def test_detector_alone_latches_thresholds_and_rearms():

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from vhdrake import exploration as ex
-from vhdrake.gpis import Gpis
+from vhdrake.surface.gpis import Gpis
 
 UP = np.array([0.0, 0.0, 1.0])
 

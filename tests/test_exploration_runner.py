@@ -1,10 +1,10 @@
-"""vhdrake.runner: incremental JSONL results, resume, errors per task, Ray actors."""
+"""vhdrake.experiments.runner: incremental JSONL results, resume, errors per task, Ray actors."""
 
 import json
 
 import pytest
 
-from vhdrake import runner
+from vhdrake.experiments import runner
 
 
 class SquareWorker:

@@ -17,11 +17,15 @@ from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 
 from vhdrake import exploration as ex
 from vhdrake import objects
-from vhdrake.contact import Contact
-from vhdrake.exploration_sim import ExplorationSim, ExplorationSimParams, FingertipKinematics
-from vhdrake.surface_estimate import GpisParams, estimate_surface
-from vhdrake.systems.exploration_planner import ExplorationPlanner, PlannerParams
-from vhdrake.systems.fingertip_tactile_sensor import (
+from vhdrake.core.contact import Contact
+from vhdrake.experiments.exploration_sim import (
+    ExplorationSim,
+    ExplorationSimParams,
+    FingertipKinematics,
+)
+from vhdrake.surface.estimate import GpisParams, estimate_surface
+from vhdrake.systems.planners.exploration_planner import ExplorationPlanner, PlannerParams
+from vhdrake.systems.sensors.fingertip_tactile_sensor import (
     FingertipTactileSensor,
     TactileSensorParams,
 )

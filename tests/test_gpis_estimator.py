@@ -10,11 +10,11 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantValueSource
 
-from vhdrake.contact import Contact
-from vhdrake.gpis import fibonacci_sphere
-from vhdrake.perception import make_point_cloud
-from vhdrake.surface_estimate import GpisEstimate, GpisParams, estimate_surface
-from vhdrake.systems.gpis_estimator import AddGpisEstimator, GpisEstimator
+from vhdrake.core.contact import Contact
+from vhdrake.perception.object_cloud import make_point_cloud
+from vhdrake.surface.estimate import GpisEstimate, GpisParams, estimate_surface
+from vhdrake.surface.gpis import fibonacci_sphere
+from vhdrake.systems.estimators.gpis_estimator import AddGpisEstimator, GpisEstimator
 
 RADIUS = 0.05
 CENTRE = np.array([0.6, 0.0, 0.8])

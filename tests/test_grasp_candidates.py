@@ -13,8 +13,8 @@ from vhdrake.grasping.candidates import (
     plan_surface,
 )
 from vhdrake.grasping.hand import HandModel, pose_inverse
-from vhdrake.grasping.scene import back_touch, make_scene, visible_points
 from vhdrake.grasping.sdf import MeshSdf
+from vhdrake.station.grasp_scene import back_touch, make_scene, visible_points
 
 
 @pytest.fixture(scope="module")

@@ -5,10 +5,10 @@ import pytest
 import trimesh
 from pydrake.multibody.plant import MultibodyPlant
 
-from vhdrake import armar6 as A
 from vhdrake.control.tendon import finger_params, quasi_static_closing
 from vhdrake.grasping.hand import HandModel, pose_inverse
 from vhdrake.grasping.sdf import MeshSdf
+from vhdrake.robot import armar6 as A
 
 TOP = np.array([[1.0, 0, 0], [0, -1, 0], [0, 0, -1]])  # TCP z down, fingers along +x
 

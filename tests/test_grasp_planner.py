@@ -7,10 +7,10 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantValueSource
 
-from vhdrake.gpis import fibonacci_sphere
 from vhdrake.grasping.candidates import GraspCandidate, PlannerParams
-from vhdrake.surface_estimate import GpisEstimate, GpisParams, estimate_surface
-from vhdrake.systems.grasp_planner import AddGraspPlanner, GraspPlanner
+from vhdrake.surface.estimate import GpisEstimate, GpisParams, estimate_surface
+from vhdrake.surface.gpis import fibonacci_sphere
+from vhdrake.systems.planners.grasp_planner import AddGraspPlanner, GraspPlanner
 
 CENTRE = np.array([0.55, -0.25, 0.9])
 

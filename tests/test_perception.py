@@ -6,7 +6,7 @@ from pydrake.math import RigidTransform
 from pydrake.perception import PointCloud
 
 from vhdrake import objects
-from vhdrake.perception import (
+from vhdrake.perception.object_cloud import (
     PerceptionParams,
     downsample_to,
     extract_object_cloud,
@@ -14,8 +14,8 @@ from vhdrake.perception import (
     make_point_cloud,
     mask_depth_by_label,
 )
-from vhdrake.systems.object_cloud_extractor import LookAtObject, ObjectCloudExtractor
-from vhdrake.systems.robot_self_filter import RobotSelfFilter
+from vhdrake.systems.sensors.object_cloud_extractor import LookAtObject, ObjectCloudExtractor
+from vhdrake.systems.sensors.robot_self_filter import RobotSelfFilter
 
 TABLE_Z = 0.85
 CAMERA = np.array([0.1, 0.0, 1.6])

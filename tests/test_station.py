@@ -238,7 +238,7 @@ def test_depth_camera_noise_unit():
     from pydrake.common.value import AbstractValue
     from pydrake.systems.sensors import ImageDepth32F
 
-    from vhdrake.systems.depth_camera_noise import DepthCameraNoise
+    from vhdrake.systems.sensors.depth_camera_noise import DepthCameraNoise
 
     image = ImageDepth32F(64, 48)
     image.mutable_data[:, :, 0] = 2.0

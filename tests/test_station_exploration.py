@@ -7,18 +7,18 @@ import json
 import numpy as np
 import pytest
 
+from vhdrake.exploration.geometric_touch import geometric_touch, sweep_spheres
+from vhdrake.exploration.visuo_haptic import TouchPlanParams
 from vhdrake.station import SCENARIO_DIR, load_scenario
-from vhdrake.station_exploration import StationExploration
-from vhdrake.surface_estimate import GpisEstimate
-from vhdrake.systems.touch_supervisor import (
+from vhdrake.station.touch_exploration import StationExploration
+from vhdrake.surface.estimate import GpisEstimate
+from vhdrake.systems.supervisors.touch_supervisor import (
     ReachCone,
     TouchSupervisorParams,
     closest_direction_in_cone,
     hand_spheres,
     plan_reachable_touch,
 )
-from vhdrake.touch import geometric_touch, sweep_spheres
-from vhdrake.visuo_haptic import TouchPlanParams
 
 DEFAULT = str(SCENARIO_DIR / "default.yaml")
 
@@ -163,9 +163,9 @@ def test_supervisor_alone_looks_then_stops_after_zero_touches():
     from pydrake.math import RigidTransform
     from pydrake.systems.analysis import Simulator
 
-    from vhdrake.perception import make_point_cloud
+    from vhdrake.perception.object_cloud import make_point_cloud
     from vhdrake.station import MakeVhStation, station_plant
-    from vhdrake.systems.touch_supervisor import TouchSupervisor
+    from vhdrake.systems.supervisors.touch_supervisor import TouchSupervisor
 
     scenario = load_scenario(filename=DEFAULT)
     scenario.camera.enabled = False

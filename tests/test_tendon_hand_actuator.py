@@ -18,9 +18,9 @@ from pydrake.multibody.plant import (
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
-from vhdrake import armar6 as A
 from vhdrake.control import tendon
-from vhdrake.systems.tendon_hand_actuator import TendonHandActuator, TendonMotorParams
+from vhdrake.robot import armar6 as A
+from vhdrake.systems.controllers.tendon_hand_actuator import TendonHandActuator, TendonMotorParams
 
 DT = 2e-3
 HAND = set(A.finger_joint_names() + A.thumb_joint_names())

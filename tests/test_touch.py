@@ -7,7 +7,7 @@ import pytest
 from pydrake.math import RigidTransform, RotationMatrix
 
 from vhdrake import objects
-from vhdrake.touch import geometric_touch, sweep_spheres
+from vhdrake.exploration.geometric_touch import geometric_touch, sweep_spheres
 
 
 def test_touch_from_above_lands_on_the_top_face_with_its_normal():

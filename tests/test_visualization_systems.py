@@ -5,11 +5,11 @@ import pytest
 from pydrake.geometry import Meshcat
 from pydrake.math import RigidTransform
 
-from vhdrake.contact import Contact
-from vhdrake.gpis import fibonacci_sphere
-from vhdrake.surface_estimate import GpisEstimate, GpisParams, estimate_surface
-from vhdrake.systems.contact_replay import ContactReplay
-from vhdrake.systems.exploration_planner import PlannerStatus
+from vhdrake.core.contact import Contact
+from vhdrake.surface.estimate import GpisEstimate, GpisParams, estimate_surface
+from vhdrake.surface.gpis import fibonacci_sphere
+from vhdrake.systems.planners.exploration_planner import PlannerStatus
+from vhdrake.systems.sensors.contact_replay import ContactReplay
 from vhdrake.visualization import ExplorationMeshcatVisualizer, GpisMeshcatVisualizer
 
 

@@ -7,10 +7,10 @@ from pydrake.math import RigidTransform
 
 from vhdrake import exploration as ex
 from vhdrake import objects
-from vhdrake.grasping.scene import visible_points
-from vhdrake.metrics import surface_error
-from vhdrake.surface_estimate import GpisParams, estimate_surface
-from vhdrake.visuo_haptic import TouchPlanParams, explore_geometric, plan_touch
+from vhdrake.experiments.metrics import surface_error
+from vhdrake.exploration.visuo_haptic import TouchPlanParams, explore_geometric, plan_touch
+from vhdrake.station.grasp_scene import visible_points
+from vhdrake.surface.estimate import GpisParams, estimate_surface
 
 CAMERA = np.array([-0.5, 0.0, 0.45])  # m, W: in front of and above the object
 
@@ -162,7 +162,7 @@ def test_geometric_s2_bad_input():
 
 
 def test_sense_scene_sees_and_touches_the_object_not_the_robot():
-    from vhdrake.grasping.scene import sense_scene
+    from vhdrake.station.grasp_scene import sense_scene
 
     scene = sense_scene("057_racquetball", 4.0, rng=0)
     X_OW = np.linalg.inv(scene.X_WO)

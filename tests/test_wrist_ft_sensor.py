@@ -13,8 +13,8 @@ from pydrake.multibody.plant import (
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
-from vhdrake import armar6 as A
-from vhdrake.systems.wrist_ft_sensor import (
+from vhdrake.robot import armar6 as A
+from vhdrake.systems.sensors.wrist_ft_sensor import (
     FORCE,
     TORQUE,
     AddWristForceTorqueSensor,

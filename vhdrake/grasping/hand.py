@@ -36,10 +36,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vhdrake.armar6 import FINGER_NAMES, finger_joint_names, thumb_joint_names
-from vhdrake.armar6 import MODELS_DIR as _MODELS_DIR
 from vhdrake.control.tendon import TendonParams, finger_params, quasi_static_closing, thumb_params
 from vhdrake.grasping.sdf import MeshSdf
+from vhdrake.robot.armar6 import FINGER_NAMES, finger_joint_names, thumb_joint_names
+from vhdrake.robot.armar6 import MODELS_DIR as _MODELS_DIR
 
 _GENERATOR = _MODELS_DIR / "armar6" / "generate_armar6.py"
 

@@ -1,0 +1,291 @@
+"""Stage S2 on a seen object (thesis §4.2.2): where to touch after the camera, and the fast
+geometric execution of those touches for data generation.
+
+The exploration of chapter 3 is initialised with the S1 cloud: visual points count as
+observations (Ψ1 is low near them, their normals enter the candidate rules), so IGEF's next
+touch lies on the unseen back of the object. Targets come from the same RATEANDSELECTTARGET as
+the fingertip exploration (:func:`vhdrake.exploration.choose_touch`); a touch is a straight
+approach along the target's inward estimated normal from a pre-touch point ``standoff`` out.
+Two executions share this plan: the dynamic one on the ARMAR-6 station (the arm moves the hand,
+the wrist F/T sensor feels the touch) and :func:`explore_geometric` below, which sweeps a
+sphere against the ground-truth mesh (:func:`vhdrake.exploration.geometric_touch.geometric_touch`).
+
+All positions in the world frame W, metres; normals are outward unit vectors.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.math import RigidTransform
+
+from vhdrake import exploration as ex
+from vhdrake.core.contact import Contact, contacts_to_arrays
+from vhdrake.exploration.geometric_touch import geometric_touch
+from vhdrake.surface.estimate import GpisEstimate, GpisParams, estimate_surface
+
+
+@dataclass(frozen=True, kw_only=True)
+class TouchPlanParams:
+    """Touch planning after the visual view (units in comments)."""
+
+    strategy: str = "igef"  # "igef" (the thesis), "gpv" or "rnd"
+    # σ1 = μ3 = 3 cm: the tuning bench_fusion was measured with. The fingertip exploration's
+    # defaults (IgefParams, tuned on touch-only exploration) have not been rerun for S2.
+    igef: ex.IgefParams = field(default_factory=lambda: ex.IgefParams(sigma1=0.03, mu3=0.03))
+    rules: ex.CandidateRules = field(default_factory=ex.CandidateRules)
+    candidate_spacing: float = 0.005  # marching-cubes grid of the candidates, m
+    padding: float = 0.05  # candidate box: observations' box grown by this, m
+    standoff: float = 0.08  # pre-touch point this far out along the estimated normal, m
+    max_travel: float = 0.16  # give up a touch after this path from the pre-touch point, m
+    miss_distance: float = 0.02  # a touch this far from its target is a miss (Δm), m
+    min_novelty: float = 0.01  # a contact this close to an observation is not a new touch, m
+    table_margin: float = 0.015  # targets at least this far above the support plane, m
+    # With the camera position known: candidates whose outward normal faces it with a cosine
+    # above this lie on the seen side (the camera saw no surface there, or saw it already);
+    # skipped. None: off.
+    max_view_cos: float | None = 0.1
+    touch_radius: float = 0.005  # radius of the touching part (sphere), m
+    max_plans: int = 6  # best-rated candidates offered to accept_plan before giving up
+
+    def __post_init__(self):
+        ex.check_strategy(self.strategy)
+        for name in (
+            "candidate_spacing",
+            "padding",
+            "standoff",
+            "max_travel",
+            "miss_distance",
+            "min_novelty",
+            "touch_radius",
+        ):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"TouchPlanParams.{name}: expected a positive number, got {v!r}")
+        if self.max_plans < 1:
+            raise ValueError(f"TouchPlanParams.max_plans: expected ≥ 1, got {self.max_plans}")
+
+
+@dataclass(frozen=True)
+class TouchPlan:
+    """One planned touch: the chosen target on the estimate and the approach line (W, m).
+
+    The touching sphere's centre starts at ``start`` and moves along unit ``direction``; it
+    would touch the estimate at ``target`` with its centre at ``target + touch_radius ·
+    normal``. The direction is −normal unless an approach model turned it (oblique touch).
+    ``choice`` holds the rated candidates."""
+
+    choice: ex.TouchChoice
+    target: np.ndarray
+    normal: np.ndarray
+    start: np.ndarray
+    direction: np.ndarray
+
+
+def inward_approach(points, normals) -> tuple[np.ndarray, np.ndarray]:
+    """The default approach model: straight along the inward normal, always possible."""
+    return -np.asarray(normals, dtype=np.float64), np.ones(len(points), dtype=bool)
+
+
+def plan_touch(
+    estimate: GpisEstimate,
+    obs_p,
+    obs_n,
+    r,
+    R_WF,
+    params: TouchPlanParams,
+    support_z: float | None = None,
+    failed_targets=(),
+    accept=None,
+    rng: np.random.Generator | None = None,
+    viewpoint=None,
+    approach=inward_approach,
+    accept_plan=None,
+) -> TouchPlan | None:
+    """The next touch after observations ``obs_p`` / ``obs_n`` (visual points and contacts,
+    (N, 3)) with the touching part at ``r`` (3,) and orientation ``R_WF`` (its +z away from
+    the touching side).
+
+    Candidates lie on the estimate within the observations' box grown by ``padding`` (IGEF
+    rates them all: the hand starts away from the object, so Algorithm 3's R0 neighbourhood
+    would be empty), above ``support_z`` + ``table_margin`` when given, facing away from the
+    camera at ``viewpoint`` (3,) when given (``max_view_cos``), with a feasible approach and
+    passing ``accept(points, normals)`` → mask when given. ``approach(points, normals)`` →
+    ``(directions (K, 3), feasible (K,))`` is the robot's reach model (default: along the
+    inward normal). The best-rated ``max_plans`` candidates are turned into plans in rating
+    order and the first that ``accept_plan(plan)`` allows (e.g. an IK check) is returned.
+    None: no acceptable candidate, or none that would add information (Ψ1 below
+    ``rules.min_psi1`` everywhere acceptable)."""
+    if estimate.gpis is None:
+        raise ValueError("estimate: empty (no visual points and no contacts to plan from)")
+    obs_p = np.asarray(obs_p, dtype=np.float64).reshape(-1, 3)
+    if len(obs_p) == 0:
+        raise ValueError("obs_p: expected at least one observation to plan a touch from")
+    r = np.asarray(r, dtype=np.float64)
+    lo, hi = obs_p.min(axis=0) - params.padding, obs_p.max(axis=0) + params.padding
+    if support_z is not None:
+        lo[2] = max(lo[2], support_z)
+
+    def acceptable(pts, nrm):
+        ok = np.ones(len(pts), dtype=bool)
+        if support_z is not None:
+            ok &= pts[:, 2] > support_z + params.table_margin
+        if viewpoint is not None and params.max_view_cos is not None:
+            to_camera = np.asarray(viewpoint, dtype=np.float64) - pts
+            to_camera /= np.linalg.norm(to_camera, axis=1, keepdims=True)
+            ok &= np.sum(nrm * to_camera, axis=1) <= params.max_view_cos
+        ok &= np.asarray(approach(pts, nrm)[1], dtype=bool)
+        if accept is not None:
+            ok &= np.asarray(accept(pts, nrm), dtype=bool)
+        return ok
+
+    towards = obs_p.mean(axis=0) - r
+    v_n = towards / max(float(np.linalg.norm(towards)), 1e-9)
+    choice = ex.choose_touch(
+        params.strategy,
+        estimate,
+        obs_p,
+        obs_n,
+        r,
+        R_WF,
+        v_n,
+        np.array([lo, hi]),
+        igef=params.igef,
+        rules=params.rules,
+        spacing=params.candidate_spacing,
+        local=False,
+        failed_targets=failed_targets,
+        accept=acceptable,
+        rng=rng,
+    )
+    if choice is None:
+        return None
+    pts, nrm = choice.candidates, choice.candidate_normals
+    nrm = nrm / np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-12)
+    order = [choice.index] + [int(i) for i in np.argsort(-choice.ratings) if i != choice.index]
+    informative = ex.informative_candidates(pts, obs_p, params.igef.sigma1, params.rules.min_psi1)
+    directions, _ = approach(pts, nrm)
+    tried = 0
+    for i in order:
+        if tried >= params.max_plans:
+            break
+        if not informative[i]:
+            continue
+        tried += 1
+        d = directions[i] / np.linalg.norm(directions[i])
+        start = pts[i] + params.touch_radius * nrm[i] - params.standoff * d
+        plan = TouchPlan(choice, pts[i], nrm[i], start, d)
+        if accept_plan is None or accept_plan(plan):
+            return plan
+    return None
+
+
+@dataclass
+class GeometricS2Result:
+    """Outcome of :func:`explore_geometric`: the touches, the final estimate and the misses
+    (targets whose touch ended more than ``miss_distance`` away or touched nothing)."""
+
+    contacts: list[Contact]
+    estimate: GpisEstimate
+    plans: list[TouchPlan]
+    misses: int
+
+
+def explore_geometric(
+    obj,
+    X_WO: RigidTransform,
+    visual_p,
+    visual_n,
+    num_touches: int,
+    gpis: GpisParams,
+    params: TouchPlanParams | None = None,
+    r0=None,
+    support_z: float | None = None,
+    accept=None,
+    max_attempts: int | None = None,
+    rng: np.random.Generator | None = None,
+    viewpoint=None,
+    approach=inward_approach,
+    accept_plan=None,
+) -> GeometricS2Result:
+    """S2 for data generation: ``num_touches`` touches planned by :func:`plan_touch` from the
+    visual cloud (``visual_p`` / ``visual_n`` (N, 3), W) and executed as sphere sweeps against
+    the ground-truth ``obj`` at ``X_WO`` (``viewpoint``, ``approach``, ``accept_plan``: the
+    camera position and the robot's reach model, see :func:`plan_touch`). A touch that meets
+    nothing along the estimated normal (the estimate is off there) is retried from the same
+    pre-touch point towards the visual centroid, as HANDLENOCONTACT heads back to known surface;
+    both count as a miss, and so does a contact within ``min_novelty`` of an observation (it is
+    dropped: nothing new). The touching part starts at ``r0`` (default: 30 cm above the cloud's
+    centroid) and after each touch rests at that touch's pre-touch point. Stops early when no
+    candidate is left or after ``max_attempts`` (default 3 × touches + 5)."""
+    params = params or TouchPlanParams()
+    visual_p = np.asarray(visual_p, dtype=np.float64).reshape(-1, 3)
+    visual_n = np.asarray(visual_n, dtype=np.float64).reshape(-1, 3)
+    if len(visual_p) == 0 or len(visual_n) != len(visual_p):
+        raise ValueError(
+            f"visual_p/visual_n: expected the same non-zero number of points and normals, "
+            f"got {len(visual_p)} and {len(visual_n)}"
+        )
+    if num_touches < 0:
+        raise ValueError(f"num_touches: expected ≥ 0, got {num_touches}")
+    empty = np.empty((0, 3))
+    estimate = estimate_surface(visual_p, visual_n, empty, empty, gpis)
+    r = visual_p.mean(axis=0) + [0.0, 0.0, 0.3] if r0 is None else np.asarray(r0, dtype=np.float64)
+    R = np.eye(3)  # touching part's +z up, away from the table
+    contacts: list[Contact] = []
+    plans: list[TouchPlan] = []
+    failed: list[np.ndarray] = []
+    misses = 0
+    centroid = visual_p.mean(axis=0)
+    attempts = max_attempts if max_attempts is not None else 3 * num_touches + 5
+    while len(contacts) < num_touches and attempts > 0:
+        attempts -= 1
+        cp, cn = contacts_to_arrays(contacts)
+        plan = plan_touch(
+            estimate,
+            np.vstack([visual_p, cp]),
+            np.vstack([visual_n, cn]),
+            r,
+            R,
+            params,
+            support_z=support_z,
+            failed_targets=failed,
+            accept=accept,
+            rng=rng,
+            viewpoint=viewpoint,
+            approach=approach,
+            accept_plan=accept_plan,
+        )
+        if plan is None:
+            break
+        plans.append(plan)
+        contact = None
+        for direction in (plan.direction, centroid - plan.start):
+            try:
+                contact = geometric_touch(
+                    obj,
+                    X_WO,
+                    plan.start,
+                    direction,
+                    max_travel=params.max_travel,
+                    radius=params.touch_radius,
+                    time=float(len(plans)),
+                )
+            except ValueError:  # the pre-touch point lies inside the object
+                break
+            if contact is not None:
+                break
+        if contact is not None:
+            seen = np.vstack([visual_p, cp])
+            if np.min(np.linalg.norm(seen - contact.p_W, axis=1)) < params.min_novelty:
+                contact = None  # touched known surface again: no new information
+        if contact is None or np.linalg.norm(contact.p_W - plan.target) > params.miss_distance:
+            misses += 1
+            failed.append(plan.target)
+        if contact is None:
+            continue
+        contacts.append(contact)
+        estimate = estimate.with_contacts(contact.p_W[None], contact.n_W[None])
+        r, R = plan.start, ex.align_z(R, contact.n_W)
+    return GeometricS2Result(contacts, estimate, plans, misses)

@@ -1,0 +1,203 @@
+"""Stage S2 on the simulated ARMAR-6 station (thesis §4.2.2): look, then touch the unseen back.
+
+:class:`StationExploration` builds the diagram once::
+
+    station ─depth─► ObjectCloudExtractor ─cloud─► TouchSupervisor ─latched cloud─► GpisEstimator
+    station ─camera pose─► TouchSupervisor
+    station ─wrench, contact results─► ContactDetector ─contacts─► GpisEstimator, TouchSupervisor
+    GpisEstimator ─estimate─► TouchSupervisor ─X_WG_desired─► station
+    TouchSupervisor ─armed, direction, target normal─► ContactDetector
+
+and :meth:`StationExploration.run` simulates it from a fresh default context for a number of
+touches (the diagram is reused, so rendering is set up once). Positions in W, m; times in s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.geometry import Meshcat
+from pydrake.math import RigidTransform
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
+
+from vhdrake.core.contact import Contact
+from vhdrake.exploration.geometric_touch import SphereTouch, sweep_spheres
+from vhdrake.exploration.visuo_haptic import TouchPlan
+from vhdrake.perception.object_cloud import PerceptionParams
+from vhdrake.station import MakeVhStation, Scenario, station_plant
+from vhdrake.surface.estimate import GpisEstimate, GpisParams
+from vhdrake.systems.estimators.gpis_estimator import AddGpisEstimator
+from vhdrake.systems.sensors.contact_detector import ContactDetector
+from vhdrake.systems.sensors.object_cloud_extractor import AddObjectCloudExtractor
+from vhdrake.systems.supervisors.touch_supervisor import (
+    SupervisorStatus,
+    TouchRecord,
+    TouchSupervisor,
+    TouchSupervisorParams,
+)
+
+
+@dataclass
+class StationS2Result:
+    """Outcome of :meth:`StationExploration.run`: the contacts (W), the plans in order, the
+    approaches executed (:class:`~vhdrake.systems.supervisors.touch_supervisor.TouchRecord`), the misses,
+    the targets rejected as unreachable, the final estimate, the visual cloud (points, normals
+    (N, 3), W) the touches were planned from, the true object pose, why the run ended and the
+    simulated time (s)."""
+
+    contacts: list[Contact]
+    plans: list[TouchPlan]
+    touches: list[TouchRecord]
+    misses: int
+    unreachable: list[np.ndarray]
+    estimate: GpisEstimate
+    visual: tuple[np.ndarray, np.ndarray] | None
+    X_WO: RigidTransform
+    reason: str
+    sim_time: float
+
+
+class StationExploration:
+    """The S2 diagram for ``scenario`` (camera enabled): built once, run many times.
+
+    ``force_threshold`` is the detector's ΔF (N): 1 N, as the touch on a box at 3 cm/s was
+    measured within 0.9 mm of the geometric touch at 1 N and 7.7 mm at 3 N (the fingertip
+    slides on while the force builds up); ``gpis.support_z`` defaults to the table top;
+    ``meshcat`` shows the station.
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        params: TouchSupervisorParams | None = None,
+        gpis: GpisParams | None = None,
+        perception: PerceptionParams | None = None,
+        force_threshold: float = 1.0,
+        meshcat: Meshcat | None = None,
+    ):
+        if not scenario.camera.enabled:
+            raise ValueError("scenario.camera.enabled: S2 plans from the head camera's cloud")
+        top = scenario.table.top_height
+        gpis = gpis or GpisParams(support_z=top)
+        builder = DiagramBuilder()
+        station = builder.AddSystem(MakeVhStation(scenario, meshcat))
+        station.set_name("station")
+        plant = station_plant(station)
+        # S1 runs once: run() primes the depth hold with a rendered frame, so the extractor's
+        # initialisation event already sees the object; its periodic event is never needed.
+        extractor = AddObjectCloudExtractor(builder, station, scenario, perception, period=1e6)
+        estimator = AddGpisEstimator(builder, gpis, update_period=0.05)
+        hand = [
+            b
+            for b in plant.GetBodyIndices(station.robot_instance)
+            if plant.get_body(b).name().startswith("HandR_")
+        ]
+        detector = builder.AddSystem(
+            ContactDetector.for_bodies(plant, hand, force_threshold=force_threshold)
+        )
+        detector.set_name("contact_detector")
+        supervisor = builder.AddSystem(
+            TouchSupervisor(
+                plant,
+                station.GetSubsystemByName("scene_graph"),
+                scenario.robot,
+                params,
+                support_z=gpis.support_z,
+            )
+        )
+        supervisor.set_name("touch_supervisor")
+        c = builder.Connect
+        c(extractor.object_cloud_output_port(), supervisor.visual_cloud_input_port())
+        c(station.GetOutputPort("head_camera.X_WC"), supervisor.camera_pose_input_port())
+        c(supervisor.latched_cloud_output_port(), estimator.visual_cloud_input_port())
+        c(detector.contacts_output_port(), estimator.contacts_input_port())
+        c(detector.contacts_output_port(), supervisor.contacts_input_port())
+        c(estimator.estimate_output_port(), supervisor.estimate_input_port())
+        c(station.GetOutputPort("plant.body_poses"), supervisor.body_poses_input_port())
+        c(station.GetOutputPort("plant.state"), supervisor.plant_state_input_port())
+        c(supervisor.X_WG_desired_output_port(), station.GetInputPort("arm.X_WG_desired"))
+        c(supervisor.armed_output_port(), detector.armed_input_port())
+        c(supervisor.approach_direction_output_port(), detector.approach_direction_input_port())
+        c(supervisor.target_normal_output_port(), detector.normal_input_port())
+        c(station.GetOutputPort("wrist_ft.wrench"), detector.wrench_input_port())
+        c(station.GetOutputPort("plant.contact_results"), detector.contact_results_input_port())
+        for name, value in (("finger", 0.0), ("thumb", 0.0)):  # open hand
+            src = builder.AddSystem(ConstantVectorSource([value]))
+            src.set_name(f"{name}_command")
+            c(src.get_output_port(), station.GetInputPort(f"hand.{name}_command"))
+        self.diagram = builder.Build()
+        self.diagram.set_name("station_s2")
+        self.station, self.supervisor, self.estimator = station, supervisor, estimator
+        self.detector, self.extractor, self.scenario = detector, extractor, scenario
+        self.gpis = gpis
+        self.simulator = Simulator(self.diagram)
+
+    def geometric_touches(self, result: StationS2Result) -> list[SphereTouch | None]:
+        """The geometric version of each of ``result``'s touches: the open hand's fingertips
+        as measured when armed, swept from the plan's start along its direction against the
+        ground-truth mesh at ``result.X_WO`` (:func:`~vhdrake.exploration.geometric_touch.sweep_spheres`)."""
+        radii = [t.radius for t in self.supervisor.fingertips]
+        return [
+            sweep_spheres(
+                self.station.object_model,
+                result.X_WO,
+                r.plan.start,
+                r.plan.direction,
+                self.supervisor.params.plan.max_travel,
+                radii,
+                r.tip_offsets_W,
+            )
+            for r in result.touches
+        ]
+
+    def run(
+        self, num_touches: int, max_time: float = 60.0, realtime_rate: float = 0.0, monitor=None
+    ) -> StationS2Result:
+        """Looks, then touches until ``num_touches`` contacts, no reachable target, the
+        attempts or ``max_time`` (s, simulated) run out. ``monitor(diagram_context)`` is
+        called every 0.1 s of simulated time (e.g. to draw)."""
+        if not (np.isfinite(max_time) and max_time > 0):
+            raise ValueError(f"max_time: expected a positive time in s, got {max_time!r}")
+        sup = self.supervisor
+        context = self.diagram.CreateDefaultContext()
+        sup.set_num_touches(sup.GetMyMutableContextFromRoot(context), num_touches)
+        camera = self.station.GetSubsystemByName("head_camera")
+        hold = self.station.GetSubsystemByName("head_camera_depth_hold")
+        image = camera.depth_image_32F_output_port().Eval(camera.GetMyContextFromRoot(context))
+        hold.GetMyMutableContextFromRoot(context).get_mutable_abstract_state(0).set_value(image)
+        self.simulator.reset_context(context)
+        self.simulator.set_target_realtime_rate(realtime_rate)
+        self.simulator.Initialize()
+        sup_ctx = sup.GetMyContextFromRoot(context)
+        t = 0.0
+        while t < max_time:
+            t = min(t + 0.1, max_time)
+            self.simulator.AdvanceTo(t)
+            if monitor is not None:
+                monitor(context)
+            if sup.status_output_port().Eval(sup_ctx).mode == "done":
+                break
+        status: SupervisorStatus = sup.status_output_port().Eval(sup_ctx)
+        contacts = list(
+            self.detector.contacts_output_port().Eval(self.detector.GetMyContextFromRoot(context))
+        )
+        plant = station_plant(self.station)
+        X_WO = plant.EvalBodyPoseInWorld(
+            plant.GetMyContextFromRoot(context), plant.GetBodyByName("body")
+        )
+        estimate = self.estimator.current_estimate(self.estimator.GetMyContextFromRoot(context))
+        return StationS2Result(
+            contacts=contacts,
+            plans=list(status.plans),
+            touches=list(status.touches),
+            misses=status.misses,
+            unreachable=list(status.unreachable),
+            estimate=estimate,
+            visual=status.visual,
+            X_WO=X_WO,
+            reason=status.reason or f"time out at {t:.1f} s",
+            sim_time=t,
+        )
