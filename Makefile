@@ -8,13 +8,13 @@ STAMP := $(VENV)/.installed
 
 venv: $(STAMP)
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml setup.py
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[dev,bench]'
 	touch $(STAMP)
 
-test: venv
+test: lint
 	$(PY) -m pytest -n 2 --timeout 600 -q
 
 demo: venv
@@ -28,6 +28,7 @@ bench: venv
 	$(PY) apps/bench_fusion.py --json results/bench_fusion.json
 
 lint: venv
+	$(VENV)/bin/lint-imports --no-cache
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 

@@ -1,11 +1,11 @@
 """Benchmark: the conventional grasping baseline of Fig 4.6 (§4.4.1) on the 12 test objects.
 
-Each test object (DESIGN §6) rests on the table in 5 random orientations; the station's head
-camera sees it (S1, ~100 points with normals), the next-best-touch planner touches its unseen
-back once (S2, executed geometrically), a GPIS fuses both and 800 grasp candidates are planned
-on its mesh (surface- and skeleton-based planners). For every
-candidate we record the planner's ε on the estimate and the true P(FC) on the ground-truth mesh
-(16 pose perturbations, Weisz & Allen). Reported per object:
+Each test object (``objects.TEST_SET_YCB``) rests on the table in 5 random orientations; the
+station's head camera sees it (S1, ~100 points with normals), the next-best-touch planner
+touches its unseen back once (S2, executed geometrically), a GPIS fuses both and 800 grasp
+candidates are planned on its mesh (surface- and skeleton-based planners). For every candidate
+we record the planner's ε on the estimate and the true P(FC) on the ground-truth mesh (16 pose
+perturbations, Weisz & Allen). Reported per object:
 
 * success rate of the baseline: precision of "ε > threshold" (default 0: force closure on the
   estimate) against "P(FC) > 0.8" (§4.4.1) — the thesis's baseline fails on about 35 %;
@@ -14,8 +14,9 @@ candidate we record the planner's ε on the estimate and the true P(FC) on the g
 * label throughput: P(FC) labels (n_samples = 16) per second per core (wall clock of a
   single-threaded worker, and per CPU second, which other load on the core does not lower).
 
-Runs on Ray actors via ``vhdrake.experiments.runner`` (``--workers``; 0 = in-process); per-scene records go
-to ``<json>.jsonl`` as they finish (``--resume`` continues an interrupted run).
+Runs on Ray actors via ``vhdrake.experiments.runner`` (``--workers``; 0 = in-process), one
+:class:`~vhdrake.experiments.tasks.CandidateTask` per scene; per-scene records go to
+``<json>.jsonl`` as they finish (``--resume`` continues an interrupted run).
 ``--quick``: 1 orientation and 200 candidates per object; ``--inputs standin`` replaces S1/S2 by
 the fast geometric stand-ins of ``vhdrake.station.grasp_scene``.
 """
@@ -30,7 +31,8 @@ from pathlib import Path
 import numpy as np
 
 from vhdrake import objects
-from vhdrake.experiments.runner import run_tasks
+from vhdrake.experiments.runner import run_tasks, task_key
+from vhdrake.experiments.tasks import CandidateTask
 
 THRESHOLD_PFC = 0.8  # §4.4.1
 THESIS_BASELINE_FAILURE = 0.35  # §4.4.2: "the baseline fails in 35 % of the cases"
@@ -168,21 +170,22 @@ def main(argv=None):
         parser.error(f"--objects: not in the test set: {unknown}; known: {objects.TEST_SET_YCB}")
     n_orient = args.orientations or (1 if args.quick else 5)
     n_cand = args.num_candidates or (200 if args.quick else 800)
-    extra = {} if args.plan_on == "estimate" else {"plan_on": args.plan_on}
-    if args.inputs != "station":
-        extra["inputs"] = args.inputs
-    tasks = [
-        dict(
-            object=n,
-            orientation=k,
-            seed=args.seed,
-            num_candidates=n_cand,
-            n_samples=args.n_samples,
-            **extra,
-        )
-        for n in names
-        for k in range(n_orient)
-    ]
+    try:
+        tasks = [
+            CandidateTask(
+                object=n,
+                orientation=k,
+                seed=args.seed,
+                num_candidates=n_cand,
+                n_samples=args.n_samples,
+                inputs=args.inputs,
+                plan_on=args.plan_on,
+            )
+            for n in names
+            for k in range(n_orient)
+        ]
+    except ValueError as err:
+        parser.error(str(err))
     jsonl = args.json.with_suffix(".jsonl")
     t = time.perf_counter()
     records = run_tasks(
@@ -194,7 +197,8 @@ def main(argv=None):
         desc="scenes",
     )
     wall = time.perf_counter() - t
-    records = [r for r in records if r["task"] in tasks]
+    keys = {task_key(t) for t in tasks}
+    records = [r for r in records if r["key"] in keys]
     errors = [dict(task=r["task"], error=r["error"]) for r in records if "error" in r]
     summary = summarise(records, args.eps_threshold)
     out = dict(

@@ -23,8 +23,9 @@ import numpy as np
 
 from vhdrake import exploration as ex
 from vhdrake import objects
-from vhdrake.experiments.exploration_sim import exploration_gpis
+from vhdrake.experiments.exploration_worker import exploration_gpis
 from vhdrake.experiments.runner import run_tasks
+from vhdrake.experiments.tasks import ExplorationTask
 
 QUICK_OBJECTS = ("sphere", "box", "054_softball")
 METRICS = (  # key, Table 3.5 label, unit scale, unit
@@ -195,13 +196,14 @@ def add_gpis_arguments(parser: argparse.ArgumentParser) -> None:
         "--radius_min",
         type=float,
         default=None,
-        help="lower bound on the GPIS thin-plate R, m (default: ExplorationSimParams')",
+        help="lower bound on the GPIS thin-plate R, m (default: FingertipExplorationParams')",
     )
     parser.add_argument(
         "--radius_factor",
         type=float,
         default=None,
-        help="GPIS thin-plate R as a multiple of the data extent (default: ExplorationSimParams')",
+        help="GPIS thin-plate R as a multiple of the data extent "
+        "(default: FingertipExplorationParams')",
     )
 
 
@@ -231,7 +233,7 @@ def check_objects(parser: argparse.ArgumentParser, names, collision: str = "coac
             parser.error(f"--objects: {err}")
 
 
-def sweep_tasks(objects_, runs) -> list[dict]:
+def sweep_tasks(objects_, runs) -> list[ExplorationTask]:
     base = ex.IgefParams()
     tasks = []
     for name in ("sigma1", "sigma3", "mu3", "sigma_alpha"):
@@ -239,7 +241,7 @@ def sweep_tasks(objects_, runs) -> list[dict]:
             over = {name: getattr(base, name) * f}
             for o in objects_:
                 for seed in range(runs):
-                    tasks.append({"object": o, "strategy": "igef", "seed": seed, "igef": over})
+                    tasks.append(ExplorationTask(object=o, strategy="igef", seed=seed, igef=over))
     return tasks
 
 
@@ -276,7 +278,7 @@ def main(argv=None):
     out = Path(args.json)
     runs_path = out.with_suffix(".runs.jsonl")
     tasks = [
-        {"object": o, "strategy": s, "seed": seed}
+        ExplorationTask(object=o, strategy=s, seed=seed)
         for o in names
         for seed in range(runs)
         for s in args.strategies
@@ -289,7 +291,7 @@ def main(argv=None):
     t0 = time.time()
     records = run_tasks(
         tasks,
-        "vhdrake.experiments.exploration_sim:ExplorationWorker",
+        "vhdrake.experiments.exploration_worker:ExplorationWorker",
         runs_path,
         worker_kwargs={"collision": args.collision, **gpis_kwargs},
         num_workers=args.workers,
@@ -298,7 +300,10 @@ def main(argv=None):
         desc="explorations",
     )
     errors = [r for r in records if "error" in r]
-    main_runs = [r["result"] for r in records if "result" in r and "igef" not in r["task"]]
+    finished = [
+        (ExplorationTask.from_dict(r["task"]), r["result"]) for r in records if "result" in r
+    ]
+    main_runs = [result for task, result in finished if task.igef is None]
     summary = summarize(main_runs, args.strategies)
     plot_obj = args.plot_object or ("054_softball" if "054_softball" in names else names[0])
     progress_png = out.with_name(out.stem + "_progress.png")
@@ -320,10 +325,10 @@ def main(argv=None):
             }
         }
         sweep["default"] = base["igef"] | {"params": ex.IgefParams().__dict__}
-        for r in records:
-            if "result" in r and "igef" in r["task"]:
-                ((k, v),) = r["task"]["igef"].items()
-                sweep.setdefault(f"{k}={v:g}", []).append(r["result"])
+        for task, result in finished:
+            if task.igef is not None:
+                ((k, v),) = task.igef.items()
+                sweep.setdefault(f"{k}={v:g}", []).append(result)
         sweep = {
             k: (
                 v

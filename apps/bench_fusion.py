@@ -3,15 +3,15 @@
 Each object of the thesis test set (12 YCB objects, Fig 4.5) rests on the station's table.
 The head camera renders it, the S1 pipeline extracts about 100 points with normals, and one
 GPIS fuses them with touches on the unseen back: S2's next-best-touch planner (the rating of
-chapter 3, default IGEF, initialised with the visual points; ``vhdrake.exploration.visuo_haptic``) picks
-each target and the touch runs geometrically against the ground truth (fingertip sphere
-r = 5 mm, straight along the target's inward estimated normal). Reported: symmetric surface
-RMSE of the estimate against the ground-truth mesh after 0, 1, 3 and 5 touches (when S2 stops
-early — no unseen surface left 2 cm away from every observation, or 20 attempts used up — the
-last estimate stands for the remaining counts), the touches made and the attempts that missed
-their target by more than 2 cm or found nothing new. ``--support_plane`` adds what the
-thesis's GPIS does not use: the object rests on the table, so the estimate is cut at the
-table's plane.
+chapter 3, default IGEF, initialised with the visual points;
+``vhdrake.exploration.visuo_haptic``) picks each target and the touch runs geometrically
+against the ground truth (fingertip sphere r = 5 mm, straight along the target's inward
+estimated normal). Reported: symmetric surface RMSE of the estimate against the ground-truth
+mesh after 0, 1, 3 and 5 touches (when S2 stops early — no unseen surface left 2 cm away from
+every observation, or 20 attempts used up — the last estimate stands for the remaining counts),
+the touches made and the attempts that missed their target by more than 2 cm or found nothing
+new. ``--support_plane`` adds what the thesis's GPIS does not use: the object rests on the
+table, so the estimate is cut at the table's plane.
 """
 
 from __future__ import annotations

@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from vhdrake.surface import gpis as gpis_module
-from vhdrake.surface.gpis import Gpis
+from vhdrake.surface import Gpis
+from vhdrake.surface.posterior import chunk_rows
 
 LENGTH_SCALE = 0.05  # m
 NOISE_VALUE = 1e-3  # std of value observations
@@ -48,7 +48,7 @@ def best_of(fn, repeat: int) -> tuple[float, object]:
 
 def bare_exp_time(m: int, n: int, repeat: int) -> float:
     """``numpy.exp`` over m×n float64 values in the chunks vhdrake's queries use."""
-    rows = max(16, gpis_module._CHUNK_BYTES // (8 * n))
+    rows = chunk_rows(n)
     buf = -np.random.default_rng(0).uniform(0.0, 20.0, (rows, n))
     out = np.empty_like(buf)
 

@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from pydrake.systems.analysis import Simulator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
 from vhdrake.station import (
     SCENARIO_DIR,
@@ -23,7 +23,6 @@ from vhdrake.station import (
     fix_station_inputs,
     load_scenario,
     scenario_to_yaml,
-    station_plant,
 )
 
 GOAL_RTF = 0.5
@@ -34,6 +33,7 @@ def closing_rtf(scenario, duration):
     thumb commanded to 100 % at t = 0) while the arm holds its pose."""
     station = MakeVhStation(scenario)
     sim = Simulator(station)
+    ApplySimulatorConfig(scenario.simulator_config, sim)
     ctx = sim.get_mutable_context()
     fix_station_inputs(station, ctx, finger_command=1.0, thumb_command=1.0)
     sim.Initialize()
@@ -50,8 +50,8 @@ def camera_cost(scenario, frames):
     station = MakeVhStation(scenario)
     ctx = station.CreateDefaultContext()
     fix_station_inputs(station, ctx)
-    camera = station.GetSubsystemByName("head_camera")
-    plant = station_plant(station)
+    camera = station.info.head_camera
+    plant = station.plant()
     pctx = plant.GetMyMutableContextFromRoot(ctx)
     cctx = camera.GetMyContextFromRoot(ctx)
     q = plant.GetPositions(pctx)
@@ -74,17 +74,19 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--json", required=False, default=None, help="output JSON path")
     parser.add_argument("--scenario_file", default=str(SCENARIO_DIR / "grasp_cylinder.yaml"))
-    parser.add_argument("--scenario_text", default=None, help="scenario YAML text, instead")
+    parser.add_argument(
+        "--scenario_text", default=None, help="scenario YAML applied on top of --scenario_file"
+    )
     parser.add_argument("--quick", action="store_true", help="0.5 s instead of 3 s, 5 frames")
     parser.add_argument("--loop_once", action="store_true", help="same as --quick (CI)")
     args = parser.parse_args(argv)
     quick = args.quick or args.loop_once
     duration = 0.5 if quick else 3.0
     frames = 5 if quick else 30
-    if args.scenario_text is not None:
-        scenario = load_scenario(data=args.scenario_text)
-    else:
-        scenario = load_scenario(args.scenario_file)
+    try:
+        scenario = load_scenario(args.scenario_file or None, args.scenario_text)
+    except (ValueError, FileNotFoundError) as err:
+        parser.error(str(err))
 
     scenario.camera.enabled = False
     rtf_off, wall_off, closure_off = closing_rtf(scenario, duration)

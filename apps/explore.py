@@ -13,6 +13,7 @@ import json
 
 from vhdrake import exploration as ex
 from vhdrake.experiments.exploration_sim import ExplorationSim, ExplorationSimParams
+from vhdrake.station.fingertip_exploration import FingertipExplorationParams
 
 
 def main(argv=None):
@@ -29,8 +30,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
 
     params = ExplorationSimParams(
-        object_name=args.object,
-        collision=args.collision,
+        scene=FingertipExplorationParams(object_name=args.object, collision=args.collision),
         max_contacts=5 if args.loop_once else args.max_contacts,
     )
     meshcat = None

@@ -23,17 +23,16 @@ from vhdrake.station.touch_exploration import StationExploration
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--scenario_file", default=str(SCENARIO_DIR / "default.yaml"))
-    parser.add_argument("--scenario_text", default=None, help="YAML instead of the file")
+    parser.add_argument(
+        "--scenario_text", default=None, help="scenario YAML applied on top of --scenario_file"
+    )
     parser.add_argument("--object", default=None, help="object library name (overrides)")
     parser.add_argument("--touches", type=int, default=3)
     parser.add_argument("--max_time", type=float, default=60.0, help="simulated s")
     parser.add_argument("--loop_once", action="store_true", help="1 touch headless, then exit")
     args = parser.parse_args(argv)
     try:
-        if args.scenario_text is not None:
-            scenario = load_scenario(data=args.scenario_text)
-        else:
-            scenario = load_scenario(filename=args.scenario_file)
+        scenario = load_scenario(args.scenario_file or None, args.scenario_text)
     except (ValueError, FileNotFoundError) as err:
         parser.error(str(err))
     if args.object is not None:

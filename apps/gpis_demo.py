@@ -22,12 +22,8 @@ from vhdrake.perception.tactile_noise import perturb_normals, perturb_positions
 from vhdrake.surface.estimate import GpisParams
 from vhdrake.systems.estimators.gpis_estimator import AddGpisEstimator
 from vhdrake.systems.sensors.contact_replay import ContactReplay
-from vhdrake.visualization import (
-    OBJECT_YELLOW,
-    GpisMeshcatVisualizer,
-    draw_mesh,
-    serve_until_interrupted,
-)
+from vhdrake.systems.visualizers.gpis_meshcat_visualizer import GpisMeshcatVisualizer
+from vhdrake.visualization import OBJECT_YELLOW, draw_mesh, serve_until_interrupted
 
 
 def make_contacts(obj, n, seed, position_noise, normal_noise_deg, period):

@@ -23,6 +23,7 @@ from bench_exploration import add_gpis_arguments, check_objects, gpis_report, gp
 from vhdrake import exploration as ex
 from vhdrake import objects
 from vhdrake.experiments.runner import run_tasks
+from vhdrake.experiments.tasks import ExplorationTask
 
 QUICK_OBJECTS = ("sphere", "box")
 METRICS = ("surface_rmse", "distance", "num_contacts", "prediction_error")
@@ -49,8 +50,9 @@ def summarize(records: list[dict]) -> list[dict]:
     by: dict[str, dict[str, list[dict]]] = {}
     for r in records:
         if "result" in r:
-            key = json.dumps(r["task"].get("igef", {}), sort_keys=True)
-            by.setdefault(key, {}).setdefault(r["task"]["object"], []).append(r["result"])
+            task = ExplorationTask.from_dict(r["task"])
+            key = json.dumps(task.igef or {}, sort_keys=True)
+            by.setdefault(key, {}).setdefault(task.object, []).append(r["result"])
     rows = []
     for key, per in by.items():
         row = {"igef": json.loads(key), "runs": sum(len(v) for v in per.values())}
@@ -87,14 +89,14 @@ def main(argv=None):
     check_objects(parser, names)
     out = Path(args.json)
     tasks = [
-        {"object": o, "strategy": "igef", "seed": s, "igef": v}
+        ExplorationTask(object=o, strategy="igef", seed=s, igef=v)
         for v in variants
         for o in names
         for s in range(seeds)
     ]
     records = run_tasks(
         tasks,
-        "vhdrake.experiments.exploration_sim:ExplorationWorker",
+        "vhdrake.experiments.exploration_worker:ExplorationWorker",
         out.with_suffix(".runs.jsonl"),
         worker_kwargs=gpis_kwargs,
         num_workers=args.workers,

@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 from pydrake.geometry import StartMeshcat
-from pydrake.systems.analysis import Simulator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
 from vhdrake.robot import armar6 as A
 from vhdrake.station import (
@@ -21,7 +21,6 @@ from vhdrake.station import (
     MakeVhStation,
     fix_station_inputs,
     load_scenario,
-    station_plant,
 )
 from vhdrake.systems.controllers.cartesian_nullspace_controller import ArmKinematics
 
@@ -32,20 +31,21 @@ def main(argv=None):
         "--scenario_file", default=str(SCENARIO_DIR / "default.yaml"), help="scenario YAML"
     )
     parser.add_argument(
-        "--scenario_text", default=None, help="scenario YAML text, instead of --scenario_file"
+        "--scenario_text", default=None, help="scenario YAML applied on top of --scenario_file"
     )
     parser.add_argument("--loop_once", action="store_true", help="run once headless and exit")
     parser.add_argument("--duration", type=float, default=float("inf"), help="sim seconds")
     args = parser.parse_args(argv)
 
-    if args.scenario_text is not None:
-        scenario = load_scenario(data=args.scenario_text)
-    else:
-        scenario = load_scenario(args.scenario_file)
+    try:
+        scenario = load_scenario(args.scenario_file or None, args.scenario_text)
+    except (ValueError, FileNotFoundError) as err:
+        parser.error(str(err))
     meshcat = StartMeshcat()
     station = MakeVhStation(scenario, meshcat=meshcat)
-    plant = station_plant(station)
+    plant = station.plant()
     sim = Simulator(station)
+    ApplySimulatorConfig(scenario.simulator_config, sim)
     ctx = sim.get_mutable_context()
     pctx = plant.GetMyContextFromRoot(ctx)
     arm = A.arm_joint_names("right")
@@ -73,7 +73,7 @@ def main(argv=None):
     meshcat.AddButton("Stop")
     print(f"Open {meshcat.web_url()} in a browser. Press 'Stop' to quit.")
     clicks = {"Close hand": 0, "Open hand": 0}
-    sim.set_target_realtime_rate(1.0)
+    sim.set_target_realtime_rate(scenario.simulator_config.target_realtime_rate or 1.0)
     step = 0.05
     while ctx.get_time() < args.duration and meshcat.GetButtonClicks("Stop") < 1:
         for b in clicks:

@@ -1,4 +1,4 @@
-"""ARMAR-6 model: parses, matches the DESIGN §5 table, is collision-free, reaches the table."""
+"""ARMAR-6 model: parses, matches the published joint table, is collision-free, reaches."""
 
 import numpy as np
 import pytest

@@ -92,18 +92,18 @@ class _Descend(LeafSystem):
 
 
 def test_station_touch_matches_the_geometric_touch():
-    from vhdrake.station import MakeVhStation, load_scenario, station_plant
+    from vhdrake.station import MakeVhStation, load_scenario
 
     scenario = load_scenario(
-        data="object:\n  name: box\n  params:\n    size: [0.06, 0.08, 0.12]\n  resting: true\n"
+        text="object:\n  name: box\n  params:\n    size: [0.06, 0.08, 0.12]\n  resting: true\n"
         "  xy: [0.551, -0.249]\ncamera:\n  enabled: false\n"
     )
     builder = DiagramBuilder()
     station = builder.AddSystem(MakeVhStation(scenario))
-    plant = station_plant(station)
+    plant = station.plant()
     hand = [
         b
-        for b in plant.GetBodyIndices(station.robot_instance)
+        for b in plant.GetBodyIndices(station.info.robot_instance)
         if plant.get_body(b).name().startswith("HandR_")
     ]
     X0 = plant.GetFrameByName("right_tcp").CalcPoseInWorld(plant.CreateDefaultContext())

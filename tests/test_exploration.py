@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from vhdrake import exploration as ex
-from vhdrake.surface.gpis import Gpis
+from vhdrake.core.rotations import rotation_from_vector
+from vhdrake.surface import Gpis
 
 UP = np.array([0.0, 0.0, 1.0])
 
@@ -62,7 +63,7 @@ def test_bezier_meets_requirements(seed):
     r, t_p = rng.normal(size=3) * 0.05, rng.normal(size=3) * 0.05
     v_n, t_n = rng.normal(size=3), rng.normal(size=3)
     v_n, t_n = v_n / np.linalg.norm(v_n), t_n / np.linalg.norm(t_n)
-    R0 = ex.rotation_from_vector(rng.normal(size=3))
+    R0 = rotation_from_vector(rng.normal(size=3))
     traj = ex.approach_trajectory(r, R0, v_n, t_p, t_n)
     k = np.linalg.norm(r - t_p)
     np.testing.assert_allclose(traj.position(0.0)[0], r, atol=1e-12)  # REQ 1
@@ -104,23 +105,13 @@ def test_follow_step_tracks_trajectory_at_constant_speed():
         v, w, tau = ex.follow_step(traj, tau, p, R, v0, kp_pos=10.0, kp_ori=2.0)
         assert np.linalg.norm(v) == pytest.approx(v0)
         p = p + v * dt
-        R = ex.rotation_from_vector(w * dt) @ R
+        R = rotation_from_vector(w * dt) @ R
         err.append(np.linalg.norm(traj.position(tau)[0] - p))
         if tau >= 1.0:
             break
     assert tau >= 1.0
     assert max(err[20:]) < 2e-3  # tracks the curve within 2 mm after the start offset
     np.testing.assert_allclose(p, [0.05, 0, 0], atol=2e-3)
-
-
-def test_rotation_helpers_round_trip():
-    rng = np.random.default_rng(1)
-    for _ in range(20):
-        w = rng.normal(size=3)
-        w *= rng.uniform(0, np.pi - 1e-3) / np.linalg.norm(w)
-        np.testing.assert_allclose(ex.rotation_vector(ex.rotation_from_vector(w)), w, atol=1e-8)
-    R = ex.align_z(np.eye(3), -UP)
-    np.testing.assert_allclose(R[:, 2], -UP, atol=1e-12)
 
 
 def _plane_exploration(strategy, n_contacts=25, seed=0):
@@ -198,6 +189,17 @@ def test_explored_fraction():
     pts = np.stack([np.linspace(0, 1, 101), np.zeros(101), np.zeros(101)], 1)
     assert ex.explored_fraction(pts, np.zeros((0, 3))) == 0.0
     assert ex.explored_fraction(pts, [[0.0, 0, 0]], r_E=0.1) == pytest.approx(10 / 101)
+
+
+def test_package_re_exports_the_submodules_api():
+    from vhdrake.core import rotations
+    from vhdrake.exploration import candidates, rating, termination, trajectory
+
+    for module in (candidates, rating, termination, trajectory, rotations):
+        for name in ex.__all__:
+            if hasattr(module, name):
+                assert getattr(ex, name) is getattr(module, name), name
+    assert set(ex.__all__) <= set(dir(ex))
 
 
 def test_bad_inputs_named():

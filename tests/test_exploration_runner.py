@@ -5,6 +5,7 @@ import json
 import pytest
 
 from vhdrake.experiments import runner
+from vhdrake.experiments.tasks import CandidateTask, ExplorationTask
 
 
 class SquareWorker:
@@ -68,6 +69,81 @@ def test_ray_actors(tmp_path):
         tasks, "tests.test_exploration_runner:SquareWorker", out, num_workers=2, progress=False
     )
     assert sorted(r["result"]["y"] for r in records) == [i * i for i in range(6)]
+
+
+class TaskTypeWorker:
+    """A toy worker that reports the type of the task it was handed."""
+
+    def run(self, task):
+        return {"type": type(task).__name__, "seed": task.seed}
+
+
+def test_task_json_form_keeps_the_keys_of_the_old_dicts():
+    # The dicts the apps built before tasks were dataclasses, and the keys of their results.
+    old = [
+        ({"object": "box", "strategy": "gpv", "seed": 3}, ExplorationTask),
+        ({"object": "box", "strategy": "igef", "seed": 0, "igef": {}}, ExplorationTask),
+        ({"object": "box", "strategy": "igef", "seed": 1, "igef": {"mu3": 0.08}}, ExplorationTask),
+        (
+            {
+                "object": "013_apple",
+                "orientation": 2,
+                "seed": 0,
+                "num_candidates": 200,
+                "n_samples": 16,
+            },
+            CandidateTask,
+        ),
+        (
+            {
+                "object": "013_apple",
+                "orientation": 0,
+                "seed": 0,
+                "num_candidates": 200,
+                "n_samples": 16,
+                "plan_on": "ground_truth",
+                "inputs": "standin",
+            },
+            CandidateTask,
+        ),
+    ]
+    for data, cls in old:
+        task = cls(**data)
+        assert task.to_dict() == data
+        assert runner.task_key(task) == runner.task_key(data)
+        assert cls.from_dict(data) == task and cls.from_dict(task) is task
+    assert ExplorationTask(object="box", strategy="rnd", seed=0).igef is None
+
+
+def test_task_errors_name_the_bad_input():
+    with pytest.raises(ValueError, match="unknown keys \\['speed'\\]"):
+        ExplorationTask.from_dict({"object": "box", "strategy": "rnd", "seed": 0, "speed": 1})
+    with pytest.raises(ValueError, match="strategy"):
+        ExplorationTask(object="box", strategy="greedy", seed=0)
+    base = dict(object="box", orientation=0, seed=0, num_candidates=8, n_samples=4)
+    with pytest.raises(ValueError, match="inputs"):
+        CandidateTask(**base, inputs="camera")
+    with pytest.raises(ValueError, match="plan_on"):
+        CandidateTask(**base, plan_on="mesh")
+    with pytest.raises(ValueError, match="num_candidates"):
+        CandidateTask(**(base | {"num_candidates": -1}))
+    with pytest.raises(TypeError, match="task"):
+        runner.task_key(3)
+
+
+def test_dataclass_tasks_reach_the_worker_and_resume_old_files(tmp_path):
+    out = tmp_path / "runs.jsonl"
+    old = {"object": "box", "strategy": "rnd", "seed": 0}  # a result written from a dict task
+    out.write_text(json.dumps({"key": runner.task_key(old), "task": old, "result": {}}) + "\n")
+    tasks = [ExplorationTask(object="box", strategy="rnd", seed=s) for s in range(3)]
+    records = runner.run_tasks(
+        tasks, f"{__name__}:TaskTypeWorker", out, num_workers=0, resume=True, progress=False
+    )
+    assert len(records) == 3 and records[0]["result"] == {}  # seed 0 was not run again
+    assert [r["result"] for r in records[1:]] == [
+        {"type": "ExplorationTask", "seed": s} for s in (1, 2)
+    ]
+    assert [r["task"] for r in records] == [t.to_dict() for t in tasks]
 
 
 def test_bench_exploration_app_smoke(tmp_path):

@@ -18,13 +18,11 @@ from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 from vhdrake import exploration as ex
 from vhdrake import objects
 from vhdrake.core.contact import Contact
-from vhdrake.experiments.exploration_sim import (
-    ExplorationSim,
-    ExplorationSimParams,
-    FingertipKinematics,
-)
+from vhdrake.experiments.exploration_sim import ExplorationSim, ExplorationSimParams
+from vhdrake.station.fingertip_exploration import FingertipExplorationParams
 from vhdrake.surface.estimate import GpisParams, estimate_surface
 from vhdrake.systems.planners.exploration_planner import ExplorationPlanner, PlannerParams
+from vhdrake.systems.plants.fingertip_kinematics import FingertipKinematics
 from vhdrake.systems.sensors.fingertip_tactile_sensor import (
     FingertipTactileSensor,
     TactileSensorParams,
@@ -121,6 +119,21 @@ def test_fingertip_kinematics_integrates_velocity():
     dut.V_WF_input_port().FixValue(context, [np.nan] * 6)
     with pytest.raises(ValueError, match="V_WF"):
         Simulator(dut, context).AdvanceTo(1.05)
+
+
+def test_fingertip_kinematics_composes_rotations_in_W():
+    """From a tilted start, ω about W's z rotates the fingertip about W's z (R = Rz · R0)."""
+    dut = FingertipKinematics(period=0.01)
+    context = dut.CreateDefaultContext()
+    R0 = RotationMatrix.MakeXRotation(0.3)
+    dut.set_pose(context, RigidTransform(R0, [0.0, 0.0, 0.0]))
+    dut.V_WF_input_port().FixValue(context, [0.0, 0.0, 0.5, 0.0, 0.0, 0.0])
+    Simulator(dut, context).AdvanceTo(1.0)
+    X = dut.X_WF_output_port().Eval(context)
+    expected = RotationMatrix.MakeZRotation(0.5).multiply(R0).matrix()
+    np.testing.assert_allclose(X.rotation().matrix(), expected, atol=1e-9)
+    q = dut.q_output_port().Eval(context)[:4]
+    assert abs(np.linalg.norm(q) - 1.0) < 1e-12  # the state keeps a unit quaternion
 
 
 def _planner_context(dut, p_WF, contacts, estimate, target):
@@ -260,7 +273,11 @@ def test_handle_no_contact_after_overshooting_cube_corner():
 
 @pytest.fixture(scope="module")
 def sphere_sim():
-    return ExplorationSim(ExplorationSimParams(object_name="sphere", max_contacts=60))
+    return ExplorationSim(
+        ExplorationSimParams(
+            scene=FingertipExplorationParams(object_name="sphere"), max_contacts=60
+        )
+    )
 
 
 def test_closed_loop_igef_explores_sphere(sphere_sim):
@@ -290,11 +307,36 @@ def test_context_reset_reproduces_a_run(sphere_sim):
 
 def test_exploration_sim_bad_inputs(sphere_sim):
     with pytest.raises(ValueError, match="object_position"):
-        ExplorationSim(ExplorationSimParams(object_name="sphere", object_position=(3.0, 0, 0)))
+        scene = FingertipExplorationParams(object_name="sphere", object_position=(3.0, 0, 0))
+        ExplorationSim(ExplorationSimParams(scene=scene))
     with pytest.raises(ValueError, match="start_position"):
         sphere_sim.run("igef", seed=0, start_pose=RigidTransform([0.0, 0.0, 0.01]))
     with pytest.raises(ValueError, match="strategy"):
         sphere_sim.run("greedy", seed=0)
+
+
+def test_fingertip_exploration_diagram_runs_any_seed(sphere_sim):
+    """The station-layer diagram: named systems, and set_run checks then prepares a context."""
+    station = sphere_sim.station
+    names = {s.get_name() for s in station.diagram.GetSystems()}
+    assert {
+        "fingertip_kinematics",
+        "fingertip_tactile_sensor",
+        "exploration_planner",
+        "initial_target",
+    } <= names
+    context = station.diagram.CreateDefaultContext()
+    with pytest.raises(ValueError, match="strategy"):
+        station.set_run(context, station.start_pose(0), 0, "greedy")
+    with pytest.raises(ValueError, match="start_position"):
+        station.set_run(context, RigidTransform(), 0, "igef")
+    for seed in (1, 2):
+        X_WF = station.start_pose(seed)
+        station.set_run(context, X_WF, seed, "rnd")
+        kin = station.kinematics
+        X = kin.X_WF_output_port().Eval(kin.GetMyContextFromRoot(context))
+        np.testing.assert_allclose(X.GetAsMatrix4(), X_WF.GetAsMatrix4(), atol=1e-12)
+    assert not np.allclose(station.start_pose(1).translation(), station.start_pose(2).translation())
 
 
 def test_explore_app_loop_once():
@@ -317,7 +359,10 @@ def test_exploration_meshcat_drawing():
     from vhdrake.visualization import rating_colors
 
     meshcat = Meshcat()
-    sim = ExplorationSim(ExplorationSimParams(object_name="box", max_contacts=3), meshcat=meshcat)
+    params = ExplorationSimParams(
+        scene=FingertipExplorationParams(object_name="box"), max_contacts=3
+    )
+    sim = ExplorationSim(params, meshcat=meshcat)
     result = sim.run("igef", seed=1)
     assert result.num_contacts == 3
     for path in (

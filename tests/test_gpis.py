@@ -1,4 +1,4 @@
-"""GPIS with surface normals (vhdrake.surface.gpis): kernels, posterior, meshing, robustness."""
+"""GPIS with surface normals (vhdrake.surface): kernels, posterior, meshing, robustness."""
 
 import numpy as np
 import pytest
@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from vhdrake.surface.gpis import MIN_EXTENT, Gpis, RadialKernel, fibonacci_sphere
+from vhdrake.surface import MIN_EXTENT, Gpis, RadialKernel, fibonacci_sphere
 
 KERNELS = [
     RadialKernel(name="squared_exponential", scale=0.07),

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import trimesh
 
+from vhdrake.core.transforms import pose_inverse
 from vhdrake.grasping.candidates import (
     PlannerParams,
     candidate_poses,
@@ -12,7 +13,7 @@ from vhdrake.grasping.candidates import (
     plan_skeleton,
     plan_surface,
 )
-from vhdrake.grasping.hand import HandModel, pose_inverse
+from vhdrake.grasping.hand import HandModel
 from vhdrake.grasping.sdf import MeshSdf
 from vhdrake.station.grasp_scene import back_touch, make_scene, visible_points
 

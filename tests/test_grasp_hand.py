@@ -6,7 +6,8 @@ import trimesh
 from pydrake.multibody.plant import MultibodyPlant
 
 from vhdrake.control.tendon import finger_params, quasi_static_closing
-from vhdrake.grasping.hand import HandModel, pose_inverse
+from vhdrake.core.transforms import pose_inverse
+from vhdrake.grasping.hand import HandModel
 from vhdrake.grasping.sdf import MeshSdf
 from vhdrake.robot import armar6 as A
 

@@ -1,4 +1,4 @@
-"""Tests of the object library (vhdrake/objects.py)."""
+"""Tests of the object library (vhdrake/objects/)."""
 
 import filecmp
 import math
@@ -10,6 +10,8 @@ import pytest
 import trimesh
 
 from vhdrake import objects
+from vhdrake.objects import cache as object_cache
+from vhdrake.objects import primitives, ycb
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -115,7 +117,7 @@ def test_ycb_objects_are_repaired_watertight_and_centred(name):
     assert obj.mass == pytest.approx(objects.DEFAULT_DENSITY * obj.mesh.volume, rel=1e-9)
     np.testing.assert_allclose(obj.com, 0.0, atol=1e-8)
     # The stored transform maps the source STL onto the model-frame mesh.
-    src = trimesh.load_mesh(objects._ycb_dir() / f"{name}.stl")
+    src = trimesh.load_mesh(ycb.ycb_dir() / f"{name}.stl")
     p_src = np.c_[src.vertices, np.ones(len(src.vertices))]
     p_obj = (p_src @ np.asarray(obj.T_object_source).T)[:, :3]
     _, dist, _, _ = objects.closest_points(obj, p_obj[::7])
@@ -178,7 +180,9 @@ def test_point_contact_only_sdf():
 
 
 def _l_shaped_mesh(path: Path) -> Path:
-    mesh = objects._l_profile_mesh({"leg_y": 0.08, "leg_z": 0.08, "thickness": 0.02, "length": 0.1})
+    mesh = primitives.l_profile_mesh(
+        {"leg_y": 0.08, "leg_z": 0.08, "thickness": 0.02, "length": 0.1}
+    )
     mesh.export(path)
     return path
 
@@ -218,7 +222,7 @@ def test_cache_reuse_does_not_rewrite(monkeypatch):
     assert visual.is_relative_to(Path(os.environ["VHDRAKE_CACHE"]))
     stamp = visual.stat().st_mtime_ns
     writes = []
-    monkeypatch.setattr(objects, "_atomic_write", lambda *a: writes.append(a))
+    monkeypatch.setattr(object_cache, "atomic_write", lambda *a: writes.append(a))
     second = objects.load("lemon", collision="convex_hull")
     assert writes == [] and visual.stat().st_mtime_ns == stamp
     np.testing.assert_array_equal(second.mesh.vertices, first.mesh.vertices)
@@ -334,7 +338,7 @@ def test_named_sets():
     assert len(validation) == 8 and validation["hammer"].mass == 0.8
     for spec in validation.values():
         if spec.name in objects.PRIMITIVES:
-            objects._primitive_dims(spec.name, spec.scale, spec.params)
+            primitives.primitive_dims(spec.name, spec.scale, spec.params)
         else:
             assert spec.name in ycb
     profile = objects.load_spec(validation["aluminum_profile"])

@@ -14,7 +14,8 @@ from vhdrake.perception.object_cloud import (
     make_point_cloud,
     mask_depth_by_label,
 )
-from vhdrake.systems.sensors.object_cloud_extractor import LookAtObject, ObjectCloudExtractor
+from vhdrake.station.wiring import LookAtObject
+from vhdrake.systems.sensors.object_cloud_extractor import ObjectCloudExtractor
 from vhdrake.systems.sensors.robot_self_filter import RobotSelfFilter
 
 TABLE_Z = 0.85
@@ -153,7 +154,7 @@ def test_on_the_station_the_cloud_lies_on_the_object():
     from vhdrake.station import load_scenario
 
     scenario = load_scenario(
-        data="object:\n  name: cylinder\n  resting: true\n  xy: [0.6, -0.15]\n"
+        text="object:\n  name: cylinder\n  resting: true\n  xy: [0.6, -0.15]\n"
         "camera:\n  enabled: true\n"
     )
     cloud, status, X_WO = LookAtObject(scenario, duration=0.06)
@@ -204,7 +205,7 @@ def test_on_the_station_the_robot_hand_is_filtered_out():
     from vhdrake.station import load_scenario
 
     scenario = load_scenario(
-        data="object:\n  name: 057_racquetball\n  collision: convex_hull\n  resting: true\n"
+        text="object:\n  name: 057_racquetball\n  collision: convex_hull\n  resting: true\n"
         "  xy: [0.55, -0.25]\ncamera:\n  enabled: true\n"
     )
     cloud, status, X_WO = LookAtObject(scenario)

@@ -9,15 +9,16 @@ import pytest
 import trimesh
 from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
 
 from vhdrake.station import (
     SCENARIO_DIR,
     MakeVhStation,
     Scenario,
+    VhStation,
     fix_station_inputs,
     load_scenario,
     scenario_to_yaml,
-    station_plant,
 )
 
 REPO = Path(__file__).resolve().parent.parent
@@ -27,7 +28,7 @@ def test_scenario_files_load_and_round_trip():
     for path in sorted(SCENARIO_DIR.glob("*.yaml")):
         s = load_scenario(path)
         assert isinstance(s, Scenario)
-        again = load_scenario(data=scenario_to_yaml(s))
+        again = load_scenario(text=scenario_to_yaml(s))
         assert scenario_to_yaml(again) == scenario_to_yaml(s)
         assert again.object == s.object and again.camera == s.camera
     s = load_scenario(SCENARIO_DIR / "default.yaml")
@@ -48,7 +49,73 @@ def test_scenario_files_load_and_round_trip():
 )
 def test_bad_scenarios_raise_clear_errors(text, match):
     with pytest.raises(ValueError, match=match):
-        load_scenario(data=text)
+        load_scenario(text=text)
+
+
+def test_scenario_text_overlays_the_file():
+    """Defaults ← file ← text, as manipulation's LoadScenario: the text changes single fields
+    and leaves the file's others."""
+    path = SCENARIO_DIR / "default.yaml"
+    file_only = load_scenario(path)
+    s = load_scenario(path, "camera: {enabled: false, rate_hz: 10.0}\nobject: {yaw_deg: 5.0}")
+    assert not s.camera.enabled and s.camera.rate_hz == 10.0
+    assert s.object.yaw_deg == 5.0
+    assert s.object.name == file_only.object.name and s.object.params == file_only.object.params
+    assert s.object.xy == file_only.object.xy and s.table == file_only.table
+    assert load_scenario(text="random_seed: 3").random_seed == 3
+    assert scenario_to_yaml(load_scenario()) == scenario_to_yaml(Scenario())
+    with pytest.raises(ValueError, match="scenario text"):
+        load_scenario(path, "camera: {nope: 1}")
+
+
+def test_station_returns_typed_handles():
+    s = Scenario()
+    s.camera.enabled = False
+    station = MakeVhStation(s)
+    assert isinstance(station, VhStation)
+    assert station.plant() is station.GetSubsystemByName("plant")
+    assert station.scene_graph() is station.GetSubsystemByName("scene_graph")
+    info = station.info
+    plant = station.plant()
+    assert plant.GetModelInstanceName(info.robot_instance) == "armar6"
+    assert info.object_body.model_instance() == info.object_instance
+    assert info.tcp_frame.name() == "right_tcp" and info.head_camera is None
+    assert info.scenario is not s  # a copy: later edits change nothing
+    assert scenario_to_yaml(info.scenario) == scenario_to_yaml(s)
+    builder = DiagramBuilder()  # the same object inside a larger diagram
+    assert builder.AddSystem(station) is station
+
+
+def test_one_station_runs_any_noise_seed():
+    """The noise seed comes from the context: one diagram, two seeds → different depth and
+    F/T noise; the same seed twice → identical outputs; the default is scenario.random_seed."""
+    s = load_scenario(
+        SCENARIO_DIR / "default.yaml",
+        "random_seed: 4\n"
+        "camera: {depth_noise_std_at_1m: 0.002, dropout_probability: 0.05}\n"
+        "wrist_ft: {noise_std: [0.3, 0.3, 0.3, 0.03, 0.03, 0.03]}\n",
+    )
+    station = MakeVhStation(s)
+
+    def run(seed):
+        ctx = station.CreateDefaultContext()
+        fix_station_inputs(station, ctx)
+        if seed is not None:
+            station.set_noise_seed(ctx, seed)
+        assert station.noise_seed(ctx) == (s.random_seed if seed is None else seed)
+        Simulator(station, ctx).AdvanceTo(0.01)
+        depth = station.GetOutputPort("head_camera.depth_image").Eval(ctx).data.copy()
+        wrench = np.array(station.GetOutputPort("wrist_ft.wrench").Eval(ctx))
+        return depth, wrench
+
+    d1, w1 = run(1)
+    d2, w2 = run(2)
+    d1_again, w1_again = run(1)
+    assert not np.array_equal(d1, d2, equal_nan=True) and not np.allclose(w1, w2)
+    assert np.array_equal(d1, d1_again, equal_nan=True) and np.array_equal(w1, w1_again)
+    d_default, w_default = run(None)
+    d4, w4 = run(4)
+    assert np.array_equal(d_default, d4, equal_nan=True) and np.array_equal(w_default, w4)
 
 
 def test_unknown_object_raises():
@@ -83,7 +150,7 @@ def test_station_ports_and_subsystems(station):
         assert station.HasOutputPort(name), name
     for name in ("plant", "scene_graph", "arm_controller", "hand_actuator", "wrist_ft_sensor"):
         station.GetSubsystemByName(name)
-    plant = station_plant(station)
+    plant = station.plant()
     assert plant.time_step() > 0
     assert plant.get_discrete_contact_approximation().name == "kSap"
 
@@ -121,7 +188,7 @@ def test_default_pose_has_no_collisions(station):
 def test_head_camera_sees_object_with_true_depth(station):
     ctx = station.CreateDefaultContext()
     fix_station_inputs(station, ctx)
-    plant = station_plant(station)
+    plant = station.plant()
     pctx = plant.GetMyContextFromRoot(ctx)
     X_WC = station.GetOutputPort("head_camera.X_WC").Eval(ctx)
     X_WC_model = plant.GetFrameByName("head_camera").CalcPoseInWorld(pctx)
@@ -133,11 +200,11 @@ def test_head_camera_sees_object_with_true_depth(station):
     depth = station.GetOutputPort("head_camera.depth_image").Eval(ctx).data[:, :, 0]
     label = station.GetOutputPort("head_camera.label_image").Eval(ctx).data[:, :, 0]
     assert depth.shape == (480, 640)
-    body = plant.GetBodyByName("body", station.object_instance)
+    body = plant.GetBodyByName("body", station.info.object_instance)
     mask = label == int(body.index())
     assert mask.sum() > 500, f"object covers only {mask.sum()} pixels"
     # Ground truth: cast each object pixel's ray against the object's mesh.
-    obj = station.object_model
+    obj = station.info.object_model
     X_WO = body.EvalPoseInWorld(pctx)
     mesh = obj.mesh.copy()
     mesh.apply_transform((X_WC.inverse() @ X_WO).GetAsMatrix4())
@@ -169,7 +236,7 @@ def test_station_simulates_one_second_hand_closing_on_ycb_object():
     s = load_scenario(SCENARIO_DIR / "grasp_soup_can.yaml")
     s.camera.enabled = False  # the camera has its own test; keep this one fast
     station = MakeVhStation(s)
-    plant = station_plant(station)
+    plant = station.plant()
     sim = Simulator(station)
     ctx = sim.get_mutable_context()
     pctx = plant.GetMyContextFromRoot(ctx)
@@ -178,10 +245,10 @@ def test_station_simulates_one_second_hand_closing_on_ycb_object():
     fix_station_inputs(station, ctx, X_WG_desired=target, finger_command=1.0, thumb_command=0.6)
     hand_bodies = {
         int(b)
-        for b in plant.GetBodyIndices(station.robot_instance)
+        for b in plant.GetBodyIndices(station.info.robot_instance)
         if plant.get_body(b).name().startswith("HandR_")
     }
-    obj_body = int(plant.GetBodyByName("body", station.object_instance).index())
+    obj_body = int(plant.GetBodyByName("body", station.info.object_instance).index())
     touched = False
     for t in np.arange(0.1, 1.0 + 1e-9, 0.1):
         sim.AdvanceTo(t)
@@ -203,7 +270,7 @@ def test_arm_holds_pose_and_ft_reads_hand_weight():
     s = Scenario()
     s.camera.enabled = False
     station = MakeVhStation(s)
-    plant = station_plant(station)
+    plant = station.plant()
     sim = Simulator(station)
     ctx = sim.get_mutable_context()
     X0 = fix_station_inputs(station, ctx)
@@ -214,7 +281,7 @@ def test_arm_holds_pose_and_ft_reads_hand_weight():
     w = station.GetOutputPort("wrist_ft.wrench").Eval(ctx)
     m_hand = sum(
         plant.get_body(b).default_mass()
-        for b in plant.GetBodyIndices(station.robot_instance)
+        for b in plant.GetBodyIndices(station.info.robot_instance)
         if plant.get_body(b).name().startswith("HandR_")
     )
     assert np.linalg.norm(w[:3]) == pytest.approx(m_hand * 9.81, rel=0.05)
@@ -248,7 +315,9 @@ def test_depth_camera_noise_unit():
     clean.depth_image_input_port().FixValue(ctx, AbstractValue.Make(image))
     assert np.array_equal(clean.depth_image_output_port().Eval(ctx).data, image.data)
 
-    dut = DepthCameraNoise(std_at_1m=0.005, dropout_probability=0.1, frame_rate_hz=30, seed=1)
+    dut = DepthCameraNoise(
+        std_at_1m=0.005, dropout_probability=0.1, frame_rate_hz=30, default_seed=1
+    )
     ctx = dut.CreateDefaultContext()
     dut.depth_image_input_port().FixValue(ctx, AbstractValue.Make(image))
     z = dut.depth_image_output_port().Eval(ctx).data[1:, :, 0].copy()
@@ -260,8 +329,15 @@ def test_depth_camera_noise_unit():
     assert np.array_equal(dut.depth_image_output_port().Eval(ctx).data[1:, :, 0], z)
     ctx.SetTime(0.05)  # next frame → new noise
     assert not np.array_equal(dut.depth_image_output_port().Eval(ctx).data[1:, :, 0], z)
+    ctx.SetTime(0.0)  # another seed in the same context → other noise; back → the same
+    dut.set_seed(ctx, 2)
+    assert not np.array_equal(dut.depth_image_output_port().Eval(ctx).data[1:, :, 0], z)
+    dut.set_seed(ctx, 1)
+    assert np.array_equal(dut.depth_image_output_port().Eval(ctx).data[1:, :, 0], z)
     with pytest.raises(ValueError, match="dropout_probability"):
         DepthCameraNoise(dropout_probability=2.0)
+    with pytest.raises(ValueError, match="default_seed"):
+        DepthCameraNoise(default_seed=1.5)
 
 
 @pytest.mark.parametrize("include_torso", [False, True])
@@ -276,7 +352,7 @@ def test_arm_controller_reaches_pose_in_closed_loop(include_torso):
     s.camera.enabled = False
     s.controller.include_torso = include_torso
     station = MakeVhStation(s)
-    plant = station_plant(station)
+    plant = station.plant()
     sim = Simulator(station)
     ctx = sim.get_mutable_context()
     pctx = plant.GetMyContextFromRoot(ctx)
@@ -296,7 +372,7 @@ def test_top_grasp_lifts_cylinder():
     s.camera.enabled = False
     s.object.params = {"radius": [0.025], "length": [0.12]}
     station = MakeVhStation(s)
-    plant = station_plant(station)
+    plant = station.plant()
     sim = Simulator(station)
     ctx = sim.get_mutable_context()
     pctx = plant.GetMyContextFromRoot(ctx)
@@ -310,13 +386,13 @@ def test_top_grasp_lifts_cylinder():
     lift = RigidTransform(R, grasp.translation() + [0.0, 0.0, 0.10])
     fix_station_inputs(station, ctx, X_WG_desired=lift, finger_command=1.0, thumb_command=1.0)
     sim.AdvanceTo(3.5)
-    z = plant.GetPositions(pctx, station.object_instance)[-1]
+    z = plant.GetPositions(pctx, station.info.object_instance)[-1]
     assert z > p_obj[2] + 0.04, z
     w = station.GetOutputPort("wrist_ft.wrench").Eval(ctx)
-    m_obj = station.object_model.mass
+    m_obj = station.info.object_model.mass
     m_hand = sum(
         plant.get_body(b).default_mass()
-        for b in plant.GetBodyIndices(station.robot_instance)
+        for b in plant.GetBodyIndices(station.info.robot_instance)
         if plant.get_body(b).name().startswith("HandR_")
     )
     assert np.linalg.norm(w[:3]) == pytest.approx((m_hand + m_obj) * 9.81, rel=0.1)

@@ -7,18 +7,15 @@ import json
 import numpy as np
 import pytest
 
+from vhdrake.control.reach import ReachCone, closest_direction_in_cone
 from vhdrake.exploration.geometric_touch import geometric_touch, sweep_spheres
+from vhdrake.exploration.reachable_touch import plan_reachable_touch
 from vhdrake.exploration.visuo_haptic import TouchPlanParams
+from vhdrake.robot.fingertips import hand_spheres
 from vhdrake.station import SCENARIO_DIR, load_scenario
 from vhdrake.station.touch_exploration import StationExploration
 from vhdrake.surface.estimate import GpisEstimate
-from vhdrake.systems.supervisors.touch_supervisor import (
-    ReachCone,
-    TouchSupervisorParams,
-    closest_direction_in_cone,
-    hand_spheres,
-    plan_reachable_touch,
-)
+from vhdrake.systems.supervisors.touch_supervisor import TouchSupervisorParams
 
 DEFAULT = str(SCENARIO_DIR / "default.yaml")
 
@@ -63,11 +60,11 @@ def _agreement(s2, result, geos):
     # For the record: the kinematic (unsagged) hand, and the middle fingertip alone.
     offsets, radii = hand_spheres(tips, part, record.X_WG.rotation())
     kinematic = sweep_spheres(
-        s2.station.object_model, result.X_WO, record.plan.start, record.plan.direction, 0.12,
+        s2.station.info.object_model, result.X_WO, record.plan.start, record.plan.direction, 0.12,
         radii, offsets,
     )  # fmt: skip
     middle = geometric_touch(
-        s2.station.object_model, result.X_WO, record.plan.start, record.plan.direction, 0.12,
+        s2.station.info.object_model, result.X_WO, record.plan.start, record.plan.direction, 0.12,
         part.radius,
     )  # fmt: skip
     for name, c in (("kinematic hand", kinematic and kinematic.contact), ("middle", middle)):
@@ -132,7 +129,7 @@ def test_bad_inputs(default_s2):
     with pytest.raises(ValueError, match="max_obliquity"):
         ReachCone(max_obliquity=np.pi / 2)
     with pytest.raises(ValueError, match="camera"):
-        StationExploration(load_scenario(data="camera:\n  enabled: false\n"))
+        StationExploration(load_scenario(text="camera:\n  enabled: false\n"))
     with pytest.raises(ValueError, match="estimate: empty"):
         plan_reachable_touch(
             GpisEstimate(),
@@ -164,16 +161,14 @@ def test_supervisor_alone_looks_then_stops_after_zero_touches():
     from pydrake.systems.analysis import Simulator
 
     from vhdrake.perception.object_cloud import make_point_cloud
-    from vhdrake.station import MakeVhStation, station_plant
+    from vhdrake.station import MakeVhStation
     from vhdrake.systems.supervisors.touch_supervisor import TouchSupervisor
 
     scenario = load_scenario(filename=DEFAULT)
     scenario.camera.enabled = False
     station = MakeVhStation(scenario)
-    plant = station_plant(station)
-    dut = TouchSupervisor(
-        plant, station.GetSubsystemByName("scene_graph"), scenario.robot, support_z=0.85
-    )
+    plant = station.plant()
+    dut = TouchSupervisor(plant, station.scene_graph(), scenario.robot, support_z=0.85)
     context = dut.CreateDefaultContext()
     plant_context = plant.CreateDefaultContext()
     X_WG0 = plant.GetFrameByName("right_tcp").CalcPoseInWorld(plant_context)

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from vhdrake.control import tendon
+from vhdrake.robot import armar6 as A
 
 FINGER = tendon.finger_params()
 THUMB = tendon.thumb_params()
@@ -34,6 +35,14 @@ def test_table_4_4_lever_arms():
     assert np.all(
         np.diff(tendon.lever_arms(np.linspace(0, 1.5, 7)[:, None] * [1, 1, 1], FINGER)[:, 0]) > 0
     )
+
+
+def test_segment_lengths_are_the_armar6_models():
+    # Table 4.4 lists the middle finger's segments: 60, 39, 30 mm.
+    assert tendon.finger_params("middle").segment_lengths == (0.060, 0.039, 0.030)
+    for name, lengths in A.FINGER_SEGMENTS.items():
+        assert tendon.finger_params(name.lower()).segment_lengths == lengths
+    assert THUMB.segment_lengths == A.THUMB_SEGMENTS == (0.044, 0.045)
 
 
 @pytest.mark.parametrize("p", [FINGER, THUMB], ids=["finger", "thumb"])

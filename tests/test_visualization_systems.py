@@ -6,11 +6,12 @@ from pydrake.geometry import Meshcat
 from pydrake.math import RigidTransform
 
 from vhdrake.core.contact import Contact
+from vhdrake.exploration.planner_status import PlannerStatus
 from vhdrake.surface.estimate import GpisEstimate, GpisParams, estimate_surface
 from vhdrake.surface.gpis import fibonacci_sphere
-from vhdrake.systems.planners.exploration_planner import PlannerStatus
 from vhdrake.systems.sensors.contact_replay import ContactReplay
-from vhdrake.visualization import ExplorationMeshcatVisualizer, GpisMeshcatVisualizer
+from vhdrake.systems.visualizers.exploration_meshcat_visualizer import ExplorationMeshcatVisualizer
+from vhdrake.systems.visualizers.gpis_meshcat_visualizer import GpisMeshcatVisualizer
 
 
 @pytest.fixture(scope="module")

@@ -61,7 +61,7 @@ def test_sensor_frame_shift_and_noise_reproducible():
     assert w[TORQUE] == pytest.approx(-(R_SJ @ expected.rotational()), abs=1e-9)
     assert np.linalg.norm(w[TORQUE]) > 0.1  # the shift matters here
 
-    noisy = WristForceTorqueSensor(plant, weld, noise_std=0.5, seed=3)
+    noisy = WristForceTorqueSensor(plant, weld, noise_std=0.5, default_seed=3)
     nctx = noisy.CreateDefaultContext()
     noisy.reaction_forces_input_port().FixValue(nctx, AbstractValue.Make(forces))
     a = noisy.wrench_output_port().Eval(nctx).copy()
@@ -70,6 +70,15 @@ def test_sensor_frame_shift_and_noise_reproducible():
     nctx.SetTime(0.01)
     c = noisy.wrench_output_port().Eval(nctx).copy()
     assert np.array_equal(a, b) and not np.allclose(a, c)
+    # The seed is a parameter of the context: another seed, other noise; back, the same.
+    assert noisy.seed(nctx) == 3
+    noisy.set_seed(nctx, 4)
+    d = noisy.wrench_output_port().Eval(nctx).copy()
+    assert not np.allclose(c, d)
+    noisy.set_seed(nctx, 3)
+    assert np.array_equal(noisy.wrench_output_port().Eval(nctx), c)
+    with pytest.raises(ValueError, match="seed"):
+        noisy.set_seed(nctx, -1)
 
 
 def test_bad_arguments_raise():

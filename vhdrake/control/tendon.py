@@ -49,7 +49,8 @@ spring part numbers are catalogue torsion springs, whose rates are given per deg
 them as N·mm/° (0.67 N·mm/° = 0.0384 N·m/rad). The quasi-static angles depend only on ratios of
 the K_i, so this choice scales tensions and torques but not the closing curves. The thesis gives
 no thumb parameters; ``thumb_params`` uses the finger's proximal and distal joint parameters with
-the thumb segment lengths 44/45 mm (DESIGN §5) — an assumption.
+the ARMAR-6 model's thumb segment lengths 44/45 mm (:data:`vhdrake.robot.armar6.THUMB_SEGMENTS`):
+an assumption.
 """
 
 from __future__ import annotations
@@ -61,16 +62,14 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import brentq
 
+from vhdrake.robot import armar6 as A
+
 _DEG = math.pi / 180.0
 _NMM_PER_DEG = 1e-3 / _DEG  # 1 N·mm/° in N·m/rad
 
-# Segment lengths proximal/medial/distal in m (DESIGN §5; Table 4.4 lists the middle finger).
-_FINGER_SEGMENTS = {
-    "index": (0.056, 0.032, 0.027),
-    "middle": (0.060, 0.039, 0.030),
-    "ring": (0.055, 0.037, 0.030),
-    "pinky": (0.046, 0.027, 0.026),
-}
+# Segment lengths proximal/medial/distal in m, those of the ARMAR-6 model (Table 4.4 lists the
+# middle finger's).
+_FINGER_SEGMENTS = {name.lower(): A.FINGER_SEGMENTS[name] for name in A.FINGER_NAMES}
 
 
 def _as_tuple(name: str, value, n: int | None = None) -> tuple[float, ...]:
@@ -151,8 +150,9 @@ class TendonParams:
 def finger_params(finger: str = "middle") -> TendonParams:
     """Table 4.4 parameters for one ARMAR-6 finger (proximal, medial, distal); ``n_chains = 4``.
 
-    ``finger`` (index, middle, ring, pinky) only selects the segment lengths (DESIGN §5); the
-    tendon, lever and spring parameters are the same for all four.
+    ``finger`` (index, middle, ring, pinky) only selects the segment lengths (those of the
+    ARMAR-6 model, :data:`vhdrake.robot.armar6.FINGER_SEGMENTS`); the tendon, lever and spring
+    parameters are the same for all four.
     """
     if finger not in _FINGER_SEGMENTS:
         raise ValueError(f"finger: expected one of {sorted(_FINGER_SEGMENTS)}, got {finger!r}")
@@ -171,7 +171,7 @@ def thumb_params() -> TendonParams:
     """ARMAR-6 thumb (2 joints, own motor, ``n_chains = 1``).
 
     The thesis gives no thumb table: we assume the finger's proximal and distal joint
-    parameters (Table 4.4) and the thumb segment lengths 44/45 mm (DESIGN §5).
+    parameters (Table 4.4) and the ARMAR-6 model's thumb segment lengths 44/45 mm.
     """
     return TendonParams(
         name="thumb",
@@ -179,7 +179,7 @@ def thumb_params() -> TendonParams:
         spring_pretension=(30 * _DEG, 35 * _DEG),
         lever_open=(7.5e-3, 7.5e-3),
         joint_travel=(15e-3, 15e-3),
-        segment_lengths=(0.044, 0.045),
+        segment_lengths=A.THUMB_SEGMENTS,
         n_chains=1,
     )
 

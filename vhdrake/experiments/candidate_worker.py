@@ -1,19 +1,20 @@
 """The conventional baseline of Fig 4.6 as a runner worker: one scene → ε and P(FC) per candidate.
 
-For a task ``{"object", "orientation", "seed", "num_candidates", "n_samples", ...}`` the worker
-places the ground-truth object on the table at a random yaw, takes ~100 visual points from the
-station's head camera (S1) and one touch on the unseen back from the next-best-touch planner
-(S2, executed geometrically) — with ``"inputs": "standin"`` the geometric stand-ins of
-:mod:`vhdrake.station.grasp_scene` instead — fuses them into one GPIS
-(§4.2.3), plans candidates on the estimate's mesh (both planners, §4.2.4; with ``"plan_on":
-"ground_truth"`` on the true mesh instead, a control without estimation error), labels every
-candidate with P(FC) on the ground-truth mesh (Weisz & Allen, §4.3.2). It returns the planner's
-ε, P(FC), planner and pre-shape per candidate, and the time spent on each stage; the label
-throughput is labels per second of one process (= one core; the worker pins BLAS to 1 thread),
-both per wall-clock second and per CPU second of the process (``time.process_time``), which
-does not drop when other processes share the core.
+For a :class:`~vhdrake.experiments.tasks.CandidateTask` the worker places the ground-truth
+object on the table at a random yaw, takes ~100 visual points from the station's head camera
+(S1) and one touch on the unseen back from the next-best-touch planner (S2, executed
+geometrically) — with ``inputs="standin"`` the geometric stand-ins of
+:mod:`vhdrake.station.grasp_scene` instead — fuses them into one GPIS (§4.2.3), plans candidates
+on the estimate's mesh (both planners, §4.2.4; with ``plan_on="ground_truth"`` on the true mesh
+instead, a control without estimation error), labels every candidate with P(FC) on the
+ground-truth mesh (Weisz & Allen, §4.3.2). It returns the planner's ε, P(FC), planner and
+pre-shape per candidate, and the time spent on each stage; the label throughput is labels per
+second of one process (= one core; the worker pins BLAS to 1 thread), both per wall-clock second
+and per CPU second of the process (``time.process_time``), which does not drop when other
+processes share the core.
 
-Used by ``apps/bench_candidates.py`` through :func:`vhdrake.experiments.runner.run_tasks`.
+Used by ``apps/bench_candidates.py`` through :func:`vhdrake.experiments.runner.run_tasks` as
+``"vhdrake.experiments.candidate_worker:CandidateBenchWorker"``.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import time
 
 import numpy as np
 
+from vhdrake.experiments.tasks import CandidateTask
 from vhdrake.grasping.candidates import (
     PlannerParams,
     candidate_poses,
@@ -59,24 +61,16 @@ class CandidateBenchWorker:
             self._sdf[obj.name] = (sdf, time.perf_counter() - t)
         return self._sdf[obj.name]
 
-    def run(self, task: dict) -> dict:
-        seed = int(task.get("seed", 0))
-        rng = np.random.default_rng([seed, int(task.get("orientation", 0))])
+    def run(self, task: CandidateTask | dict) -> dict:
+        task = CandidateTask.from_dict(task)
+        rng = np.random.default_rng([int(task.seed), int(task.orientation)])
         yaw = float(rng.uniform(0, 2 * np.pi))
-        inputs = task.get("inputs", "station")
-        if inputs not in ("station", "standin"):
-            raise ValueError(f"inputs: expected 'station' or 'standin', got {inputs!r}")
         t0 = time.perf_counter()
-        n_touches = int(task.get("n_touches", 1))
-        if inputs == "station":
-            scene = sense_scene(task["object"], yaw, rng, n_touches=n_touches)
+        if task.inputs == "station":
+            scene = sense_scene(task.object, yaw, rng, n_touches=task.n_touches)
         else:
             scene = make_scene(
-                task["object"],
-                yaw,
-                rng,
-                n_visual=int(task.get("n_visual", 100)),
-                n_touches=n_touches,
+                task.object, yaw, rng, n_visual=task.n_visual, n_touches=task.n_touches
             )
         t1 = time.perf_counter()
         est = estimate_surface(
@@ -87,13 +81,10 @@ class CandidateBenchWorker:
             GpisParams(),
         )
         t2 = time.perf_counter()
-        plan_on = task.get("plan_on", "estimate")
-        if plan_on not in ("estimate", "ground_truth"):
-            raise ValueError(f"plan_on: expected 'estimate' or 'ground_truth', got {plan_on!r}")
-        if plan_on == "estimate" and est.mesh is None:
-            raise RuntimeError(f"{task['object']}: no GPIS mesh ({est.status})")
-        mesh = est.mesh if plan_on == "estimate" else scene.mesh_W
-        params = PlannerParams(num_candidates=int(task.get("num_candidates", 800)))
+        if task.plan_on == "estimate" and est.mesh is None:
+            raise RuntimeError(f"{task.object}: no GPIS mesh ({est.status})")
+        mesh = est.mesh if task.plan_on == "estimate" else scene.mesh_W
+        params = PlannerParams(num_candidates=task.num_candidates)
         cands = plan_candidates(mesh, params, self.hand, rng, X_WO=scene.X_WO)
         t3 = time.perf_counter()
         sdf, sdf_s = self.ground_truth_sdf(scene.object_model)
@@ -102,15 +93,15 @@ class CandidateBenchWorker:
             self.hand,
             sdf,
             candidate_poses(cands, "O"),
-            int(task.get("n_samples", 16)),
+            task.n_samples,
             rng=rng,
             preshape=candidate_preshapes(cands),
         )
         t5, c5 = time.perf_counter(), time.process_time()
         return dict(
-            object=task["object"],
+            object=task.object,
             yaw=yaw,
-            inputs=inputs,
+            inputs=task.inputs,
             num_visual=len(scene.visual_points),
             num_touches=len(scene.contact_points),
             num_candidates=len(cands),

@@ -47,3 +47,18 @@ def surface_error(
         normal_rmse_deg=float(np.degrees(np.sqrt(np.mean(angle**2)))),
         hausdorff=float(d.max()),
     )
+
+
+def surface_rmse_of_parts(
+    estimate: trimesh.Trimesh, truth, n_samples: int = 2000
+) -> tuple[float, float]:
+    """(RMSE of the estimate's largest connected part, RMSE of the whole estimate) vs
+    ``truth``, m (see :func:`surface_error`).
+
+    The object is the largest part; small detached sheets are artefacts of a thin-plate GPIS
+    far from the contacts (planner-side post-processing).
+    """
+    rmse_all = surface_error(estimate, truth, n_samples=n_samples).rmse
+    parts = estimate.split(only_watertight=False)
+    main = max(parts, key=lambda m: m.area) if len(parts) > 1 else estimate
+    return surface_error(main, truth, n_samples=n_samples).rmse, rmse_all

@@ -1,20 +1,24 @@
 """A small parallel runner for benchmarks and dataset generation (Ray actors, JSONL results).
 
-``run_tasks(tasks, worker, out_path, ...)`` runs every task (a JSON-serialisable dict) through
-``worker.run(task) -> dict`` on a pool of Ray actors and appends one JSON line per finished
-task to ``out_path`` as soon as it arrives, so an interrupted run loses nothing; ``resume=True``
-skips tasks whose key is already in the file. A tqdm bar shows runs done and the ETA.
+``run_tasks(tasks, worker, out_path, ...)`` runs every task through ``worker.run(task) -> dict``
+on a pool of Ray actors and appends one JSON line per finished task to ``out_path`` as soon as
+it arrives, so an interrupted run loses nothing; ``resume=True`` skips tasks whose key is
+already in the file. A tqdm bar shows runs done and the ETA. A task is a dataclass of
+:mod:`vhdrake.experiments.tasks` (its JSON form is ``to_dict()``; workers receive the dataclass)
+or a plain JSON-serialisable dict.
 
 Workers are given as ``"module:Class"`` plus keyword arguments: each actor imports and builds
 its worker once (e.g. a Drake diagram) and reuses it for all its tasks — never fork a process
-that has rendered (DESIGN §4), and a MultibodyPlant cannot be pickled. Tasks are handed out in
-the given order, so sort them to let actors reuse what they built (e.g. by object).
+that has rendered (a forked VTK/GL context is unusable), and a MultibodyPlant cannot be
+pickled. Tasks are handed out in the given order, so sort them to let actors reuse what they
+built (e.g. by object).
 
 Ray: ``address=None`` starts a local instance with ``num_workers`` CPUs; ``address="auto"`` or
 ``"ray://host:10001"`` joins an existing cluster, so the same command scales past one machine.
 ``num_workers=0`` runs in-process without Ray (tests, debugging).
 
-JSONL line: ``{"key": str, "task": {...}, "result": {...}}`` or ``{"key", "task", "error"}``.
+JSONL line: ``{"key": str, "task": {...}, "result": {...}}`` or ``{"key", "task", "error"}``,
+``task`` the JSON form; :func:`read_results` returns these records as written.
 """
 
 from __future__ import annotations
@@ -27,9 +31,19 @@ from pathlib import Path
 from typing import Any
 
 
-def task_key(task: dict) -> str:
-    """Stable identity of a task: its canonical JSON."""
-    return json.dumps(task, sort_keys=True, separators=(",", ":"))
+def task_dict(task) -> dict:
+    """The JSON form of a task: ``task.to_dict()`` for a task dataclass, a dict as it is."""
+    if isinstance(task, dict):
+        return task
+    to_dict = getattr(task, "to_dict", None)
+    if to_dict is None:
+        raise TypeError(f"task: expected a dict or a task with to_dict(), got {task!r}")
+    return to_dict()
+
+
+def task_key(task) -> str:
+    """Stable identity of a task: the canonical JSON of its JSON form (:func:`task_dict`)."""
+    return json.dumps(task_dict(task), sort_keys=True, separators=(",", ":"))
 
 
 def load_worker(spec: str, kwargs: dict | None = None):
@@ -58,14 +72,14 @@ def read_results(path) -> list[dict]:
     return out
 
 
-def _run_one(worker, task: dict) -> dict:
-    key = task_key(task)
+def _run_one(worker, task) -> dict:
+    key, data = task_key(task), task_dict(task)
     try:
-        return {"key": key, "task": task, "result": worker.run(task)}
+        return {"key": key, "task": data, "result": worker.run(task)}
     except Exception as err:  # reported per task; the run goes on
         return {
             "key": key,
-            "task": task,
+            "task": data,
             "error": f"{type(err).__name__}: {err}",
             "traceback": traceback.format_exc(limit=5),
         }
@@ -78,12 +92,12 @@ class _Actor:
         os.environ.setdefault("OMP_NUM_THREADS", "1")
         self._worker = load_worker(spec, kwargs)
 
-    def run(self, task: dict) -> dict:
+    def run(self, task) -> dict:
         return _run_one(self._worker, task)
 
 
 def run_tasks(
-    tasks: list[dict],
+    tasks: list,
     worker: str,
     out_path,
     worker_kwargs: dict | None = None,
@@ -93,7 +107,8 @@ def run_tasks(
     desc: str = "runs",
     progress: bool = True,
 ) -> list[dict]:
-    """Run ``tasks`` and return all records of ``out_path`` (old ones too when resuming).
+    """Run ``tasks`` (task dataclasses or dicts) and return all records of ``out_path`` (old
+    ones too when resuming).
 
     Without ``resume`` an existing ``out_path`` is replaced. Duplicated tasks run once."""
     from tqdm import tqdm

@@ -20,9 +20,16 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydrake.math import RigidTransform
 
-from vhdrake import exploration as ex
 from vhdrake.core.contact import Contact, contacts_to_arrays
+from vhdrake.core.rotations import align_z
+from vhdrake.exploration.candidates import (
+    CandidateRules,
+    TouchChoice,
+    choose_touch,
+    informative_candidates,
+)
 from vhdrake.exploration.geometric_touch import geometric_touch
+from vhdrake.exploration.rating import IgefParams, check_strategy
 from vhdrake.surface.estimate import GpisEstimate, GpisParams, estimate_surface
 
 
@@ -33,8 +40,8 @@ class TouchPlanParams:
     strategy: str = "igef"  # "igef" (the thesis), "gpv" or "rnd"
     # σ1 = μ3 = 3 cm: the tuning bench_fusion was measured with. The fingertip exploration's
     # defaults (IgefParams, tuned on touch-only exploration) have not been rerun for S2.
-    igef: ex.IgefParams = field(default_factory=lambda: ex.IgefParams(sigma1=0.03, mu3=0.03))
-    rules: ex.CandidateRules = field(default_factory=ex.CandidateRules)
+    igef: IgefParams = field(default_factory=lambda: IgefParams(sigma1=0.03, mu3=0.03))
+    rules: CandidateRules = field(default_factory=CandidateRules)
     candidate_spacing: float = 0.005  # marching-cubes grid of the candidates, m
     padding: float = 0.05  # candidate box: observations' box grown by this, m
     standoff: float = 0.08  # pre-touch point this far out along the estimated normal, m
@@ -50,7 +57,7 @@ class TouchPlanParams:
     max_plans: int = 6  # best-rated candidates offered to accept_plan before giving up
 
     def __post_init__(self):
-        ex.check_strategy(self.strategy)
+        check_strategy(self.strategy)
         for name in (
             "candidate_spacing",
             "padding",
@@ -76,7 +83,7 @@ class TouchPlan:
     normal``. The direction is −normal unless an approach model turned it (oblique touch).
     ``choice`` holds the rated candidates."""
 
-    choice: ex.TouchChoice
+    choice: TouchChoice
     target: np.ndarray
     normal: np.ndarray
     start: np.ndarray
@@ -142,7 +149,7 @@ def plan_touch(
 
     towards = obs_p.mean(axis=0) - r
     v_n = towards / max(float(np.linalg.norm(towards)), 1e-9)
-    choice = ex.choose_touch(
+    choice = choose_touch(
         params.strategy,
         estimate,
         obs_p,
@@ -164,7 +171,7 @@ def plan_touch(
     pts, nrm = choice.candidates, choice.candidate_normals
     nrm = nrm / np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-12)
     order = [choice.index] + [int(i) for i in np.argsort(-choice.ratings) if i != choice.index]
-    informative = ex.informative_candidates(pts, obs_p, params.igef.sigma1, params.rules.min_psi1)
+    informative = informative_candidates(pts, obs_p, params.igef.sigma1, params.rules.min_psi1)
     directions, _ = approach(pts, nrm)
     tried = 0
     for i in order:
@@ -287,5 +294,5 @@ def explore_geometric(
             continue
         contacts.append(contact)
         estimate = estimate.with_contacts(contact.p_W[None], contact.n_W[None])
-        r, R = plan.start, ex.align_z(R, contact.n_W)
+        r, R = plan.start, align_z(R, contact.n_W)
     return GeometricS2Result(contacts, estimate, plans, misses)

@@ -38,7 +38,8 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from vhdrake import objects
-from vhdrake.grasping.hand import ClosingResult, HandModel, pose_inverse
+from vhdrake.core.transforms import pose_inverse
+from vhdrake.grasping.hand import ClosingResult, HandModel
 from vhdrake.grasping.quality import DEFAULT_MU, closing_epsilon, closing_force_closure
 from vhdrake.grasping.sdf import MeshSdf, mesh_centre
 

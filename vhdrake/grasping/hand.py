@@ -1,7 +1,7 @@
 """Kinematic ARMAR-6 right hand for grasp planning: vectorised closing against a mesh SDF.
 
 The geometry is read from the model generator ``models/armar6/generate_armar6.py`` (the same
-numbers that make ``armar6.sdf``, DESIGN §5), so the planning hand and the simulated hand agree:
+numbers that make ``armar6.sdf``), so the planning hand and the simulated hand agree:
 
 * palm frame P (the body ``HandR_palm``): x along the fingers, −y out of the palm face, z from
   the pinky towards the index. The palm is a box; its front face (y = −half depth) is sampled.
@@ -23,8 +23,7 @@ Before closing, :meth:`HandModel.settle` moves the open hand along its approach 
 until nothing penetrates (the robot stops on contact), and, for planning, forward until the
 first contact ("move in until the palm touches", §4.2.4); both by sphere tracing on the SDF.
 
-Public API: :class:`HandModel` (``HandModel.armar6_right()``), :class:`ClosingResult`,
-:func:`pose_inverse`.
+Public API: :class:`HandModel` (``HandModel.armar6_right()``), :class:`ClosingResult`.
 """
 
 from __future__ import annotations
@@ -37,11 +36,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from vhdrake.control.tendon import TendonParams, finger_params, quasi_static_closing, thumb_params
+from vhdrake.core import resources
+from vhdrake.core.rotations import rotations_about_axis
+from vhdrake.core.transforms import homogeneous, pose_inverse
 from vhdrake.grasping.sdf import MeshSdf
 from vhdrake.robot.armar6 import FINGER_NAMES, finger_joint_names, thumb_joint_names
-from vhdrake.robot.armar6 import MODELS_DIR as _MODELS_DIR
 
-_GENERATOR = _MODELS_DIR / "armar6" / "generate_armar6.py"
+_GENERATOR = resources.armar6_generator()
 
 
 @functools.cache
@@ -51,36 +52,6 @@ def _generator():
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
-
-
-def _transform(R=None, p=None) -> np.ndarray:
-    X = np.eye(4)
-    if R is not None:
-        X[:3, :3] = R
-    if p is not None:
-        X[:3, 3] = p
-    return X
-
-
-def pose_inverse(X: np.ndarray) -> np.ndarray:
-    """Inverse of homogeneous transforms (..., 4, 4)."""
-    X = np.asarray(X, dtype=float)
-    R = X[..., :3, :3]
-    out = np.zeros_like(X)
-    Rt = np.swapaxes(R, -1, -2)
-    out[..., :3, :3] = Rt
-    out[..., :3, 3] = -np.einsum("...ij,...j->...i", Rt, X[..., :3, 3])
-    out[..., 3, 3] = 1.0
-    return out
-
-
-def _rot_axis(axis: np.ndarray, theta: np.ndarray) -> np.ndarray:
-    """Rotations (..., 3, 3) about a fixed unit axis by angles theta (...)."""
-    K = np.array(
-        [[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]], dtype=float
-    )
-    s, c = np.sin(theta)[..., None, None], np.cos(theta)[..., None, None]
-    return np.eye(3) + s * K + (1 - c) * (K @ K)
 
 
 @dataclass(frozen=True)
@@ -196,8 +167,8 @@ class HandModel:
         self.palm_center = np.array(box.xyz, dtype=float)
         self.palm_half = 0.5 * np.array(box.size, dtype=float)
         tcp = next(f for f in frames if f[0] == "right_tcp")
-        self.X_PT = _transform(g.rpy_to_R(tcp[3]), tcp[2])
-        self.X_TG = _transform(p=(-float(gcp_offset[0]), -float(gcp_offset[1]), 0.0))
+        self.X_PT = homogeneous(g.rpy_to_R(tcp[3]), tcp[2])
+        self.X_TG = homogeneous(p=(-float(gcp_offset[0]), -float(gcp_offset[1]), 0.0))
         self.samples_per_segment = int(samples_per_segment)
         self.palm_tolerance = float(palm_tolerance)
         self.max_palm_contacts = int(max_palm_contacts)
@@ -241,7 +212,7 @@ class HandModel:
         return Digit(
             name=name,
             joint_names=names,
-            X_PJ0=_transform(g.rpy_to_R(j0.rpy), j0.xyz),
+            X_PJ0=homogeneous(g.rpy_to_R(j0.rpy), j0.xyz),
             lengths=lengths,
             radius=float(radius),
             axis=np.asarray(j0.axis, dtype=float),
@@ -263,7 +234,7 @@ class HandModel:
     def digit_frames(self, digit: Digit, theta: np.ndarray) -> np.ndarray:
         """Link frames (..., n, 4, 4) in P of one digit at joint angles theta (..., n)."""
         theta = np.asarray(theta, dtype=float)
-        R = _rot_axis(digit.axis, theta)  # (..., n, 3, 3)
+        R = rotations_about_axis(digit.axis, theta)  # (..., n, 3, 3)
         out = np.empty(theta.shape + (4, 4))
         X = np.broadcast_to(digit.X_PJ0, theta.shape[:-1] + (4, 4)).copy()
         for k in range(digit.n_joints):

@@ -32,6 +32,7 @@ import numpy as np
 from scipy.optimize import nnls
 from scipy.spatial import ConvexHull, QhullError
 
+from vhdrake.core.rotations import rotation_from_vector
 from vhdrake.grasping.hand import ClosingResult, HandModel
 from vhdrake.grasping.sdf import MeshSdf
 
@@ -167,17 +168,6 @@ def epsilon_l1(
     return float(max(0.0, np.min(-offsets)))
 
 
-def _rodrigues(w: np.ndarray) -> np.ndarray:
-    """Rotation matrices (N, 3, 3) from rotation vectors (N, 3)."""
-    th = np.linalg.norm(w, axis=1)
-    k = w / np.maximum(th, 1e-15)[:, None]
-    K = np.zeros((len(w), 3, 3))
-    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
-    K = K - np.swapaxes(K, 1, 2)
-    s, c = np.sin(th)[:, None, None], np.cos(th)[:, None, None]
-    return np.eye(3) + s * K + (1 - c) * (K @ K)
-
-
 def perturb_poses(X_OG, n_samples: int, sigma_pos: float, sigma_rot: float, rng) -> np.ndarray:
     """Perturbed TCP poses (N, n_samples, 4, 4): position + N(0, σ_pos² I) in O, orientation
     rotated by a rotation vector ~ N(0, σ_rot² I) about the TCP (expressed in O)."""
@@ -185,7 +175,8 @@ def perturb_poses(X_OG, n_samples: int, sigma_pos: float, sigma_rot: float, rng)
     X = X[None] if X.shape == (4, 4) else X
     N = len(X)
     dp = rng.normal(0.0, sigma_pos, size=(N, n_samples, 3))
-    dR = _rodrigues(rng.normal(0.0, sigma_rot, size=(N * n_samples, 3))).reshape(N, n_samples, 3, 3)
+    w = rng.normal(0.0, sigma_rot, size=(N * n_samples, 3))
+    dR = rotation_from_vector(w).reshape(N, n_samples, 3, 3)
     out = np.broadcast_to(X[:, None], (N, n_samples, 4, 4)).copy()
     out[..., :3, :3] = dR @ X[:, None, :3, :3]
     out[..., :3, 3] += dp

@@ -4,7 +4,7 @@ Pure NumPy/SciPy on (N, 3) arrays in the world frame W (metres), so every step c
 without a renderer; :class:`~vhdrake.systems.sensors.object_cloud_extractor.ObjectCloudExtractor`
 wraps :func:`extract_object_cloud` as a Drake system. The pipeline:
 
-1. keep finite points inside the workspace box (``crop_lower``/``crop_upper``);
+1. keep finite points inside the workspace box (``crop_lower``/``crop_upper``, :func:`crop_to_box`);
 2. find the table by RANSAC (:func:`fit_plane_ransac`) and keep what lies more than
    ``table_clearance`` above it;
 3. keep the Euclidean cluster nearest the workspace centre (drops stray points and anything
@@ -17,8 +17,25 @@ wraps :func:`extract_object_cloud` as a Drake system. The pipeline:
 
 Before step 1, on the station, the robot's own pixels are dropped from the depth image
 (:func:`mask_depth_by_label` on the camera's label image, see
-:class:`~vhdrake.systems.sensors.robot_self_filter.RobotSelfFilter`): a real robot filters its body out
-using its kinematic model, and otherwise a hand above the object is segmented as the object.
+:class:`~vhdrake.systems.sensors.robot_self_filter.RobotSelfFilter`): a real robot filters its
+body out using its kinematic model, and otherwise a hand above the object is segmented as the
+object.
+
+Drake's ``PointCloud`` operations, measured against these steps on head-camera clouds of six
+objects (``apps/bench_perception.py``, ``results/bench_perception.json``):
+
+* crop stays a NumPy mask: ``PointCloud.Crop`` keeps exactly the same points in the same order
+  (with the box rounded inwards to float32, the type Drake stores), but is about 5× slower
+  (40–90 ms more on a 250 000-point frame, where all of S1 takes ~0.1 s).
+* 2 mm and final voxel averaging stay NumPy: ``VoxelizedDownSample`` bins into the same voxels
+  (same count, one to one) but returns float32 centroids (up to 7e-8 m off) in hash order, and
+  keeps a voxel whose normals cancel (with a zero normal); downstream, every seeded result
+  would change by rounding and reordering.
+* normals stay NumPy: ``EstimateNormals(radius, 16)`` with a radius that admits all 16
+  nearest points, then ``FlipNormalsTowardPoint``, differs by 3e-4° on average and at most
+  0.6° (where the 16th and 17th neighbours are equally far and the two k-NN searches break
+  the tie differently), in float32, in 0.4–1.0× our time. With a 1 cm radius sparse regions
+  get fewer neighbours (up to 8° off).
 """
 
 from __future__ import annotations
@@ -62,7 +79,7 @@ class PerceptionParams:
     outlier_neighbours: int = 12  # statistical outlier removal: neighbours
     outlier_std_ratio: float = 2.0  # ... and threshold in standard deviations
     normal_neighbours: int = 16  # PCA neighbourhood for normals
-    target_points: int = 100  # voxel down-sampling target (§4.2.3)
+    target_points: int = 100  # voxel down-sampling target (thesis §4.2.3)
     min_points: int = 10  # fewer object points than this: "no object"
     seed: int = 0  # RANSAC sampling seed
     # Robot self-filter (used by AddObjectCloudExtractor, before the cloud is built):
@@ -116,6 +133,17 @@ def mask_depth_by_label(depth, label, labels, margin: int = 0) -> np.ndarray:
         drop = binary_dilation(drop, structure=structure, iterations=int(margin))
     d[drop] = np.nan
     return d
+
+
+def crop_to_box(points, lower, upper) -> np.ndarray:
+    """The rows of ``points`` (N, 3) inside the closed box ``lower ≤ p ≤ upper`` (m), in order.
+
+    Rows holding NaN are never inside.
+    """
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    lower = np.asarray(lower, dtype=np.float64).reshape(3)
+    upper = np.asarray(upper, dtype=np.float64).reshape(3)
+    return p[np.all((p >= lower) & (p <= upper), axis=1)]
 
 
 def fit_plane_ransac(points, iterations: int, threshold: float, rng: np.random.Generator):
@@ -265,7 +293,7 @@ def extract_object_cloud(points_W, p_WC, params: PerceptionParams) -> ObjectClou
             raise ValueError(
                 f"crop_lower/crop_upper: expected 3-vectors with upper > lower, got {lo}, {hi}"
             )
-        pts = pts[np.all((pts >= lo) & (pts <= hi), axis=1)]
+        pts = crop_to_box(pts, lo, hi)
         centre = 0.5 * (lo + hi)
     if len(pts) < max(3, params.min_points):
         return ObjectCloud.empty("no_object")

@@ -23,7 +23,7 @@ Public API: :class:`Scene`, :func:`sense_scene`, :func:`look_at`, :func:`make_sc
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import trimesh
@@ -31,6 +31,8 @@ import trimesh
 from vhdrake import objects
 from vhdrake.core.contact import contacts_to_arrays
 from vhdrake.exploration.visuo_haptic import explore_geometric
+from vhdrake.station.scenario import Scenario
+from vhdrake.station.wiring import LookAtObject
 from vhdrake.surface.estimate import GpisParams
 
 DEFAULT_CAMERA = np.array([0.05, -0.1, 1.55])  # m, W: about where ARMAR-6's head camera sits
@@ -163,13 +165,18 @@ def look_at(name: str, xy=SENSING_XY, yaw_deg: float = 0.0):
     ``yaw_deg``; the head camera renders it and the extractor segments it. Returns
     ``(ObjectCloud, X_WO, table top z)``; the cloud's ``status`` says whether anything was
     seen."""
-    from vhdrake.station import load_scenario
-    from vhdrake.systems.sensors.object_cloud_extractor import LookAtObject
-
-    scenario = load_scenario(
-        data=f"object:\n  name: {name}\n  collision: convex_hull\n  resting: true\n"
-        f"  xy: [{float(xy[0])}, {float(xy[1])}]\n  yaw_deg: {float(yaw_deg)}\n"
-        "camera:\n  enabled: true\n"
+    base = Scenario()
+    scenario = replace(
+        base,
+        object=replace(
+            base.object,
+            name=name,
+            collision="convex_hull",
+            resting=True,
+            xy=[float(xy[0]), float(xy[1])],
+            yaw_deg=float(yaw_deg),
+        ),
+        camera=replace(base.camera, enabled=True),
     )
     cloud, _, X_WO = LookAtObject(scenario)
     return cloud, X_WO, scenario.table.top_height
@@ -186,8 +193,8 @@ def sense_scene(
 ) -> Scene:
     """S1 + S2 for one scene: ``name`` at ``xy`` turned by ``yaw`` (rad), seen by the station's
     camera (:func:`look_at`) and touched ``n_touches`` times by the shared planner
-    (:class:`vhdrake.exploration.visuo_haptic.TouchPlanParams`, default IGEF) against the ground truth.
-    Raises ValueError when S1 sees nothing."""
+    (:class:`vhdrake.exploration.visuo_haptic.TouchPlanParams`, default IGEF) against the
+    ground truth. Raises ValueError when S1 sees nothing."""
     rng = np.random.default_rng(rng)
     cloud, X_WO, table_z = look_at(name, xy, np.degrees(yaw))
     if cloud.status != "ok":

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.geometry import Meshcat
 from pydrake.math import RigidTransform
-from pydrake.systems.analysis import Simulator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
@@ -27,11 +27,12 @@ from vhdrake.core.contact import Contact
 from vhdrake.exploration.geometric_touch import SphereTouch, sweep_spheres
 from vhdrake.exploration.visuo_haptic import TouchPlan
 from vhdrake.perception.object_cloud import PerceptionParams
-from vhdrake.station import MakeVhStation, Scenario, station_plant
+from vhdrake.station.build import MakeVhStation
+from vhdrake.station.scenario import Scenario
+from vhdrake.station.wiring import AddObjectCloudExtractor
 from vhdrake.surface.estimate import GpisEstimate, GpisParams
 from vhdrake.systems.estimators.gpis_estimator import AddGpisEstimator
 from vhdrake.systems.sensors.contact_detector import ContactDetector
-from vhdrake.systems.sensors.object_cloud_extractor import AddObjectCloudExtractor
 from vhdrake.systems.supervisors.touch_supervisor import (
     SupervisorStatus,
     TouchRecord,
@@ -43,10 +44,10 @@ from vhdrake.systems.supervisors.touch_supervisor import (
 @dataclass
 class StationS2Result:
     """Outcome of :meth:`StationExploration.run`: the contacts (W), the plans in order, the
-    approaches executed (:class:`~vhdrake.systems.supervisors.touch_supervisor.TouchRecord`), the misses,
-    the targets rejected as unreachable, the final estimate, the visual cloud (points, normals
-    (N, 3), W) the touches were planned from, the true object pose, why the run ended and the
-    simulated time (s)."""
+    approaches executed (:class:`~vhdrake.systems.supervisors.touch_supervisor.TouchRecord`),
+    the misses, the targets rejected as unreachable, the final estimate, the visual cloud
+    (points, normals (N, 3), W) the touches were planned from, the true object pose, why the
+    run ended and the simulated time (s)."""
 
     contacts: list[Contact]
     plans: list[TouchPlan]
@@ -85,14 +86,14 @@ class StationExploration:
         builder = DiagramBuilder()
         station = builder.AddSystem(MakeVhStation(scenario, meshcat))
         station.set_name("station")
-        plant = station_plant(station)
+        plant = station.plant()
         # S1 runs once: run() primes the depth hold with a rendered frame, so the extractor's
         # initialisation event already sees the object; its periodic event is never needed.
-        extractor = AddObjectCloudExtractor(builder, station, scenario, perception, period=1e6)
+        extractor = AddObjectCloudExtractor(builder, station, perception, period=1e6)
         estimator = AddGpisEstimator(builder, gpis, update_period=0.05)
         hand = [
             b
-            for b in plant.GetBodyIndices(station.robot_instance)
+            for b in plant.GetBodyIndices(station.info.robot_instance)
             if plant.get_body(b).name().startswith("HandR_")
         ]
         detector = builder.AddSystem(
@@ -102,7 +103,7 @@ class StationExploration:
         supervisor = builder.AddSystem(
             TouchSupervisor(
                 plant,
-                station.GetSubsystemByName("scene_graph"),
+                station.scene_graph(),
                 scenario.robot,
                 params,
                 support_z=gpis.support_z,
@@ -134,15 +135,17 @@ class StationExploration:
         self.detector, self.extractor, self.scenario = detector, extractor, scenario
         self.gpis = gpis
         self.simulator = Simulator(self.diagram)
+        ApplySimulatorConfig(scenario.simulator_config, self.simulator)
 
     def geometric_touches(self, result: StationS2Result) -> list[SphereTouch | None]:
         """The geometric version of each of ``result``'s touches: the open hand's fingertips
         as measured when armed, swept from the plan's start along its direction against the
-        ground-truth mesh at ``result.X_WO`` (:func:`~vhdrake.exploration.geometric_touch.sweep_spheres`)."""
+        ground-truth mesh at ``result.X_WO``
+        (:func:`~vhdrake.exploration.geometric_touch.sweep_spheres`)."""
         radii = [t.radius for t in self.supervisor.fingertips]
         return [
             sweep_spheres(
-                self.station.object_model,
+                self.station.info.object_model,
                 result.X_WO,
                 r.plan.start,
                 r.plan.direction,
@@ -154,18 +157,27 @@ class StationExploration:
         ]
 
     def run(
-        self, num_touches: int, max_time: float = 60.0, realtime_rate: float = 0.0, monitor=None
+        self,
+        num_touches: int,
+        max_time: float = 60.0,
+        realtime_rate: float = 0.0,
+        monitor=None,
+        noise_seed: int | None = None,
     ) -> StationS2Result:
         """Looks, then touches until ``num_touches`` contacts, no reachable target, the
         attempts or ``max_time`` (s, simulated) run out. ``monitor(diagram_context)`` is
-        called every 0.1 s of simulated time (e.g. to draw)."""
+        called every 0.1 s of simulated time (e.g. to draw). ``noise_seed`` seeds the
+        station's sensor noise for this run (default: ``scenario.random_seed``)."""
         if not (np.isfinite(max_time) and max_time > 0):
             raise ValueError(f"max_time: expected a positive time in s, got {max_time!r}")
         sup = self.supervisor
         context = self.diagram.CreateDefaultContext()
         sup.set_num_touches(sup.GetMyMutableContextFromRoot(context), num_touches)
-        camera = self.station.GetSubsystemByName("head_camera")
-        hold = self.station.GetSubsystemByName("head_camera_depth_hold")
+        if noise_seed is not None:
+            station_context = self.station.GetMyMutableContextFromRoot(context)
+            self.station.set_noise_seed(station_context, noise_seed)
+        camera = self.station.info.head_camera
+        hold = self.station.info.head_camera_depth_hold
         image = camera.depth_image_32F_output_port().Eval(camera.GetMyContextFromRoot(context))
         hold.GetMyMutableContextFromRoot(context).get_mutable_abstract_state(0).set_value(image)
         self.simulator.reset_context(context)
@@ -184,9 +196,9 @@ class StationExploration:
         contacts = list(
             self.detector.contacts_output_port().Eval(self.detector.GetMyContextFromRoot(context))
         )
-        plant = station_plant(self.station)
+        plant = self.station.plant()
         X_WO = plant.EvalBodyPoseInWorld(
-            plant.GetMyContextFromRoot(context), plant.GetBodyByName("body")
+            plant.GetMyContextFromRoot(context), self.station.info.object_body
         )
         estimate = self.estimator.current_estimate(self.estimator.GetMyContextFromRoot(context))
         return StationS2Result(

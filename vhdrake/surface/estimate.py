@@ -1,10 +1,11 @@
 """Visuo-haptic surface estimate: one GPIS over visual points and tactile contacts (§4.2.3).
 
 Pure code (no Drake): :func:`estimate_surface` fits a :class:`GpisEstimate` — an immutable
-snapshot holding the fitted :class:`~vhdrake.surface.gpis.Gpis`, an optional squared-exponential twin
-for variances (the thin-plate kernel has none, see :mod:`vhdrake.surface.gpis`) and the marching-cubes
-mesh. :meth:`GpisEstimate.with_contacts` grows a snapshot by new contacts incrementally.
-All positions are in the world frame W, metres; normals are unit outward normals.
+snapshot holding the fitted :class:`~vhdrake.surface.gpis.Gpis`, an optional
+squared-exponential twin for variances (the thin-plate kernel has none, see
+:mod:`vhdrake.surface.gpis`) and the marching-cubes mesh. :meth:`GpisEstimate.with_contacts`
+grows a snapshot by new contacts incrementally. All positions are in the world frame W,
+metres; normals are unit outward normals.
 """
 
 from __future__ import annotations

@@ -18,67 +18,35 @@ With ``use_normals=False`` the model is the original Williams–Fitzgibbon formu
 ablation baseline of Table 3.6): value observations ``0`` at the contacts, ``+1`` at one inside
 point (the contacts' centroid) and ``-1`` at points on a sphere around it.
 
-Kernels
--------
-Both kernels of §3.2.3 are radial, ``k(d)`` with ``d = ‖x_a − x_b‖``. Writing ``r = x_a − x_b``:
-
-* ``∂k/∂x_a = α(d) r`` and ``∂²k/∂x_a ∂x_b = −α(d) I − β(d) r rᵀ``.
-* squared exponential (eq 3.41): ``k = exp(−d²/2σ²)``, ``α = −k/σ²``, ``β = k/σ⁴``.
-  (Eq 3.43 in the thesis carries a sign slip; the form here is checked against finite
-  differences in the tests.)
-* thin plate (eq 3.44): ``k = 2d³ − 3Rd² + R³``, ``α = 6(d − R)``, ``β = 6/d``, with ``R`` the
-  largest pairwise distance of the observations times ``radius_factor`` (1 reproduces the
-  thesis), at least ``radius_min``. Eq 3.45 prints ``(R + d)`` where the derivative is
-  ``(d − R)``. Beyond distance R from every observation the kernel rises again, so queries
-  are only meaningful within about R of the data (meshes are taken on a padded bounding box).
+Kernels (:mod:`vhdrake.surface.kernels`): squared exponential (eq 3.41) and thin plate
+(eq 3.44, radius R from the data extent). Queries are only meaningful within about R of the
+data (meshes are taken on a padded bounding box, :mod:`vhdrake.surface.meshing`).
 
 Prior mean: by default zero (the thesis). ``prior_mean="sphere"`` models the residual from a
 smooth sphere through the data, which keeps far regions "outside" (see :class:`Gpis`).
 
-The thin-plate kernel with derivative observations is **not positive definite**: along the pair
-direction the gradient–gradient block is ``6(R − 2d)``, negative beyond ``d = R/2``. Its system is
-therefore solved with a pivoted LU factorisation (block-LDLᵀ for incremental appends), and it
-has no meaningful posterior variance: :meth:`Gpis.variance` raises for it. Use the
-squared-exponential kernel (positive definite, Cholesky with growing jitter) wherever a
-variance is needed, e.g. for GP-V exploration (eq 3.57).
+The thin-plate kernel with derivative observations is not positive definite, so its system is
+solved with a pivoted LU factorisation (block-LDLᵀ for incremental appends,
+:mod:`vhdrake.surface.factorization`), and it has no meaningful posterior variance:
+:meth:`Gpis.variance` raises for it. Use the squared-exponential kernel (positive definite,
+Cholesky with growing jitter) wherever a variance is needed, e.g. for GP-V exploration
+(eq 3.57).
 """
 
 from __future__ import annotations
 
 import copy
 import math
-import warnings
-from contextlib import nullcontext
-from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg as sla
 import trimesh
-from threadpoolctl import ThreadpoolController
 
-KERNELS = ("thin_plate", "squared_exponential")
+from vhdrake.surface import posterior
+from vhdrake.surface.factorization import BlockLdlFactor, CholeskyFactor, single_threaded_blas
+from vhdrake.surface.kernels import KERNELS, MIN_EXTENT, RadialKernel, max_pairwise_distance
+from vhdrake.surface.meshing import grid_values, zero_level_mesh
+
 PRIOR_MEANS = ("zero", "sphere")
-MIN_EXTENT = 1e-9  # m: thin-plate data extents below this count as coincident points
-
-# Bytes of one M×N float64 work matrix per query chunk; sized to stay in a core's L2 cache.
-_CHUNK_BYTES = 1 << 19
-_VARIANCE_CHUNK_BYTES = 1 << 21
-
-
-_THREADED_SIZE = 2048  # factorisations at least this large may use threaded BLAS
-_controller: ThreadpoolController | None = None
-
-
-def _single_threaded_blas(size: int = 0):
-    """Single-threaded BLAS for work below ``_THREADED_SIZE``: small and memory-bound products
-    gain nothing from threads, and threaded BLAS stalls badly when another process holds a
-    core (measured: 30× slower queries)."""
-    global _controller
-    if size >= _THREADED_SIZE:
-        return nullcontext()
-    if _controller is None:
-        _controller = ThreadpoolController()
-    return _controller.limit(limits=1, user_api="blas")
 
 
 def _as_points(name: str, value, allow_empty: bool = False) -> np.ndarray:
@@ -116,222 +84,6 @@ def fibonacci_sphere(n: int) -> np.ndarray:
     rho = np.sqrt(1.0 - z * z)
     phi = math.pi * (3.0 - math.sqrt(5.0)) * i
     return np.column_stack([rho * np.cos(phi), rho * np.sin(phi), z])
-
-
-@dataclass(frozen=True, kw_only=True)
-class RadialKernel:
-    """A radial kernel ``k(d)`` with the two scalars that give its derivatives.
-
-    ``name`` is ``"squared_exponential"`` (``scale`` = σ, m) or ``"thin_plate"`` (``scale`` = R, m).
-    """
-
-    name: str
-    scale: float
-
-    def prior_variance(self) -> float:
-        """k(x, x): 1 for SE; R³ for thin plate."""
-        return 1.0 if self.name == "squared_exponential" else self.scale**3
-
-    def terms(self, sq_dist: np.ndarray):
-        """(k, α, β) for squared distances; β at d = 0 is returned as 0 where it is singular."""
-        if self.name == "squared_exponential":
-            inv = 1.0 / (self.scale * self.scale)
-            k = np.exp(-0.5 * inv * sq_dist)
-            return k, -inv * k, inv * inv * k
-        R = self.scale
-        d = np.sqrt(sq_dist)
-        k = d * d * (2.0 * d - 3.0 * R) + R**3
-        with np.errstate(divide="ignore"):
-            beta = np.where(d > 0.0, 6.0 / np.where(d > 0.0, d, 1.0), 0.0)
-        return k, 6.0 * (d - R), beta
-
-    def value_covariance(self, x_obs: np.ndarray, xq: np.ndarray, with_grad: bool) -> np.ndarray:
-        """Covariance of observations at ``x_obs`` with values f(xq): (N·D, M), D = 4 or 1."""
-        r = [x_obs[:, None, i] - xq[None, :, i] for i in range(3)]
-        k, alpha, _ = self.terms(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
-        if not with_grad:
-            return k
-        out = np.empty((len(x_obs), 4, len(xq)))
-        out[:, 0] = k
-        for i in range(3):
-            np.multiply(alpha, r[i], out=out[:, 1 + i])  # cov(∂f(x_i), f(xq))
-        return out.reshape(len(x_obs) * 4, len(xq))
-
-    def joint_covariance(self, xa: np.ndarray, xb: np.ndarray, with_grad: bool) -> np.ndarray:
-        """Covariance between observations at ``xa`` and ``xb``, shape (Na·D, Nb·D).
-
-        D = 4 with gradients (``[f, ∂x, ∂y, ∂z]`` per point, eq 3.28), else 1.
-        """
-        r = [xa[:, None, i] - xb[None, :, i] for i in range(3)]
-        k, alpha, beta = self.terms(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
-        if not with_grad:
-            return k
-        na, nb = k.shape
-        out = np.empty((na, 4, nb, 4))
-        out[:, 0, :, 0] = k
-        for n in range(3):
-            g = alpha * r[n]  # ∂k/∂x_a,n
-            out[:, 1 + n, :, 0] = g  # cov(∂f(a), f(b))
-            out[:, 0, :, 1 + n] = -g  # cov(f(a), ∂f(b)) = ∂k/∂x_b,n
-            br = beta * r[n]
-            for m in range(n, 3):
-                h = br * r[m]  # −∂²k/∂x_a,n ∂x_b,m without the diagonal term
-                if m == n:
-                    h += alpha
-                np.negative(h, out=out[:, 1 + n, :, 1 + m])
-                if m != n:
-                    out[:, 1 + m, :, 1 + n] = out[:, 1 + n, :, 1 + m]
-        return out.reshape(na * 4, nb * 4)
-
-
-class _GrowingLower:
-    """A lower-triangular n × n matrix that grows by whole row blocks.
-
-    It sits in the top-left of a Fortran-ordered buffer with spare capacity whose unused part
-    is the identity, so LAPACK works on the whole buffer without copying and growing only
-    writes the new rows. A buffer marked ``shared`` (by :meth:`Gpis.copy`) is duplicated
-    before it is written.
-    """
-
-    def __init__(self, L: np.ndarray, unit_diagonal: bool = False):
-        self.unit_diagonal = unit_diagonal
-        self.size = 0
-        self.buf = np.zeros((0, 0), order="F")
-        self._reserve(len(L))
-        self.buf[: len(L), : len(L)] = L
-        self.size = len(L)
-
-    @property
-    def matrix(self) -> np.ndarray:
-        return self.buf[: self.size, : self.size]
-
-    def _reserve(self, need: int) -> None:
-        cap = need + max(64, need // 4)
-        buf = np.zeros((cap, cap), order="F")
-        buf[: self.size, : self.size] = self.matrix
-        idx = np.arange(self.size, cap)
-        buf[idx, idx] = 1.0
-        self.buf, self.shared = buf, False
-
-    def grow(self, rows: np.ndarray, diag: np.ndarray) -> None:
-        """Append rows ``[rows, diag]`` (m × n and m × m lower)."""
-        n, m = self.size, len(diag)
-        if self.shared or n + m > len(self.buf):
-            self._reserve(n + m)
-        self.buf[n : n + m, :n] = rows
-        self.buf[n : n + m, n : n + m] = diag
-        self.size = n + m
-
-    def solve(self, rhs: np.ndarray, trans: str = "N") -> np.ndarray:
-        """``L⁻¹ rhs`` (or ``L⁻ᵀ rhs`` with ``trans="T"``) for rhs with ``size`` rows."""
-        padded = np.zeros((len(self.buf),) + rhs.shape[1:], order="F")
-        padded[: len(rhs)] = rhs
-        out = sla.solve_triangular(
-            self.buf,
-            padded,
-            lower=True,
-            trans=trans,
-            unit_diagonal=self.unit_diagonal,
-            check_finite=False,
-            overwrite_b=True,
-        )
-        return out[: self.size]
-
-
-class _CholeskyFactor:
-    """Growing Cholesky factorisation ``A = L Lᵀ`` of a symmetric positive-definite matrix."""
-
-    def __init__(self, matrix: np.ndarray):
-        L, self.jitter = self._factor(matrix)
-        self.lower = _GrowingLower(L)
-
-    @property
-    def L(self) -> np.ndarray:
-        return self.lower.matrix
-
-    @staticmethod
-    def _factor(matrix: np.ndarray) -> tuple[np.ndarray, float]:
-        scale = float(np.mean(np.abs(np.diag(matrix)))) or 1.0
-        jitter = 0.0
-        for _ in range(12):
-            m = matrix if jitter == 0.0 else matrix + jitter * np.eye(len(matrix))
-            # The matrix is symmetric: its transpose is the Fortran-ordered view LAPACK wants.
-            L, info = sla.lapack.dpotrf(m.T, lower=1, clean=1, overwrite_a=0)
-            if info == 0:
-                return L, jitter
-            jitter = scale * 1e-12 if jitter == 0.0 else jitter * 10.0
-        raise np.linalg.LinAlgError(
-            "GPIS covariance is not positive definite even with jitter "
-            f"{jitter:.3g}; check for NaN or enormous observations"
-        )
-
-    def append(self, cross: np.ndarray, block: np.ndarray) -> None:
-        """Extend the factor of ``A`` to that of ``[[A, cross], [crossᵀ, block]]``."""
-        l21 = self.lower.solve(cross).T
-        l22, jitter = self._factor(block - l21 @ l21.T)
-        self.jitter = max(self.jitter, jitter)
-        self.lower.grow(l21, l22)
-
-    def solve(self, y: np.ndarray) -> np.ndarray:
-        """``A⁻¹ y``."""
-        return self.lower.solve(self.lower.solve(y), trans="T")
-
-    def compact(self) -> np.ndarray:
-        """A contiguous copy of ``L`` for many solves in a row."""
-        return np.asfortranarray(self.L)
-
-
-class _BlockLdlFactor:
-    """Block LDLᵀ of a symmetric (possibly indefinite) matrix, grown block by block.
-
-    ``A = L D Lᵀ`` with ``L`` unit lower triangular and ``D`` block diagonal; each diagonal
-    block is held as a pivoted LU factorisation, so indefinite kernels (thin plate with
-    derivatives) are handled. The first block is the whole initial fit.
-    """
-
-    def __init__(self, matrix: np.ndarray):
-        self.jitter = 0.0
-        self.blocks: list[tuple[int, tuple]] = [(0, self._lu(matrix))]  # (offset, LU of D)
-        self.lower = _GrowingLower(np.eye(len(matrix)), unit_diagonal=True)
-
-    def _lu(self, matrix: np.ndarray):
-        scale = float(np.max(np.abs(matrix))) or 1.0
-        jitter = 0.0
-        for _ in range(12):
-            m = matrix if jitter == 0.0 else matrix + jitter * np.eye(len(matrix))
-            with warnings.catch_warnings():  # singularity is detected below, via rcond
-                warnings.simplefilter("ignore", sla.LinAlgWarning)
-                lu = sla.lu_factor(m, check_finite=False)
-            anorm = float(np.max(np.sum(np.abs(m), axis=0)))
-            rcond, _ = sla.lapack.dgecon(lu[0], anorm)
-            if np.isfinite(rcond) and rcond > 1e-14:
-                self.jitter = max(self.jitter, jitter)
-                return lu
-            jitter = scale * 1e-12 if jitter == 0.0 else jitter * 10.0
-        raise np.linalg.LinAlgError("GPIS thin-plate system is singular even with jitter")
-
-    def _l_solve(self, rhs: np.ndarray, trans: str = "N") -> np.ndarray:
-        if len(self.blocks) == 1:  # L is still the identity
-            return rhs
-        return self.lower.solve(rhs, trans=trans)
-
-    def _d_solve(self, z: np.ndarray) -> np.ndarray:
-        out = np.empty_like(z)
-        bounds = [off for off, _ in self.blocks] + [len(z)]
-        for (off, lu), end in zip(self.blocks, bounds[1:], strict=True):
-            out[off:end] = sla.lu_solve(lu, z[off:end], check_finite=False)
-        return out
-
-    def append(self, cross: np.ndarray, block: np.ndarray) -> None:
-        z = self._l_solve(cross)
-        l_new = self._d_solve(z).T  # (m, n): (D⁻¹ L⁻¹ cross)ᵀ
-        schur = block - l_new @ z
-        n = self.lower.size
-        self.lower.grow(l_new, np.eye(len(block)))
-        self.blocks = self.blocks + [(n, self._lu(0.5 * (schur + schur.T)))]
-
-    def solve(self, y: np.ndarray) -> np.ndarray:
-        return self._l_solve(self._d_solve(self._l_solve(y)), trans="T")
 
 
 class Gpis:
@@ -413,7 +165,7 @@ class Gpis:
         self._x = np.empty((0, 3))  # all observation locations (incl. anchors)
         self._y = np.empty((0,))  # stacked observation vector
         self._weights = np.empty((0, self._dim))
-        self._work: list | None = None  # query scratch matrices, reused across calls
+        self._work: posterior.Workspace | None = None  # query scratch, reused across calls
 
     # ----------------------------------------------------------------- fitting
     @property
@@ -494,7 +246,7 @@ class Gpis:
     def _make_kernel(self, points: np.ndarray) -> RadialKernel:
         if self.kernel_name == "squared_exponential":
             return RadialKernel(name=self.kernel_name, scale=self.length_scale)
-        R = max(self.radius_factor * _max_pairwise_distance(points), self.radius_min)
+        R = max(self.radius_factor * max_pairwise_distance(points), self.radius_min)
         if R < MIN_EXTENT:
             raise ValueError(
                 "points: the thin-plate kernel needs observations spanning a non-zero extent "
@@ -504,8 +256,8 @@ class Gpis:
 
     def _new_factor(self, matrix: np.ndarray):
         if self.kernel_name == "squared_exponential":
-            return _CholeskyFactor(matrix)
-        return _BlockLdlFactor(matrix)
+            return CholeskyFactor(matrix)
+        return BlockLdlFactor(matrix)
 
     def fit(self, points, normals=None, inside_point=None) -> Gpis:
         """Fit to contacts ``points`` (N, 3, m) with outward unit ``normals`` (N, 3).
@@ -531,7 +283,7 @@ class Gpis:
         self._kernel = self._make_kernel(x)
         K = self._kernel.joint_covariance(x, x, self.use_normals)
         K[np.diag_indices_from(K)] += self._noise_diag(len(x))
-        with _single_threaded_blas(len(K)):
+        with single_threaded_blas(len(K)):
             self._factor = self._new_factor(K)
             self._x, self._y = x, y
             self._contacts = points
@@ -552,7 +304,7 @@ class Gpis:
         points = _as_points("points", points)
         normals = _as_unit_normals(normals, len(points)) if self.use_normals else None
         if self.kernel_name == "thin_plate":
-            extent = _max_pairwise_distance(np.vstack([self._x, points]))
+            extent = max_pairwise_distance(np.vstack([self._x, points]))
             if max(self.radius_factor * extent, self.radius_min) > self._kernel.scale * (
                 1.0 + 1e-9
             ):
@@ -566,7 +318,7 @@ class Gpis:
         cross = self._kernel.joint_covariance(self._x, points, self.use_normals)
         block = self._kernel.joint_covariance(points, points, self.use_normals)
         block[np.diag_indices_from(block)] += self._noise_diag(len(points))
-        with _single_threaded_blas(len(cross) + len(block)):
+        with single_threaded_blas(len(cross) + len(block)):
             self._factor.append(cross, block)
             self._x = np.vstack([self._x, points])
             self._y = np.concatenate([self._y, y_new])
@@ -598,126 +350,24 @@ class Gpis:
             raise RuntimeError("Gpis: call fit(points, normals) before querying the model")
 
     # ----------------------------------------------------------------- queries
-    def _chunk_rows(self) -> int:
-        return max(16, _CHUNK_BYTES // (8 * max(1, len(self._x))))
-
-    def _chunks(self, m: int):
-        rows = self._chunk_rows()
-        for start in range(0, m, rows):
-            yield slice(start, min(m, start + rows))
-
     def _eval(self, x: np.ndarray, want_grad: bool):
         """Posterior mean (M,) and optionally its gradient (M, 3) at validated queries ``x``.
 
         The per-chunk products are small and memory-bound: BLAS runs single-threaded here.
         """
-        with _single_threaded_blas():
-            return self._eval_chunks(x, want_grad)
-
-    def _eval_chunks(self, x: np.ndarray, want_grad: bool):
-        self._require_fit()
-        X, W = self._x, self._weights
-        kern = self._kernel
-        m = len(x)
-        f = np.empty(m)
-        grad = np.empty((m, 3)) if want_grad else None
-        w0 = np.ascontiguousarray(W[:, 0])
-        # Centre coordinates so the expanded squared distances lose no precision.
-        origin = X.mean(axis=0)
-        Xc = X - origin
-        xq = x - origin
-        xsq = np.einsum("ij,ij->i", Xc, Xc)
-        if self.use_normals:
-            Wg = np.ascontiguousarray(W[:, 1:])
-            c = np.einsum("ij,ij->i", Xc, Wg)  # x_i · w_i
-        if kern.name == "squared_exponential":
-            terms = self._se_terms(Xc, xsq, w0, c if self.use_normals else None)
-            # Query rows [q, ‖q‖², 1]: the exponent is one product with terms["A"].
-            qa = np.column_stack([xq, np.einsum("ij,ij->i", xq, xq), np.ones(m)])
-            for sl in self._chunks(m):
-                self._eval_se_chunk(qa[sl], terms, f[sl], None if grad is None else grad[sl])
-            return self._add_prior(x, f, grad)
-        for sl in self._chunks(m):
-            q = xq[sl]
-            qsq = np.einsum("ij,ij->i", q, q)
-            sq = np.maximum(qsq[:, None] + xsq[None, :] - 2.0 * (q @ Xc.T), 0.0)
-            k, alpha, beta = kern.terms(sq)
-            if not self.use_normals:
-                f[sl] = k @ w0
-                if want_grad:
-                    aw = alpha * w0
-                    grad[sl] = q * aw.sum(axis=1)[:, None] - aw @ Xc
-                continue
-            s = q @ Wg.T - c[None, :]
-            f[sl] = k @ w0 - np.einsum("ij,ij->i", alpha, s)
-            if want_grad:
-                C = alpha * w0 - beta * s
-                grad[sl] = q * C.sum(axis=1)[:, None] - C @ Xc - alpha @ Wg
-        return self._add_prior(x, f, grad)
-
-    def _add_prior(self, x, f, grad):
-        if self._prior is not None:
-            m, dm = self._prior_terms(x)
-            f += m
-            if grad is not None:
-                grad += dm
-        return f, grad
-
-    def _workspace(self, slot: int, rows: int) -> np.ndarray:
-        """Reusable (rows, N) scratch matrices: fresh pages are costly, so chunks reuse them."""
-        n = len(self._x)
-        work = self._work if self._work is not None else [None, None]
-        buf = work[slot]
-        if buf is None or buf.shape[1] != n or buf.shape[0] < rows:
-            buf = work[slot] = np.empty((max(rows, self._chunk_rows()), n))
-        self._work = work
-        return buf[:rows]
-
-    def _se_terms(self, Xc, xsq, w0, c):
-        """Per-model matrices that turn the SE query into a few products (see _eval_se_chunk)."""
-        inv = 1.0 / (self._kernel.scale * self._kernel.scale)
-        n = len(Xc)
-        # Exponent −‖q − x_i‖²/2σ² = [q, ‖q‖², 1] · [x_i/σ², −1/2σ², −‖x_i‖²/2σ²].
-        A = np.vstack([Xc.T * inv, np.full((1, n), -0.5 * inv), (-0.5 * inv) * xsq[None, :]])
-        if c is None:
-            return dict(inv=inv, A=A, KW=np.column_stack([w0, w0[:, None] * Xc]))
-        Wg = self._weights[:, 1:]
-        return dict(
-            inv=inv,
-            A=A,
-            KW=np.column_stack([w0 - inv * c, Wg]),
-            # P = [q, ‖q‖², 1] · B: the ‖q‖² row is zero.
-            B=np.vstack([Wg.T * inv * inv, np.zeros((1, n)), (inv * w0 - inv * inv * c)[None, :]]),
-            X1=np.column_stack([Xc, np.ones(n)]),
-        )
-
-    def _eval_se_chunk(self, qa, t, f_out, grad_out) -> None:
-        """Squared-exponential mean (and gradient) for one chunk, written into the outputs.
-
-        With α = −k/σ², β = k/σ⁴ (module docstring) and s_i = q·w_i − c_i, c_i = x_i·w_i:
-        ``f = K(w0 − c/σ²) + q·(K W)/σ²`` and ``∇f = Σ_i C_i r_i + K W/σ²`` with
-        ``C = α w0 − β s = −K ∘ P``, ``P = [q, 1] B = w0/σ² + s/σ⁴``. The M×N passes are the
-        exponent product, one ``exp``, ``P`` and ``K ∘ P``; everything else is a thin product.
-        """
-        inv = t["inv"]
-        rows = len(qa)
-        q = qa[:, :3]
-        K = self._workspace(0, rows)
-        np.matmul(qa, t["A"], out=K)
-        np.exp(K, out=K)
-        KW = K @ t["KW"]
-        if "B" not in t:  # without normals: f = K w0, ∇f = −(q f − K (w0 x_i))/σ²
-            f_out[:] = KW[:, 0]
-            if grad_out is not None:
-                grad_out[:] = -inv * (q * KW[:, :1] - KW[:, 1:])
-            return
-        f_out[:] = KW[:, 0] + inv * np.einsum("ij,ij->i", q, KW[:, 1:])
-        if grad_out is not None:
-            P = self._workspace(1, rows)
-            np.matmul(qa, t["B"], out=P)
-            np.multiply(P, K, out=P)
-            PX = P @ t["X1"]
-            grad_out[:] = PX[:, :3] - q * PX[:, 3:4] + inv * KW[:, 1:]
+        with single_threaded_blas():
+            self._require_fit()
+            if self._work is None:
+                self._work = posterior.Workspace()
+            f, grad = posterior.mean_and_gradient(
+                self._x, self._weights, self._kernel, self.use_normals, x, want_grad, self._work
+            )
+            if self._prior is not None:
+                m, dm = self._prior_terms(x)
+                f += m
+                if grad is not None:
+                    grad += dm
+            return f, grad
 
     def mean(self, x) -> np.ndarray:
         """Posterior ISP mean at queries ``x`` (M, 3, m) → (M,); > 0 inside, < 0 outside."""
@@ -750,32 +400,14 @@ class Gpis:
                 "variance: the thin-plate kernel with normals is indefinite and has no "
                 "posterior variance; use kernel='squared_exponential' for variances"
             )
-        out = np.empty(len(x))
-        prior = self._kernel.prior_variance()
         L = self._factor.compact()
-        with _single_threaded_blas(len(L)):
-            return self._variance_chunks(x, L, out, prior)
-
-    def _variance_chunks(self, x, L, out, prior) -> np.ndarray:
-        # Each chunk streams the whole factor L once: wider chunks (about 2 MB of
-        # cross-covariances) than the cache-sized query chunks, narrower than would page-fault.
-        cols = max(16, _VARIANCE_CHUNK_BYTES // (8 * len(L)))
-        for start in range(0, len(x), cols):
-            sl = slice(start, min(len(x), start + cols))
-            kstar = self._kernel.value_covariance(self._x, x[sl], self.use_normals)
-            v = sla.solve_triangular(L, kstar, lower=True, check_finite=False)
-            out[sl] = prior - np.einsum("ij,ij->j", v, v)
-        return np.maximum(out, 0.0)
+        with single_threaded_blas(len(L)):
+            return posterior.variance(self._x, self._kernel, self.use_normals, L, x)
 
     # ----------------------------------------------------------------- meshing
     def grid_values(self, bounds, resolution) -> tuple[np.ndarray, tuple, np.ndarray]:
         """Mean on a regular grid: (values (nx, ny, nz), axes, spacing (3,))."""
-        lo, hi, shape = _grid_spec(bounds, resolution)
-        axes = tuple(np.linspace(lo[i], hi[i], shape[i]) for i in range(3))
-        pts = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-        values = self.mean(pts).reshape(shape)
-        spacing = (hi - lo) / (np.asarray(shape) - 1)
-        return values, axes, spacing
+        return grid_values(self.mean, bounds, resolution)
 
     def mesh(self, bounds, resolution=40, support=None) -> trimesh.Trimesh:
         """Zero level set of the mean by marching cubes, with normals from the GP gradient.
@@ -791,80 +423,4 @@ class Gpis:
         ``−∇f/‖∇f‖`` (``−n`` on the cap). Raises ``ValueError`` if the surface does not cross
         the bounds.
         """
-        from skimage.measure import marching_cubes
-
-        values, axes, spacing = self.grid_values(bounds, resolution)
-        if support is not None:
-            n, d = _support_plane(support)
-            grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
-            values = np.minimum(values, grid @ n - d)
-        if not (values.min() < 0.0 < values.max()):
-            raise ValueError(
-                "bounds: the estimated surface (f = 0) does not pass through the grid "
-                f"(f ranges over [{values.min():.3g}, {values.max():.3g}])"
-            )
-        verts, faces, _, _ = marching_cubes(values, level=0.0, spacing=tuple(spacing))
-        verts += np.array([axes[0][0], axes[1][0], axes[2][0]])
-        normals = self.surface_normals(verts)
-        if support is not None:  # vertices on the cap face the support
-            on_cap = verts @ n - d < 0.5 * float(np.min(spacing))
-            cap_wins = (verts @ n - d) < self.mean(verts)
-            normals[on_cap & cap_wins] = -n
-        mesh = trimesh.Trimesh(verts, faces, vertex_normals=normals, process=False)
-        # Orient faces outwards: face normals must agree with the GP's outward normals.
-        if (
-            len(faces)
-            and np.sum(np.einsum("ij,ij->i", mesh.face_normals, _face_mean(normals, faces))) < 0
-        ):
-            mesh = trimesh.Trimesh(verts, faces[:, ::-1], vertex_normals=normals, process=False)
-        return mesh
-
-
-def _support_plane(support) -> tuple[np.ndarray, float]:
-    try:
-        n, d = support
-        n = np.asarray(n, dtype=np.float64).reshape(3)
-        d = float(d)
-    except (TypeError, ValueError) as err:
-        raise ValueError(
-            f"support: expected a plane (unit normal (3,), offset m), got {support!r}"
-        ) from err
-    if not (np.all(np.isfinite(n)) and np.isfinite(d)) or np.linalg.norm(n) < 1e-9:
-        raise ValueError(
-            f"support: expected a finite plane with a non-zero normal, got {support!r}"
-        )
-    length = float(np.linalg.norm(n))
-    return n / length, d / length
-
-
-def _face_mean(vertex_values: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    return vertex_values[faces].mean(axis=1)
-
-
-def _grid_spec(bounds, resolution):
-    b = np.asarray(bounds, dtype=np.float64)
-    if b.shape != (2, 3) or not np.all(np.isfinite(b)):
-        raise ValueError(f"bounds: expected a finite (2, 3) array [lower, upper], got {b.shape}")
-    lo, hi = b
-    if np.any(hi <= lo):
-        raise ValueError("bounds: upper corner must exceed the lower corner on every axis")
-    res = np.broadcast_to(np.asarray(resolution), (3,))
-    if not np.all(np.equal(np.mod(res, 1), 0)) or np.any(res < 3):
-        raise ValueError(f"resolution: expected integer samples per axis ≥ 3, got {resolution}")
-    return lo, hi, tuple(int(r) for r in res)
-
-
-def _max_pairwise_distance(points: np.ndarray) -> float:
-    """Largest distance between any two points (the data extent of eq 3.44)."""
-    if len(points) < 2:
-        return 0.0
-    if len(points) > 64:
-        try:
-            from scipy.spatial import ConvexHull
-
-            points = points[ConvexHull(points).vertices]
-        except Exception:  # degenerate (flat) sets: fall back to all points
-            pass
-    from scipy.spatial.distance import pdist
-
-    return float(pdist(points).max())
+        return zero_level_mesh(self.mean, self.surface_normals, bounds, resolution, support)

@@ -11,7 +11,7 @@ from pydrake.geometry import Box, Capsule, Meshcat, Rgba
 from pydrake.math import RigidTransform, RotationMatrix
 
 from vhdrake.grasping.hand import HandModel
-from vhdrake.visualization import draw_points
+from vhdrake.visualization.drawing import draw_points
 
 GOOD_GREEN = Rgba(0.1, 0.75, 0.2, 1.0)
 BAD_RED = Rgba(0.9, 0.1, 0.1, 1.0)

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import LeafSystem
+from pydrake.systems.framework import BasicVector, Context, LeafSystem, NumericParameterIndex
 from pydrake.systems.sensors import ImageDepth32F
+
+from vhdrake.systems.sensors.noise_seed import check_seed
 
 
 class DepthCameraNoise(LeafSystem):
@@ -15,8 +17,10 @@ class DepthCameraNoise(LeafSystem):
     ``std_at_1m × z²`` (structured-light depth error grows with the square of the distance) and
     are dropped (set to 0, "no reading", as the too-close value of Drake's depth cameras) with
     probability ``dropout_probability``. The noise of each frame is a deterministic function of
-    (``seed``, frame index = floor(t × ``frame_rate_hz``)), so it is reproducible and constant
-    within one camera frame. With both parameters 0 the image passes through unchanged.
+    (seed, frame index = floor(t × ``frame_rate_hz``)), so it is reproducible and constant
+    within one camera frame. The seed is a numeric parameter of the context (default
+    ``default_seed``; :meth:`set_seed` changes it), so one system runs any seed. With both
+    noise parameters 0 the image passes through unchanged.
 
     Input ports:
         depth_image: abstract ImageDepth32F, metres.
@@ -24,6 +28,8 @@ class DepthCameraNoise(LeafSystem):
         depth_image: abstract ImageDepth32F, metres (0 = no reading, inf = too far).
     State:
         none.
+    Parameters:
+        seed: one value, a non-negative integer (stored as a float).
     """
 
     def __init__(
@@ -31,7 +37,7 @@ class DepthCameraNoise(LeafSystem):
         std_at_1m: float = 0.0,
         dropout_probability: float = 0.0,
         frame_rate_hz: float = 30.0,
-        seed: int = 0,
+        default_seed: int = 0,
     ):
         super().__init__()
         if not (np.isfinite(std_at_1m) and std_at_1m >= 0):
@@ -43,13 +49,19 @@ class DepthCameraNoise(LeafSystem):
         self._std = float(std_at_1m)
         self._dropout = float(dropout_probability)
         self._rate = float(frame_rate_hz)
-        self._seed = int(seed)
+        self._seed_index = self.DeclareNumericParameter(
+            BasicVector([float(check_seed("default_seed", default_seed))])
+        )
         self._in = self.DeclareAbstractInputPort("depth_image", AbstractValue.Make(ImageDepth32F()))
         self._out = self.DeclareAbstractOutputPort(
             "depth_image",
             lambda: AbstractValue.Make(ImageDepth32F()),
             self._calc,
-            prerequisites_of_calc={self._in.ticket(), self.time_ticket()},
+            prerequisites_of_calc={
+                self._in.ticket(),
+                self.time_ticket(),
+                self.numeric_parameter_ticket(NumericParameterIndex(self._seed_index)),
+            },
         )
 
     def depth_image_input_port(self):
@@ -58,13 +70,22 @@ class DepthCameraNoise(LeafSystem):
     def depth_image_output_port(self):
         return self._out
 
-    def apply(self, depth: np.ndarray, time: float) -> np.ndarray:
-        """The noisy copy of a (H, W) float32 depth array at ``time`` (s)."""
+    def set_seed(self, context: Context, seed: int) -> None:
+        """Sets the noise seed (a non-negative integer) in this system's ``context``."""
+        seed = check_seed("seed", seed)
+        context.get_mutable_numeric_parameter(self._seed_index).SetAtIndex(0, float(seed))
+
+    def seed(self, context: Context) -> int:
+        """The noise seed in this system's ``context``."""
+        return int(context.get_numeric_parameter(self._seed_index).GetAtIndex(0))
+
+    def apply(self, depth: np.ndarray, time: float, seed: int) -> np.ndarray:
+        """The noisy copy of a (H, W) float32 depth array at ``time`` (s) for ``seed``."""
         z = np.array(depth, dtype=np.float32, copy=True)
         if self._std == 0.0 and self._dropout == 0.0:
             return z
         k = int(np.floor(time * self._rate + 1e-9))
-        rng = np.random.default_rng([self._seed, k])
+        rng = np.random.default_rng([int(seed), k])
         valid = np.isfinite(z) & (z > 0)
         if self._std > 0:
             noise = rng.standard_normal(z.shape).astype(np.float32)
@@ -79,5 +100,5 @@ class DepthCameraNoise(LeafSystem):
         out = output.get_mutable_value()
         if out.width() != image.width() or out.height() != image.height():
             out.resize(image.width(), image.height())
-        noisy = self.apply(image.data[:, :, 0], context.get_time())
+        noisy = self.apply(image.data[:, :, 0], context.get_time(), self.seed(context))
         out.mutable_data[:, :, 0] = noisy

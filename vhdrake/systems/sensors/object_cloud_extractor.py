@@ -5,16 +5,8 @@ from __future__ import annotations
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
-from pydrake.perception import BaseField, DepthImageToPointCloud, PointCloud
-from pydrake.systems.framework import (
-    Context,
-    Diagram,
-    DiagramBuilder,
-    EventStatus,
-    LeafSystem,
-    State,
-)
-from pydrake.systems.sensors import PixelType
+from pydrake.perception import PointCloud
+from pydrake.systems.framework import Context, EventStatus, LeafSystem, State
 
 from vhdrake.perception.object_cloud import (
     ObjectCloud,
@@ -22,7 +14,6 @@ from vhdrake.perception.object_cloud import (
     extract_object_cloud,
     make_point_cloud,
 )
-from vhdrake.systems.sensors.robot_self_filter import RobotSelfFilter, model_render_labels
 
 
 class ObjectCloudExtractor(LeafSystem):
@@ -42,7 +33,8 @@ class ObjectCloudExtractor(LeafSystem):
 
     The pipeline (:func:`vhdrake.perception.object_cloud.extract_object_cloud`) runs in a periodic
     unrestricted update every ``period`` s (and at initialisation); outputs only read state, so
-    a bad frame degrades to an empty cloud and a status instead of an exception.
+    a bad frame degrades to an empty cloud and a status instead of an exception. Wiring it to
+    the station's camera: :func:`vhdrake.station.wiring.AddObjectCloudExtractor`.
     """
 
     def __init__(self, params: PerceptionParams | None = None, period: float = 0.1):
@@ -105,95 +97,3 @@ class ObjectCloudExtractor(LeafSystem):
 
     def _calc_status(self, context: Context, output: AbstractValue) -> None:
         output.set_value(context.get_abstract_state(self._state).get_value().status)
-
-
-def workspace_crop(scenario) -> tuple[list[float], list[float]]:
-    """The box above the scenario's table top where objects are looked for (W, m)."""
-    t = scenario.table
-    sx, sy, _ = t.size
-    lower = [t.center_xy[0] - sx / 2, t.center_xy[1] - sy / 2, t.top_height - 0.03]
-    upper = [t.center_xy[0] + sx / 2, t.center_xy[1] + sy / 2, t.top_height + 0.40]
-    return lower, upper
-
-
-def AddObjectCloudExtractor(
-    builder: DiagramBuilder,
-    station: Diagram,
-    scenario,
-    params: PerceptionParams | None = None,
-    period: float | None = None,
-    name: str = "object_cloud_extractor",
-) -> ObjectCloudExtractor:
-    """Wire station depth → :class:`RobotSelfFilter` → ``DepthImageToPointCloud`` →
-    :class:`ObjectCloudExtractor`.
-
-    ``station`` is the diagram of :func:`vhdrake.station.MakeVhStation` (added to ``builder``);
-    without an explicit crop the workspace box comes from the scenario's table. The period
-    defaults to the camera's frame period. With ``params.self_filter`` (default) the depth
-    pixels that the head camera's label image assigns to ``station.robot_instance`` are dropped
-    (the label renders only when the extractor updates).
-    """
-    from vhdrake.station import camera_info, station_plant
-
-    if not scenario.camera.enabled:
-        raise ValueError("scenario.camera.enabled: the object cloud needs the head camera")
-    params = params or PerceptionParams()
-    if params.crop_lower is None or params.crop_upper is None:
-        params.crop_lower, params.crop_upper = workspace_crop(scenario)
-    depth_port = station.GetOutputPort("head_camera.depth_image")
-    if params.self_filter:
-        robot = getattr(station, "robot_instance", None)
-        if robot is None:
-            raise ValueError("station: the robot self-filter needs MakeVhStation's robot_instance")
-        labels = model_render_labels(
-            station_plant(station), station.GetSubsystemByName("scene_graph"), robot
-        )
-        self_filter = builder.AddSystem(RobotSelfFilter(labels, params.self_filter_margin))
-        self_filter.set_name(f"{name}_self_filter")
-        builder.Connect(depth_port, self_filter.depth_image_input_port())
-        builder.Connect(
-            station.GetOutputPort("head_camera.label_image"), self_filter.label_image_input_port()
-        )
-        depth_port = self_filter.depth_image_output_port()
-    to_cloud = builder.AddSystem(
-        DepthImageToPointCloud(
-            camera_info(scenario.camera), PixelType.kDepth32F, 1.0, BaseField.kXYZs
-        )
-    )
-    to_cloud.set_name(f"{name}_depth_to_cloud")
-    builder.Connect(depth_port, to_cloud.depth_image_input_port())
-    builder.Connect(station.GetOutputPort("head_camera.X_WC"), to_cloud.camera_pose_input_port())
-    extractor = builder.AddSystem(
-        ObjectCloudExtractor(params, period or 1.0 / scenario.camera.rate_hz)
-    )
-    extractor.set_name(name)
-    builder.Connect(to_cloud.point_cloud_output_port(), extractor.point_cloud_input_port())
-    builder.Connect(station.GetOutputPort("head_camera.X_WC"), extractor.camera_pose_input_port())
-    return extractor
-
-
-def LookAtObject(scenario, params: PerceptionParams | None = None, duration: float = 0.06):
-    """Simulate the station for ``duration`` s and return what S1 saw and where the object is.
-
-    Returns ``(object_cloud, status, X_WO)``: the extractor's ``ObjectCloud`` (W, m), its
-    status string and the true object pose (for evaluation only). The arm holds its pose; the
-    robot's own pixels are filtered out unless ``params.self_filter`` is False.
-    """
-    from pydrake.systems.analysis import Simulator
-
-    from vhdrake.station import MakeVhStation, fix_station_inputs, station_plant
-
-    builder = DiagramBuilder()
-    station = builder.AddSystem(MakeVhStation(scenario))
-    station.set_name("station")
-    extractor = AddObjectCloudExtractor(builder, station, scenario, params, period=duration / 2)
-    diagram = builder.Build()
-    context = diagram.CreateDefaultContext()
-    fix_station_inputs(station, station.GetMyContextFromRoot(context))
-    Simulator(diagram, context).AdvanceTo(duration)
-    result = extractor.last_result(extractor.GetMyContextFromRoot(context))
-    plant = station_plant(station)
-    X_WO = plant.EvalBodyPoseInWorld(
-        plant.GetMyContextFromRoot(context), plant.GetBodyByName("body")
-    )
-    return result, result.status, X_WO

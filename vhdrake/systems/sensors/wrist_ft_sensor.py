@@ -8,7 +8,9 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, Joint
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import BasicVector, Context, LeafSystem, NumericParameterIndex
+
+from vhdrake.systems.sensors.noise_seed import check_seed
 
 WRENCH_SIZE = 6
 FORCE = slice(0, 3)  # wrench[FORCE] is the force [N]
@@ -25,8 +27,9 @@ class WristForceTorqueSensor(LeafSystem):
     ``F_S_S = -(F_CJc shifted to S), expressed in S``; S must be fixed to the child body.
 
     Optional bias (constant) and zero-mean Gaussian noise are added. The noise is held for
-    ``1/noise_rate_hz`` seconds and is a deterministic function of (``seed``, sample index), so
-    runs are reproducible without hidden state.
+    ``1/noise_rate_hz`` seconds and is a deterministic function of (seed, sample index), so
+    runs are reproducible without hidden state. The seed is a numeric parameter of the context
+    (default ``default_seed``; :meth:`set_seed` changes it), so one system runs any seed.
 
     Input ports:
         reaction_forces: abstract ``list[SpatialForce]`` (the plant's
@@ -35,6 +38,8 @@ class WristForceTorqueSensor(LeafSystem):
         wrench: 6-vector [fx, fy, fz, tx, ty, tz] of F_S_S, N and N·m (see FORCE, TORQUE).
     State:
         none.
+    Parameters:
+        seed: one value, a non-negative integer (stored as a float).
 
     Note: with a discrete plant the reaction forces lag one step and read zero before the
     first step.
@@ -48,7 +53,7 @@ class WristForceTorqueSensor(LeafSystem):
         bias: np.ndarray | None = None,
         noise_std: np.ndarray | float | None = None,
         noise_rate_hz: float = 1000.0,
-        seed: int = 0,
+        default_seed: int = 0,
     ):
         super().__init__()
         if not plant.is_finalized():
@@ -71,7 +76,9 @@ class WristForceTorqueSensor(LeafSystem):
         if noise_rate_hz <= 0:
             raise ValueError(f"noise_rate_hz must be > 0, got {noise_rate_hz}")
         self._noise_rate = float(noise_rate_hz)
-        self._seed = int(seed)
+        self._seed_index = self.DeclareNumericParameter(
+            BasicVector([float(check_seed("default_seed", default_seed))])
+        )
         self._reaction_port = self.DeclareAbstractInputPort(
             "reaction_forces", AbstractValue.Make([SpatialForce()])
         )
@@ -79,7 +86,11 @@ class WristForceTorqueSensor(LeafSystem):
             "wrench",
             BasicVector(WRENCH_SIZE),
             self._calc_wrench,
-            prerequisites_of_calc={self._reaction_port.ticket(), self.time_ticket()},
+            prerequisites_of_calc={
+                self._reaction_port.ticket(),
+                self.time_ticket(),
+                self.numeric_parameter_ticket(NumericParameterIndex(self._seed_index)),
+            },
         )
 
     @staticmethod
@@ -98,6 +109,15 @@ class WristForceTorqueSensor(LeafSystem):
 
     def wrench_output_port(self):
         return self._wrench_port
+
+    def set_seed(self, context: Context, seed: int) -> None:
+        """Sets the noise seed (a non-negative integer) in this system's ``context``."""
+        seed = check_seed("seed", seed)
+        context.get_mutable_numeric_parameter(self._seed_index).SetAtIndex(0, float(seed))
+
+    def seed(self, context: Context) -> int:
+        """The noise seed in this system's ``context``."""
+        return int(context.get_numeric_parameter(self._seed_index).GetAtIndex(0))
 
     def true_wrench(self, F_CJc_Jc: SpatialForce) -> np.ndarray:
         """Noise-free reading [f; tau] in S from the weld reaction ``F_CJc_Jc``."""
@@ -118,7 +138,7 @@ class WristForceTorqueSensor(LeafSystem):
         w = self.true_wrench(forces[self._joint_index]) + self._bias
         if np.any(self._noise_std > 0):
             k = int(np.floor(context.get_time() * self._noise_rate + 1e-9))
-            rng = np.random.default_rng([self._seed, k])
+            rng = np.random.default_rng([self.seed(context), k])
             w = w + self._noise_std * rng.standard_normal(WRENCH_SIZE)
         output.SetFromVector(w)
 

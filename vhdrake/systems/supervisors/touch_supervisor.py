@@ -1,32 +1,25 @@
 """TouchSupervisor: stage S2 (thesis §4.2.2) executed by the ARMAR-6 station's right arm.
 
-The touching part is the tip of the open middle finger (the longest finger: it leads the
-others by ≥ 12 mm when the fingers point along the approach), modelled for planning as a
-sphere of the finger capsule's radius (:func:`middle_fingertip`). A touch: the TCP goes up,
-across and down to the pre-touch pose (fingertip at ``plan.start``, fingers along
-``plan.direction``), settles, arms the :class:`~vhdrake.systems.sensors.contact_detector.ContactDetector`
-(F0 latched there), moves along the direction at ``touch_speed`` until the detector reports
+The touching part is the tip of the open middle finger
+(:func:`~vhdrake.robot.fingertips.middle_fingertip`). A touch: the TCP goes up, across and
+down to the pre-touch pose (fingertip at ``plan.start``, fingers along ``plan.direction``),
+settles, arms the :class:`~vhdrake.systems.sensors.contact_detector.ContactDetector` (F0
+latched there), moves along the direction at ``touch_speed`` until the detector reports
 contact or ``max_travel`` is exceeded (a miss), then retreats to the pre-touch pose.
 
 Targets lie on the side the head camera did not see (its position is latched with the cloud).
-Reachability: each candidate is touched along the finger direction closest to its inward
-normal within the hand's reachable cone (:class:`ReachCone`: fingers pointing down and/or
-inward, never back at the robot), so faces turned away from the robot are touched obliquely;
-candidates without such a direction within the cone's obliquity are never rated. The
-best-rated plans are checked by inverse kinematics of the pre-touch pose
-(:class:`RightArmReach`) in rating order; when all fail, planning is repeated with their
-targets excluded (``ik_replans`` rounds). The IK also picks the hand's roll about the
-approach (finger row horizontal, arm near its nominal posture and away from joint limits);
-the transit follows the joint-space path to that solution, and at the pre-touch pose the
-measured fingertip (the open fingers sag) is shifted onto ``plan.start`` before arming.
-The contact is recorded with the estimate's normal at the target (``target_normal_W``).
+They are planned by :func:`~vhdrake.exploration.reachable_touch.plan_reachable_touch` with
+the right arm's reach model (:class:`~vhdrake.control.reach.RightArmReach`: a cone of finger
+directions, then IK of the pre-touch pose); when every plan offered fails IK, planning is
+repeated with their targets excluded (``ik_replans`` rounds). The transit follows the
+joint-space path to the IK solution (:func:`~vhdrake.control.reach.safe_waypoints`), and at
+the pre-touch pose the measured fingertip (the open fingers sag) is shifted onto
+``plan.start`` before arming. The contact is recorded with the estimate's normal at the
+target (``target_normal_W``), and each approach with the measured fingertips of the whole
+hand (:class:`TouchRecord`), for the geometric version of the touch.
 
-The other fingertips move with the middle one and may touch first (e.g. the index on an edge
-next to a face touched obliquely): :func:`open_fingertips` and :func:`hand_spheres` give
-them all as spheres for the geometric version of a planned touch
-(:func:`~vhdrake.exploration.geometric_touch.sweep_spheres` from ``plan.start`` at the pre-touch orientation).
-
-Pure geometry lives in plain functions; the LeafSystem only sequences. All in W, m, s.
+The planning and geometry live in those modules; this LeafSystem only sequences. All in W,
+m, s.
 """
 
 from __future__ import annotations
@@ -35,376 +28,27 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.geometry import Capsule
-from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.multibody.inverse_kinematics import InverseKinematics
+from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.perception import PointCloud
-from pydrake.solvers import Solve
 from pydrake.systems.framework import BasicVector, Context, EventStatus, LeafSystem, State
 
 from vhdrake import exploration as ex
+from vhdrake.control.reach import RightArmReach, safe_waypoints
 from vhdrake.core.contact import Contact, contacts_to_arrays
-from vhdrake.exploration.visuo_haptic import TouchPlan, TouchPlanParams, plan_touch
+from vhdrake.exploration.reachable_touch import plan_reachable_touch
+from vhdrake.exploration.visuo_haptic import TouchPlan, TouchPlanParams
 from vhdrake.perception.object_cloud import make_point_cloud
 from vhdrake.robot import armar6 as A
+from vhdrake.robot.fingertips import (
+    FINGERTIP_BODY,
+    TouchingPart,
+    open_fingertips,
+    touch_frame_rotation,
+)
 from vhdrake.surface.estimate import GpisEstimate
 
-FINGERTIP_BODY = "HandR_Middle3_link"
 
-
-# ----------------------------------------------------------------------------- pure geometry
-@dataclass(frozen=True)
-class TouchingPart:
-    """The hand's touching part as a sphere: centre ``p_GT`` (3,) in the TCP frame G (m) with
-    the fingers open (kinematically), the same centre ``p_BT`` in the frame of the plant body
-    named ``body``, and ``radius`` (m)."""
-
-    p_GT: np.ndarray
-    radius: float
-    body: str
-    p_BT: np.ndarray
-
-
-FINGERTIP_BODIES = tuple(f"HandR_{f}3_link" for f in A.FINGER_NAMES) + ("HandR_Thumb2_link",)
-
-
-def open_fingertips(plant: MultibodyPlant, scene_graph, bodies=FINGERTIP_BODIES) -> list:
-    """The open right hand's fingertips of ``plant`` (its ``scene_graph`` holds the geometry),
-    one :class:`TouchingPart` per body of ``bodies`` (default: index, middle, ring and pinky
-    distal segments, thumb distal segment): the centre of the collision capsule's end cap
-    farther from the body's origin (its joint), with the capsule's radius, fingers open."""
-    inspector = scene_graph.model_inspector()
-    ctx = plant.CreateDefaultContext()
-    for name in A.finger_joint_names("right") + A.thumb_joint_names("right"):
-        plant.GetJointByName(name).set_angle(ctx, 0.0)
-    X_GW = plant.GetFrameByName("right_tcp").CalcPoseInWorld(ctx).inverse()
-    parts = []
-    for name in bodies:
-        body = plant.GetBodyByName(name)
-        capsules = [
-            (inspector.GetShape(g), inspector.GetPoseInFrame(g))
-            for g in plant.GetCollisionGeometriesForBody(body)
-            if isinstance(inspector.GetShape(g), Capsule)
-        ]
-        if len(capsules) != 1:
-            raise ValueError(f"{name}: expected one collision capsule, got {len(capsules)}")
-        shape, X_BS = capsules[0]
-        ends = [X_BS.multiply([0.0, 0.0, s * shape.length() / 2]) for s in (1.0, -1.0)]
-        p_BT = max(ends, key=np.linalg.norm)  # capsule axis is its z
-        p_WT = body.body_frame().CalcPoseInWorld(ctx).multiply(p_BT)
-        parts.append(TouchingPart(X_GW.multiply(p_WT), float(shape.radius()), name, p_BT))
-    return parts
-
-
-def middle_fingertip(plant: MultibodyPlant, scene_graph) -> TouchingPart:
-    """The open middle fingertip (:func:`open_fingertips`): the planned touching part."""
-    return open_fingertips(plant, scene_graph, (FINGERTIP_BODY,))[0]
-
-
-def hand_spheres(tips, part: TouchingPart, R_WG) -> tuple[np.ndarray, np.ndarray]:
-    """The fingertips ``tips`` (TouchingParts) as spheres for
-    :func:`~vhdrake.exploration.geometric_touch.sweep_spheres` swept with ``part``'s centre, the TCP frame at
-    orientation ``R_WG``: centres relative to ``part``'s (K, 3), W, m, and radii (K,), m."""
-    R = np.asarray(R_WG.matrix() if isinstance(R_WG, RotationMatrix) else R_WG, dtype=float)
-    offsets = np.array([R @ (t.p_GT - part.p_GT) for t in tips]).reshape(-1, 3)
-    return offsets, np.array([t.radius for t in tips])
-
-
-def touch_frame_rotation(R_WG) -> np.ndarray:
-    """R_WF (3, 3) of the touching part as :func:`plan_touch` wants it: +z away from the
-    touching side, i.e. against the fingers (−x of the TCP frame G)."""
-    R = np.asarray(R_WG.matrix() if isinstance(R_WG, RotationMatrix) else R_WG, dtype=float)
-    return np.column_stack([R[:, 2], R[:, 1], -R[:, 0]])
-
-
-def closest_direction_in_cone(u, caps) -> np.ndarray:
-    """Unit directions (K, 3) closest to unit ``u`` (K, 3) among those satisfying every cap
-    ``a · d ≥ c`` of ``caps`` (a list of (a unit (3,) or (K, 3), c float or (K,))); NaN rows
-    where no direction satisfies them all. Exact: the optimum is ``u`` itself, the closest
-    point of one cap's boundary circle, or a point where two boundary circles cross."""
-    u = np.asarray(u, dtype=float).reshape(-1, 3)
-    k = len(u)
-    caps = [
-        (np.broadcast_to(np.asarray(a, dtype=float), (k, 3)), np.broadcast_to(c, (k,)))
-        for a, c in caps
-    ]
-    options = [u]
-    for a, c in caps:  # the closest point of the circle a · d = c
-        w = u - np.sum(u * a, axis=1, keepdims=True) * a
-        along = np.linalg.norm(w, axis=1) < 1e-9  # u ∥ a: any perpendicular will do
-        w[along] = np.cross(a[along], [0.3, 0.5, 0.8])
-        w /= np.linalg.norm(w, axis=1, keepdims=True)
-        s = np.sqrt(np.clip(1.0 - c**2, 0.0, None))[:, None]
-        options.append(c[:, None] * a + s * w)
-    for i, (a1, c1) in enumerate(caps):  # where two circles cross
-        for a2, c2 in caps[i + 1 :]:
-            g = np.sum(a1 * a2, axis=1)
-            axis = np.cross(a1, a2)
-            sin2 = np.sum(axis**2, axis=1)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                alpha, beta = (c1 - g * c2) / sin2, (c2 - g * c1) / sin2
-                gamma = np.sqrt((1.0 - alpha * c1 - beta * c2) / sin2)  # NaN: no crossing
-                q = alpha[:, None] * a1 + beta[:, None] * a2
-                options += [q + gamma[:, None] * axis, q - gamma[:, None] * axis]
-    options = np.stack(options)  # (M, K, 3)
-    ok = np.all(np.isfinite(options), axis=2)
-    for a, c in caps:
-        ok &= np.sum(options * a, axis=2) >= c - 1e-9
-    score = np.where(ok, np.sum(options * u, axis=2), -np.inf)
-    best = options[np.argmax(score, axis=0), np.arange(k)]
-    best[~np.any(ok, axis=0)] = np.nan
-    return best
-
-
-@dataclass(frozen=True, kw_only=True)
-class ReachCone:
-    """The finger directions d (unit, W) the right hand can touch along, and how oblique a
-    touch may be.
-
-    Reachable: not upwards (d_z ≤ ``max_up``) and not back at the robot (d · ô ≥ ``min_out``,
-    ô the horizontal unit vector from the right shoulder to the target). The fingers may point
-    down and/or inward, so the hand reaches over and around the object; facing faces the
-    camera did not see (its right side, the top edge of its back) are touched squarely or
-    obliquely from above. At most ``max_obliquity`` rad between d and the inward normal:
-    beyond 70° the touch mostly slides along the face (the contact moves by the detection
-    delay × the tangential speed, and an estimate that is 1 cm off in depth shifts the contact
-    by tan(70°) ≈ 2.7 cm along the face). Measured with :class:`RightArmReach`'s IK on a
-    box at the default scenario's place: no reachable direction has d · ô < −0.1 or d_z > 0.45.
-    """
-
-    max_up: float = -0.35
-    min_out: float = 0.4
-    max_turn: float = np.deg2rad(60.0)
-    max_obliquity: float = np.deg2rad(70.0)
-
-    def __post_init__(self):
-        if not (0.0 < self.max_obliquity < np.pi / 2):
-            raise ValueError(
-                f"ReachCone.max_obliquity: expected an angle in (0, π/2) rad, "
-                f"got {self.max_obliquity!r}"
-            )
-        if not (0.0 < self.max_turn <= np.pi):
-            raise ValueError(
-                f"ReachCone.max_turn: expected an angle in (0, π] rad, got {self.max_turn!r}"
-            )
-        for name in ("max_up", "min_out"):
-            if not (-1.0 < getattr(self, name) < 1.0):
-                raise ValueError(f"ReachCone.{name}: expected a cosine in (−1, 1)")
-
-    def directions(self, points, normals, p_W_shoulder, x_nominal) -> tuple[np.ndarray, np.ndarray]:
-        """For targets ``points`` with outward unit ``normals`` (K, 3), W: the reachable
-        direction closest to −normal (K, 3) and whether it is within ``max_obliquity`` (K,)
-        (elsewhere the direction is −normal)."""
-        inward = -np.asarray(normals, dtype=float).reshape(-1, 3)
-        out = np.asarray(points, dtype=float).reshape(-1, 3) - np.asarray(p_W_shoulder, float)
-        out[:, 2] = 0.0
-        out /= np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-9)
-        caps = [
-            ([0.0, 0.0, -1.0], -self.max_up),
-            (out, self.min_out),
-            (np.asarray(x_nominal, dtype=float), np.cos(self.max_turn)),
-        ]
-        d = closest_direction_in_cone(inward, caps)
-        ok = np.all(np.isfinite(d), axis=1)
-        ok[ok] &= np.sum(d[ok] * inward[ok], axis=1) >= np.cos(self.max_obliquity)
-        return np.where(ok[:, None], d, inward), ok
-
-
-class RightArmReach:
-    """Inverse kinematics of ARMAR-6's right arm for pre-touch poses.
-
-    Uses its own robot-only plant with the scenario's posture (torso, head, left arm and
-    fingers held there). :meth:`solve` finds arm joint positions that put the touching part
-    at ``p_WT`` with the fingers along ``direction_W`` (within ``angle_tol`` rad), the finger
-    row (G's y) within ``max_row_tilt`` rad of horizontal and, given the target's outward
-    ``normal``, within ``row_tol`` rad of its tangent plane (so no other finger leads the
-    middle one onto a face approached obliquely) and, given ``table_z`` (m), the open
-    thumb's and the pinky's tips at least ``table_margin`` (+ ``descent``, m: how far the
-    approach from this pose will lower the hand) above the table; closest to the
-    nominal arm posture and ``limit_margin`` rad inside the joint limits, tried from the
-    nominal posture and ``extra_seeds`` perturbed ones (fixed seed). Returns the resulting
-    TCP pose X_WG and the arm joint positions (8,), or None when every attempt fails.
-    :meth:`pose` is the TCP pose at arm positions q (8,). :meth:`approach` is the fast reach
-    model of :func:`~vhdrake.exploration.visuo_haptic.plan_touch` (``cone`` about the right shoulder).
-    """
-
-    def __init__(
-        self,
-        robot_config,
-        part: TouchingPart,
-        table_z: float | None = None,
-        angle_tol: float = 0.02,
-        max_row_tilt: float = 0.4,
-        table_margin: float = 0.02,
-        limit_margin: float = 0.1,
-        extra_seeds: int = 2,
-        row_tol: float = 0.3,
-        cone: ReachCone | None = None,
-    ):
-        self.cone = cone or ReachCone()
-        plant = MultibodyPlant(0.0)
-        instance = A.add_armar6(plant, posture=robot_config.posture)
-        if robot_config.joint_positions:
-            A.set_default_posture(plant, instance, robot_config.joint_positions)
-        plant.Finalize()
-        self._plant, self._part, self._angle_tol = plant, part, float(angle_tol)
-        self._max_row_tilt, self._table = float(max_row_tilt), table_z
-        self._table_margin, self._row_tol = float(table_margin), float(row_tol)
-        self._q0 = plant.GetDefaultPositions()
-        self._arm = np.array(A.joint_position_indices(plant, instance, A.arm_joint_names("right")))
-        # Joint limits shrunk by ``limit_margin`` rad: a solution at a limit stalls the
-        # Cartesian controller's joint-limit clipping on the way there. Continuous joints
-        # (limits beyond ±1000 rad) stay within ±π of the nominal posture: a wound-up solution
-        # has an unwound twin, and the controller would not get there.
-        q0_arm = self._q0[self._arm]
-        lower = plant.GetPositionLowerLimits()[self._arm]
-        upper = plant.GetPositionUpperLimits()[self._arm]
-        continuous = (lower < -1e3) | (upper > 1e3)
-        self._lower = np.where(continuous, q0_arm - np.pi, lower + limit_margin)
-        self._upper = np.where(continuous, q0_arm + np.pi, upper - limit_margin)
-        self._tcp = plant.GetFrameByName("right_tcp", instance)
-        self._tips = [
-            (plant.GetFrameByName("HandR_Thumb2_link", instance), [A.THUMB_SEGMENTS[1], 0, 0]),
-            (
-                plant.GetFrameByName("HandR_Pinky3_link", instance),
-                [A.FINGER_SEGMENTS["Pinky"][2], 0, 0],
-            ),
-        ]
-        self._ctx = plant.CreateDefaultContext()
-        rng = np.random.default_rng(0)
-        mask = np.isin(np.arange(len(self._q0)), self._arm)
-        self._seeds = [self._q0] + [
-            self._q0 + mask * rng.normal(0.0, 1.0, len(self._q0)) for _ in range(extra_seeds)
-        ]
-        joint = plant.GetJointByName("ArmR2_Sho1", instance)
-        self.p_W_shoulder = joint.frame_on_child().CalcPoseInWorld(self._ctx).translation()
-        self.x_nominal = self._tcp.CalcPoseInWorld(self._ctx).rotation().col(0)
-
-    def approach(self, points, normals) -> tuple[np.ndarray, np.ndarray]:
-        """Touch directions (K, 3) and feasibility (K,) for targets ``points`` / outward
-        ``normals`` (K, 3), W (:meth:`ReachCone.directions`)."""
-        return self.cone.directions(points, normals, self.p_W_shoulder, self.x_nominal)
-
-    def pose(self, q_arm) -> RigidTransform:
-        q = self._q0.copy()
-        q[self._arm] = q_arm
-        self._plant.SetPositions(self._ctx, q)
-        return self._tcp.CalcPoseInWorld(self._ctx)
-
-    def solve(
-        self, p_WT, direction_W, q_seed=None, descent: float = 0.0, normal=None
-    ) -> tuple[RigidTransform, np.ndarray] | None:
-        plant, W = self._plant, self._plant.world_frame()
-        p = np.asarray(p_WT, dtype=float)
-        d = np.asarray(direction_W, dtype=float)
-        fixed = np.setdiff1d(np.arange(plant.num_positions()), self._arm)
-        row = (np.pi / 2 - self._max_row_tilt, np.pi / 2 + self._max_row_tilt)
-        oblique = normal is not None and np.linalg.norm(np.cross(d, normal)) > np.sin(self._row_tol)
-        seeds = self._seeds
-        if q_seed is not None:
-            first = self._q0.copy()
-            first[self._arm] = q_seed
-            seeds = [first] + seeds
-        for seed in seeds:
-            ik = InverseKinematics(plant, with_joint_limits=True)
-            q, prog = ik.q(), ik.get_mutable_prog()
-            prog.AddBoundingBoxConstraint(self._q0[fixed], self._q0[fixed], q[fixed])
-            prog.AddBoundingBoxConstraint(self._lower, self._upper, q[self._arm])
-            ik.AddPositionConstraint(self._tcp, self._part.p_GT, W, p - 1e-3, p + 1e-3)
-            ik.AddAngleBetweenVectorsConstraint(self._tcp, [1, 0, 0], W, d, 0.0, self._angle_tol)
-            ik.AddAngleBetweenVectorsConstraint(self._tcp, [0, 1, 0], W, [0, 0, 1], *row)
-            if oblique:
-                tangent = (np.pi / 2 - self._row_tol, np.pi / 2 + self._row_tol)
-                ik.AddAngleBetweenVectorsConstraint(self._tcp, [0, 1, 0], W, normal, *tangent)
-            if self._table is not None:
-                low = [-np.inf, -np.inf, self._table + self._table_margin + descent]
-                for frame, p_tip in self._tips:
-                    ik.AddPositionConstraint(frame, p_tip, W, low, [np.inf] * 3)
-            prog.AddQuadraticErrorCost(np.eye(len(self._arm)), self._q0[self._arm], q[self._arm])
-            prog.SetInitialGuess(q, seed)
-            result = Solve(prog)
-            if result.is_success():
-                q_arm = result.GetSolution(q)[self._arm]
-                return self.pose(q_arm), q_arm
-        return None
-
-
-def plan_reachable_touch(
-    estimate: GpisEstimate,
-    obs_p,
-    obs_n,
-    r,
-    R_WF,
-    params: TouchPlanParams,
-    reach: RightArmReach,
-    support_z: float | None = None,
-    failed_targets=(),
-    viewpoint=None,
-    rng: np.random.Generator | None = None,
-) -> tuple:
-    """:func:`plan_touch` with the right arm's reach model: candidates are touched along
-    :meth:`RightArmReach.approach` (skipped where it has no direction within the cone's
-    obliquity), and the best-rated ``params.max_plans`` plans are checked in rating order by
-    IK of their pre-touch pose, with the thumb and pinky clear of the table all along
-    ``params.max_travel``. ``viewpoint``: the camera position (W, m), so targets lie on
-    the side it did not see. Returns (plan, (pre-touch TCP pose X_WG, arm q (8,)), the
-    targets the IK rejected), or (None, None, ...) when no reachable target is left."""
-    unreachable: list[np.ndarray] = []
-    solutions: list = []
-
-    def reachable(plan: TouchPlan) -> bool:
-        descent = params.max_travel * max(0.0, -float(plan.direction[2]))
-        solution = reach.solve(plan.start, plan.direction, descent=descent, normal=plan.normal)
-        if solution is None:
-            unreachable.append(plan.target)
-            return False
-        solutions.append(solution)
-        return True
-
-    plan = plan_touch(
-        estimate,
-        obs_p,
-        obs_n,
-        r,
-        R_WF,
-        params,
-        support_z=support_z,
-        failed_targets=failed_targets,
-        rng=rng,
-        viewpoint=viewpoint,
-        approach=reach.approach,
-        accept_plan=reachable,
-    )
-    return plan, (solutions[-1] if plan is not None else None), unreachable
-
-
-def safe_waypoints(
-    X_WG_now: RigidTransform,
-    q_now,
-    X_WG_pre: RigidTransform,
-    q_above,
-    reach: RightArmReach,
-    part: TouchingPart,
-    z_clear: float,
-    steps: int = 6,
-) -> list[RigidTransform]:
-    """TCP waypoints from ``X_WG_now`` (arm at ``q_now``) to the pre-touch pose ``X_WG_pre``:
-    up (orientation kept) until the TCP and the touching part are at least at height
-    ``z_clear`` (W, m); then the poses along the straight joint-space path to ``q_above`` (an
-    IK solution above the pre-touch pose; the Cartesian controller alone can get stuck at
-    joint limits on large reorientations), each raised to ``z_clear``; then down to it."""
-
-    def raised(X: RigidTransform) -> RigidTransform:
-        z = min(X.translation()[2], X.multiply(part.p_GT)[2])
-        return RigidTransform(X.rotation(), X.translation() + [0.0, 0.0, max(0.0, z_clear - z)])
-
-    q_now, q_above = np.asarray(q_now, dtype=float), np.asarray(q_above, dtype=float)
-    path = [raised(reach.pose(q_now + s * (q_above - q_now))) for s in np.linspace(0, 1, steps)]
-    return [raised(X_WG_now)] + path[1:] + [X_WG_pre]
-
-
-# ------------------------------------------------------------------------------- the system
 @dataclass(frozen=True, kw_only=True)
 class TouchSupervisorParams:
     """Sequencing of the S2 touches (units in comments)."""

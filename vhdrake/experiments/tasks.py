@@ -1,0 +1,87 @@
+"""Benchmark tasks: one run's description, handed by :mod:`vhdrake.experiments.runner` to a worker.
+
+A task is a kw-only dataclass. :meth:`Task.to_dict` is its JSON form, stored with each result
+line and keyed by the runner (``runner.task_key``): required fields are always written,
+fields with a default only when they differ from it — so the key of a task stays the same as
+new optional fields are added, and results written before stay resumable.
+:meth:`Task.from_dict` reads it back and names any unknown key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import MISSING, dataclass
+from typing import Any
+
+from vhdrake import exploration as ex
+
+
+@dataclass(frozen=True, kw_only=True)
+class Task:
+    """Base of the benchmark tasks: JSON round trip (see the module docstring)."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON form: required fields, and the others where they differ from their default."""
+        out = {}
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            default = f.default_factory() if f.default_factory is not MISSING else f.default
+            if f.default is MISSING and f.default_factory is MISSING or value != default:
+                out[f.name] = value
+        return out
+
+    @classmethod
+    def from_dict(cls, data):
+        """The task of ``data`` (a :meth:`to_dict` result, or already a task of this class)."""
+        if isinstance(data, cls):
+            return data
+        if not isinstance(data, dict):
+            raise TypeError(f"task: expected a {cls.__name__} or a dict, got {data!r}")
+        names = {f.name for f in dataclasses.fields(cls)}
+        if unknown := sorted(set(data) - names):
+            raise ValueError(f"task: unknown keys {unknown} (known: {sorted(names)})")
+        return cls(**data)
+
+
+@dataclass(frozen=True, kw_only=True)
+class ExplorationTask(Task):
+    """One free-fingertip exploration (``vhdrake.experiments.exploration_worker``)."""
+
+    object: str  # object library name (vhdrake.objects.load)
+    strategy: str  # next-best-touch strategy: "rnd", "gpv" or "igef"
+    seed: int  # seeds the start pose, the tactile noise and the planner (no unit)
+    igef: dict[str, float] | None = None  # IgefParams overrides (their units); None: defaults
+
+    def __post_init__(self):
+        ex.check_strategy(self.strategy)
+        if self.igef is not None and not isinstance(self.igef, dict):
+            raise ValueError(f"igef: expected a dict of IgefParams fields, got {self.igef!r}")
+
+
+CANDIDATE_INPUTS = ("station", "standin")
+CANDIDATE_PLAN_ON = ("estimate", "ground_truth")
+
+
+@dataclass(frozen=True, kw_only=True)
+class CandidateTask(Task):
+    """One grasp-candidate scene of the Fig 4.6 baseline (``experiments.candidate_worker``)."""
+
+    object: str  # test-set object name (vhdrake.objects.load)
+    orientation: int  # index of the scene's random yaw (no unit)
+    seed: int  # with ``orientation`` seeds the yaw, the sensing and the planner (no unit)
+    num_candidates: int  # grasp candidates planned on the estimate (count)
+    n_samples: int  # pose perturbations per P(FC) label (count)
+    inputs: str = "station"  # S1/S2 from the station ("station") or geometric stand-ins ("standin")
+    plan_on: str = "estimate"  # plan on the GPIS "estimate" or the true mesh ("ground_truth")
+    n_touches: int = 1  # touches on the unseen back (S2, count)
+    n_visual: int = 100  # visual points of the "standin" inputs (count)
+
+    def __post_init__(self):
+        if self.inputs not in CANDIDATE_INPUTS:
+            raise ValueError(f"inputs: expected one of {CANDIDATE_INPUTS}, got {self.inputs!r}")
+        if self.plan_on not in CANDIDATE_PLAN_ON:
+            raise ValueError(f"plan_on: expected one of {CANDIDATE_PLAN_ON}, got {self.plan_on!r}")
+        for name in ("num_candidates", "n_samples", "n_touches", "n_visual"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise ValueError(f"{name}: expected a count ≥ 0, got {v!r}")

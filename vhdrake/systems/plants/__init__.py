@@ -1,0 +1,1 @@
+"""Simulated bodies without dynamics: systems that integrate commands into poses."""

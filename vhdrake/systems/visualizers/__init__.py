@@ -1,0 +1,1 @@
+"""LeafSystems that draw a diagram's signals in Meshcat (the drawing: vhdrake.visualization)."""
