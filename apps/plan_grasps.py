@@ -44,14 +44,14 @@ from vhdrake.visualization import (
 from vhdrake.visualization.grasps import draw_candidate_arrows, draw_cloud, draw_hand
 
 
-def build(cloud: PointCloud, contacts: list[Contact], params: PlannerParams, hand, seed: int):
+def build(cloud: PointCloud, contacts: list[Contact], params: PlannerParams, hand):
     builder = DiagramBuilder()
     cloud_src = builder.AddSystem(ConstantValueSource(AbstractValue.Make(cloud)))
     cloud_src.set_name("camera_cloud")
     touch_src = builder.AddSystem(ConstantValueSource(AbstractValue.Make(contacts)))
     touch_src.set_name("touches")
     estimator = AddGpisEstimator(builder, GpisParams())
-    planner = AddGraspPlanner(builder, params, hand, seed=seed)
+    planner = AddGraspPlanner(builder, params, hand)
     builder.Connect(cloud_src.get_output_port(), estimator.visual_cloud_input_port())
     builder.Connect(touch_src.get_output_port(), estimator.contacts_input_port())
     builder.Connect(estimator.estimate_output_port(), planner.estimate_input_port())
@@ -87,10 +87,10 @@ def main(argv=None):
         Contact(p_W=p, n_W=n, time=0.0, source="sampled" if args.standin else "geometric")
         for p, n in zip(scene.contact_points, scene.contact_normals, strict=True)
     ]
-    diagram = build(
-        cloud, contacts, PlannerParams(num_candidates=args.num_candidates), hand, args.seed
-    )
+    diagram = build(cloud, contacts, PlannerParams(num_candidates=args.num_candidates), hand)
     sim = Simulator(diagram)
+    planner = diagram.GetSubsystemByName("grasp_planner")
+    planner.set_seed(planner.GetMyMutableContextFromRoot(sim.get_mutable_context()), args.seed)
     t = time.perf_counter()
     # The estimator fits in its initialisation event; the planner, which saw no estimate then,
     # plans in its periodic update at t = 0.

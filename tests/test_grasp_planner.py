@@ -39,7 +39,7 @@ def test_ports_and_empty_estimate():
 
 
 def test_plans_on_estimate_and_only_replans_on_change(sphere_estimate):
-    dut = GraspPlanner(PlannerParams(num_candidates=24), seed=3)
+    dut = GraspPlanner(PlannerParams(num_candidates=24), default_seed=3)
     context = dut.CreateDefaultContext()
     dut.estimate_input_port().FixValue(context, sphere_estimate)
     dut.ExecuteInitializationEvents(context)
@@ -64,15 +64,23 @@ def test_plans_on_estimate_and_only_replans_on_change(sphere_estimate):
     assert all(a is b for a, b in zip(cands, again, strict=True))
 
 
-def test_seeded_planning_is_reproducible(sphere_estimate):
-    out = []
-    for _ in range(2):
-        dut = GraspPlanner(PlannerParams(num_candidates=8), seed=5)
+def test_one_planner_runs_any_seed_reproducibly(sphere_estimate):
+    dut = GraspPlanner(PlannerParams(num_candidates=8), default_seed=5)
+
+    def plan(seed=None):
         ctx = dut.CreateDefaultContext()
+        if seed is not None:
+            dut.set_seed(ctx, seed)
         dut.estimate_input_port().FixValue(ctx, sphere_estimate)
         dut.ExecuteInitializationEvents(ctx)
-        out.append(np.stack([c.X_WT for c in dut.candidates_output_port().Eval(ctx)]))
-    np.testing.assert_array_equal(out[0], out[1])
+        return dut.seed(ctx), np.stack([c.X_WT for c in dut.candidates_output_port().Eval(ctx)])
+
+    (s0, default), (s5, five), (s6, six) = plan(), plan(5), plan(6)
+    assert (s0, s5, s6) == (5, 5, 6)
+    np.testing.assert_array_equal(default, five)
+    assert not np.allclose(five, six)
+    with pytest.raises(ValueError, match="seed"):
+        dut.set_seed(dut.CreateDefaultContext(), -1)
 
 
 def test_in_a_diagram(sphere_estimate):

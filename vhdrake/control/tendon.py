@@ -83,7 +83,7 @@ def _as_tuple(name: str, value, n: int | None = None) -> tuple[float, ...]:
     return tuple(float(x) for x in arr)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class TendonParams:
     """Physical parameters of one tendon chain (one finger, or the thumb). SI units.
 

@@ -11,6 +11,7 @@ from pydrake.systems.framework import Context, DiagramBuilder, EventStatus, Leaf
 from vhdrake.grasping.candidates import GraspCandidate, PlannerParams, plan_candidates
 from vhdrake.grasping.hand import HandModel
 from vhdrake.surface.estimate import GpisEstimate
+from vhdrake.systems import seed_parameter
 
 
 @dataclass(frozen=True)
@@ -35,13 +36,16 @@ class GraspPlanner(LeafSystem):
             centre frame, world-aligned), ``params.num_candidates`` of them (default 800) from
             the surface- and skeleton-based planners, each with the planner's ε.
         status: ``str`` — "ok", "no estimate", "no mesh: ...", or "no candidates".
+    Parameters:
+        numeric parameter ``seed`` (one value, see :meth:`set_seed`).
     State:
         one abstract value: the candidates and the estimate they belong to.
 
     A periodic unrestricted update (``update_period`` s, and once at initialisation) replans
     when the estimate object changed (estimates are immutable snapshots, so identity is the
-    test); an unchanged estimate costs nothing. The random generator is seeded from ``seed``
-    and the estimate's observation counts, so runs are reproducible.
+    test); an unchanged estimate costs nothing. The random generator is seeded from the seed
+    parameter (``default_seed``; :meth:`set_seed` changes it) and the estimate's observation
+    counts, so a Context determines the run and one planner runs any seed.
     """
 
     def __init__(
@@ -49,7 +53,7 @@ class GraspPlanner(LeafSystem):
         params: PlannerParams | None = None,
         hand: HandModel | None = None,
         update_period: float = 0.1,
-        seed: int = 0,
+        default_seed: int = 0,
     ):
         super().__init__()
         if not (np.isfinite(update_period) and update_period > 0):
@@ -60,7 +64,7 @@ class GraspPlanner(LeafSystem):
                 f"params.num_candidates: expected ≥ 1, got {self._params.num_candidates}"
             )
         self._hand = hand or HandModel()
-        self._seed = int(seed)
+        self._seed_index = seed_parameter.declare_seed_parameter(self, default_seed)
         self._estimate_port = self.DeclareAbstractInputPort(
             "estimate", AbstractValue.Make(GpisEstimate())
         )
@@ -91,6 +95,14 @@ class GraspPlanner(LeafSystem):
     def status_output_port(self):
         return self._status_port
 
+    def set_seed(self, context: Context, seed: int) -> None:
+        """Sets the planner's seed (a non-negative integer) in this system's ``context``."""
+        seed_parameter.set_seed(context, self._seed_index, seed)
+
+    def seed(self, context: Context) -> int:
+        """The planner's seed in this system's ``context``."""
+        return seed_parameter.get_seed(context, self._seed_index)
+
     @property
     def params(self) -> PlannerParams:
         return self._params
@@ -111,7 +123,7 @@ class GraspPlanner(LeafSystem):
         elif est.mesh is None:
             new = _PlanRecord(est, (), est.status)
         else:
-            rng = np.random.default_rng([self._seed, est.num_visual, est.num_contacts])
+            rng = np.random.default_rng([self.seed(context), est.num_visual, est.num_contacts])
             cands = plan_candidates(est.mesh, self._params, self._hand, rng)
             new = _PlanRecord(est, tuple(cands), "ok" if cands else "no candidates")
         state.get_mutable_abstract_state(self._state_index).set_value(new)
@@ -129,10 +141,10 @@ def AddGraspPlanner(
     params: PlannerParams | None = None,
     hand: HandModel | None = None,
     update_period: float = 0.1,
-    seed: int = 0,
+    default_seed: int = 0,
     name: str = "grasp_planner",
 ) -> GraspPlanner:
     """Adds a named :class:`GraspPlanner` to ``builder``."""
-    planner = builder.AddSystem(GraspPlanner(params, hand, update_period, seed))
+    planner = builder.AddSystem(GraspPlanner(params, hand, update_period, default_seed))
     planner.set_name(name)
     return planner

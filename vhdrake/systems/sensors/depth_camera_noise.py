@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector, Context, LeafSystem, NumericParameterIndex
+from pydrake.systems.framework import Context, LeafSystem, NumericParameterIndex
 from pydrake.systems.sensors import ImageDepth32F
 
-from vhdrake.systems.sensors.noise_seed import check_seed
+from vhdrake.systems import seed_parameter
 
 
 class DepthCameraNoise(LeafSystem):
@@ -49,9 +49,7 @@ class DepthCameraNoise(LeafSystem):
         self._std = float(std_at_1m)
         self._dropout = float(dropout_probability)
         self._rate = float(frame_rate_hz)
-        self._seed_index = self.DeclareNumericParameter(
-            BasicVector([float(check_seed("default_seed", default_seed))])
-        )
+        self._seed_index = seed_parameter.declare_seed_parameter(self, default_seed)
         self._in = self.DeclareAbstractInputPort("depth_image", AbstractValue.Make(ImageDepth32F()))
         self._out = self.DeclareAbstractOutputPort(
             "depth_image",
@@ -72,12 +70,11 @@ class DepthCameraNoise(LeafSystem):
 
     def set_seed(self, context: Context, seed: int) -> None:
         """Sets the noise seed (a non-negative integer) in this system's ``context``."""
-        seed = check_seed("seed", seed)
-        context.get_mutable_numeric_parameter(self._seed_index).SetAtIndex(0, float(seed))
+        seed_parameter.set_seed(context, self._seed_index, seed)
 
     def seed(self, context: Context) -> int:
         """The noise seed in this system's ``context``."""
-        return int(context.get_numeric_parameter(self._seed_index).GetAtIndex(0))
+        return seed_parameter.get_seed(context, self._seed_index)
 
     def apply(self, depth: np.ndarray, time: float, seed: int) -> np.ndarray:
         """The noisy copy of a (H, W) float32 depth array at ``time`` (s) for ``seed``."""

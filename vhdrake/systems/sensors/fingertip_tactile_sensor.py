@@ -11,6 +11,7 @@ from pydrake.systems.framework import BasicVector, Context, EventStatus, LeafSys
 
 from vhdrake.core.contact import Contact
 from vhdrake.perception.tactile_noise import THESIS_NORMAL_ERROR_DEG, perturb_normals
+from vhdrake.systems import seed_parameter
 
 TOUCH_SIZE = 8  # [pressed, pressure hPa, p_WC (3), n_W (3)]
 
@@ -74,6 +75,7 @@ class FingertipTactileSensor(LeafSystem):
         fingertip_geometry_id: GeometryId,
         params: TactileSensorParams | None = None,
         period: float = 0.005,
+        default_seed: int = 0,
     ):
         super().__init__()
         if not (np.isfinite(period) and period > 0):
@@ -83,7 +85,7 @@ class FingertipTactileSensor(LeafSystem):
         self._query_port = self.DeclareAbstractInputPort(
             "query_object", AbstractValue.Make(QueryObject())
         )
-        self._seed_index = self.DeclareNumericParameter(BasicVector([0.0]))
+        self._seed_index = seed_parameter.declare_seed_parameter(self, default_seed)
         self._state_index = self.DeclareAbstractState(AbstractValue.Make(_SensorState()))
         self._touch_port = self.DeclareVectorOutputPort(
             "touch",
@@ -113,7 +115,12 @@ class FingertipTactileSensor(LeafSystem):
         return self._params
 
     def set_seed(self, context: Context, seed: int) -> None:
-        context.get_mutable_numeric_parameter(self._seed_index).SetAtIndex(0, float(seed))
+        """Sets the noise seed (a non-negative integer) in this system's ``context``."""
+        seed_parameter.set_seed(context, self._seed_index, seed)
+
+    def seed(self, context: Context) -> int:
+        """The noise seed in this system's ``context``."""
+        return seed_parameter.get_seed(context, self._seed_index)
 
     def _measure(self, context: Context) -> np.ndarray:
         """[pressed, pressure, p_WC, n_W (true)]."""
@@ -161,7 +168,7 @@ class FingertipTactileSensor(LeafSystem):
         )
         if s.pressed and not moved:
             return EventStatus.DidNothing()
-        seed = int(context.get_numeric_parameter(self._seed_index).GetAtIndex(0))
+        seed = self.seed(context)
         rng = np.random.default_rng([seed, len(s.contacts)])
         n = perturb_normals(m[5:8][None], self._params.normal_noise_deg, rng)[0]
         contact = Contact(p_W=p.copy(), n_W=n, time=context.get_time(), source="fingertip")

@@ -10,7 +10,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, Joint
 from pydrake.systems.framework import BasicVector, Context, LeafSystem, NumericParameterIndex
 
-from vhdrake.systems.sensors.noise_seed import check_seed
+from vhdrake.systems import seed_parameter
 
 WRENCH_SIZE = 6
 FORCE = slice(0, 3)  # wrench[FORCE] is the force [N]
@@ -76,9 +76,7 @@ class WristForceTorqueSensor(LeafSystem):
         if noise_rate_hz <= 0:
             raise ValueError(f"noise_rate_hz must be > 0, got {noise_rate_hz}")
         self._noise_rate = float(noise_rate_hz)
-        self._seed_index = self.DeclareNumericParameter(
-            BasicVector([float(check_seed("default_seed", default_seed))])
-        )
+        self._seed_index = seed_parameter.declare_seed_parameter(self, default_seed)
         self._reaction_port = self.DeclareAbstractInputPort(
             "reaction_forces", AbstractValue.Make([SpatialForce()])
         )
@@ -112,12 +110,11 @@ class WristForceTorqueSensor(LeafSystem):
 
     def set_seed(self, context: Context, seed: int) -> None:
         """Sets the noise seed (a non-negative integer) in this system's ``context``."""
-        seed = check_seed("seed", seed)
-        context.get_mutable_numeric_parameter(self._seed_index).SetAtIndex(0, float(seed))
+        seed_parameter.set_seed(context, self._seed_index, seed)
 
     def seed(self, context: Context) -> int:
         """The noise seed in this system's ``context``."""
-        return int(context.get_numeric_parameter(self._seed_index).GetAtIndex(0))
+        return seed_parameter.get_seed(context, self._seed_index)
 
     def true_wrench(self, F_CJc_Jc: SpatialForce) -> np.ndarray:
         """Noise-free reading [f; tau] in S from the weld reaction ``F_CJc_Jc``."""

@@ -47,6 +47,7 @@ from vhdrake.robot.fingertips import (
     touch_frame_rotation,
 )
 from vhdrake.surface.estimate import GpisEstimate
+from vhdrake.systems import seed_parameter
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -70,7 +71,7 @@ class TouchSupervisorParams:
     # Planning rounds after one whose plan.max_plans plans all failed IK (their targets
     # excluded) before giving up with "no target".
     ik_replans: int = 2
-    seed: int = 0  # rng of the RND strategy and of IGEF's ties
+    seed: int = 0  # default of the context parameter: rng of the RND strategy and IGEF's ties
 
     def __post_init__(self):
         if self.num_touches < 0:
@@ -113,6 +114,15 @@ class SupervisorStatus:
     failed_targets: tuple[np.ndarray, ...] = ()
     unreachable: tuple[np.ndarray, ...] = ()
     reason: str = ""
+
+    def set_seed(self, context: Context, seed: int) -> None:
+        """Sets the planning seed (RND strategy, IGEF ties) in this system's ``context``."""
+        seed_parameter.set_seed(context, self._seed_index, seed)
+
+    def seed(self, context: Context) -> int:
+        """The planning seed in this system's ``context`` (default ``params.seed``)."""
+        return seed_parameter.get_seed(context, self._seed_index)
+
     # Sequencing (internal): visual cloud and camera position, TCP waypoints, mode start time,
     # contacts before the current touch.
     visual: tuple[np.ndarray, np.ndarray] | None = None
@@ -151,7 +161,8 @@ class TouchSupervisor(LeafSystem):
     State:
         one abstract :class:`SupervisorStatus`.
     Parameters:
-        numeric [number of touches] (default ``params.num_touches``; :meth:`set_num_touches`).
+        numeric [number of touches] (default ``params.num_touches``; :meth:`set_num_touches`);
+        numeric [seed] (default ``params.seed``; :meth:`set_seed`).
 
     A periodic unrestricted update every ``period`` s advances the mode; planning (GPIS
     candidates, IGEF, IK) runs inside it.
@@ -184,6 +195,7 @@ class TouchSupervisor(LeafSystem):
         self._X_WG0 = tcp.CalcPoseInWorld(plant.CreateDefaultContext())
 
         self._touches = self.DeclareNumericParameter(BasicVector([float(params.num_touches)]))
+        self._seed_index = seed_parameter.declare_seed_parameter(self, params.seed)
         self._cloud_port = self.DeclareAbstractInputPort(
             "visual_cloud", AbstractValue.Make(PointCloud())
         )
@@ -335,7 +347,7 @@ class TouchSupervisor(LeafSystem):
             return s  # the estimator has not fused the latest contact yet
         X_now = self._tcp_pose(context)
         cp, cn = contacts_to_arrays(contacts)
-        rng = np.random.default_rng([p.seed, len(s.plans)])
+        rng = np.random.default_rng([self.seed(context), len(s.plans)])
         plan, solution, unreachable = plan_reachable_touch(
             estimate,
             np.vstack([s.visual[0], cp]),
