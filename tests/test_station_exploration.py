@@ -199,3 +199,9 @@ def test_supervisor_alone_looks_then_stops_after_zero_touches():
     assert status.mode == "done" and status.reason == "touches done" and not status.plans
     np.testing.assert_allclose(status.viewpoint, [0.0, 0.0, 1.6])
     assert dut.latched_cloud_output_port().Eval(context).size() == 50
+    # The planning seed is a context parameter (default params.seed), checked when set.
+    assert dut.seed(context) == dut.params.seed == 0
+    dut.set_seed(context, 7)
+    assert dut.seed(context) == 7 and dut.seed(dut.CreateDefaultContext()) == 0
+    with pytest.raises(ValueError, match="seed"):
+        dut.set_seed(context, 1.5)

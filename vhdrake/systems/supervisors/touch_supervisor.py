@@ -115,14 +115,6 @@ class SupervisorStatus:
     unreachable: tuple[np.ndarray, ...] = ()
     reason: str = ""
 
-    def set_seed(self, context: Context, seed: int) -> None:
-        """Sets the planning seed (RND strategy, IGEF ties) in this system's ``context``."""
-        seed_parameter.set_seed(context, self._seed_index, seed)
-
-    def seed(self, context: Context) -> int:
-        """The planning seed in this system's ``context`` (default ``params.seed``)."""
-        return seed_parameter.get_seed(context, self._seed_index)
-
     # Sequencing (internal): visual cloud and camera position, TCP waypoints, mode start time,
     # contacts before the current touch.
     visual: tuple[np.ndarray, np.ndarray] | None = None
@@ -308,6 +300,14 @@ class TouchSupervisor(LeafSystem):
         if num_touches < 0:
             raise ValueError(f"num_touches: expected ≥ 0, got {num_touches}")
         context.get_mutable_numeric_parameter(self._touches).SetAtIndex(0, float(num_touches))
+
+    def set_seed(self, context: Context, seed: int) -> None:
+        """Sets the planning seed (RND strategy, IGEF ties) in this system's ``context``."""
+        seed_parameter.set_seed(context, self._seed_index, seed)
+
+    def seed(self, context: Context) -> int:
+        """The planning seed in this system's ``context`` (default ``params.seed``)."""
+        return seed_parameter.get_seed(context, self._seed_index)
 
     # Sequencing.
     def _status(self, context: Context) -> SupervisorStatus:
