@@ -26,6 +26,7 @@ bench: venv
 	$(PY) apps/bench_reconstruction.py --json results/bench_reconstruction.json
 	$(PY) apps/bench_station.py --json results/bench_station.json
 	$(PY) apps/bench_fusion.py --json results/bench_fusion.json
+	$(PY) apps/bench_perception.py --json results/bench_perception.json
 
 lint: venv
 	$(VENV)/bin/lint-imports --no-cache
