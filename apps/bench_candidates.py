@@ -47,6 +47,36 @@ INPUTS = {
 }
 
 
+OBJECT_SETS = {
+    "test": lambda: list(objects.TEST_SET_YCB),
+    "training": lambda: list(objects.TRAINING_SET_YCB),
+    "primitives": lambda: list(objects.PRIMITIVES),
+}
+
+
+def resolve_objects(names: list[str]) -> list[str]:
+    """Object names for the tasks: library names (primitives, YCB full names, ids or short
+    names), mesh files (``.obj/.stl/.ply``, kept as absolute paths) or the set names
+    ``test``, ``training``, ``primitives``; duplicates dropped, order kept. Raises ValueError
+    (FileNotFoundError for a missing mesh file) naming the entry."""
+    out: list[str] = []
+    for raw in names:
+        if raw in OBJECT_SETS:
+            out += OBJECT_SETS[raw]()
+        elif raw.lower().endswith(objects.MESH_SUFFIXES) or "/" in raw:
+            path = Path(raw).expanduser()
+            if not path.is_file():
+                raise FileNotFoundError(f"mesh file not found: {raw!r}")
+            if path.suffix.lower() not in objects.MESH_SUFFIXES:
+                raise ValueError(f"{raw!r}: expected a mesh file ending in {objects.MESH_SUFFIXES}")
+            out.append(str(path.resolve()))
+        elif raw.strip().lower() in objects.PRIMITIVES:
+            out.append(raw.strip().lower())
+        else:
+            out.append(objects.resolve_ycb_name(raw))
+    return list(dict.fromkeys(out))
+
+
 def summarise(records: list[dict], eps_threshold: float) -> dict:
     per_object: dict[str, dict] = {}
     by_obj: dict[str, list[dict]] = {}
@@ -141,7 +171,12 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--json", type=Path, required=True, help="where to write the summary")
     parser.add_argument("--quick", action="store_true", help="1 orientation, 200 candidates")
-    parser.add_argument("--objects", nargs="*", default=None, help="subset of the test set")
+    parser.add_argument(
+        "--objects",
+        nargs="*",
+        default=None,
+        help="library names, mesh files or the sets test / training / primitives (default: test)",
+    )
     parser.add_argument("--orientations", type=int, default=None, help="default 5 (quick: 1)")
     parser.add_argument("--num_candidates", type=int, default=None, help="default 800 (200)")
     parser.add_argument("--n_samples", type=int, default=16, help="perturbations per label")
@@ -162,12 +197,24 @@ def main(argv=None):
         default="estimate",
         help="plan on the GPIS estimate (the baseline) or on the true mesh (a control)",
     )
+    parser.add_argument(
+        "--table",
+        choices=("on", "off"),
+        default="on",
+        help="plan and label with the table top as an obstacle for the hand (off: as before)",
+    )
+    parser.add_argument(
+        "--planner_params",
+        type=json.loads,
+        default=None,
+        help="PlannerParams overrides as JSON, e.g. '{\"aim_offsets\": [[0.05, 0]]}'",
+    )
     args = parser.parse_args(argv)
 
-    names = list(args.objects or objects.TEST_SET_YCB)
-    unknown = [n for n in names if n not in objects.TEST_SET_YCB]
-    if unknown:
-        parser.error(f"--objects: not in the test set: {unknown}; known: {objects.TEST_SET_YCB}")
+    try:
+        names = resolve_objects(args.objects or ["test"])
+    except (ValueError, FileNotFoundError) as err:
+        parser.error(f"--objects: {err}")
     n_orient = args.orientations or (1 if args.quick else 5)
     n_cand = args.num_candidates or (200 if args.quick else 800)
     try:
@@ -180,6 +227,8 @@ def main(argv=None):
                 n_samples=args.n_samples,
                 inputs=args.inputs,
                 plan_on=args.plan_on,
+                table=args.table == "on",
+                planner=args.planner_params,
             )
             for n in names
             for k in range(n_orient)
@@ -214,6 +263,8 @@ def main(argv=None):
             quick=args.quick,
             resumed=args.resume,
             plan_on=args.plan_on,
+            table=args.table,
+            planner_params=args.planner_params,
             wall_s=wall,
             inputs=INPUTS[args.inputs],
         ),

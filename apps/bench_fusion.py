@@ -11,7 +11,14 @@ mesh after 0, 1, 3 and 5 touches (when S2 stops early — no unseen surface left
 every observation, or 20 attempts used up — the last estimate stands for the remaining counts),
 the touches made and the attempts that missed their target by more than 2 cm or found nothing
 new. ``--support_plane`` adds what the thesis's GPIS does not use: the object rests on the
-table, so the estimate is cut at the table's plane.
+table, so the estimate is cut at the table's plane; ``--support_free`` / ``--support_contacts``
+add the rest of the support prior (outside evidence below the plane, contacts on it under the
+seen footprint, ``GpisParams``); ``--free_space`` adds the camera's free space as outside
+evidence (``DepthView.free_evidence``: points on the depth pixels' rays in front of what they
+hit). ``--target_points`` keeps more of the depth image (S1's down-sampling target) and
+``--method voxel`` averages it back to ``--max_visual`` points for the GPIS; ``--symmetry``
+adds mirrored points (a vertical mirror plane). ``--priors`` is the chosen combination.
+``--objects`` takes library names or mesh files.
 """
 
 from __future__ import annotations
@@ -30,18 +37,63 @@ from vhdrake.core.contact import contacts_to_arrays
 from vhdrake.experiments.metrics import surface_error
 from vhdrake.exploration import STRATEGIES
 from vhdrake.exploration.visuo_haptic import TouchPlanParams, explore_geometric
+from vhdrake.perception.free_space import object_free_evidence
+from vhdrake.perception.object_cloud import PerceptionParams
 from vhdrake.station.grasp_scene import SENSING_XY, look_at
-from vhdrake.surface.estimate import GpisParams, estimate_surface
+from vhdrake.surface.estimate import GPIS_METHODS, GpisParams, estimate_surface
+from vhdrake.surface.priors import symmetry_completion
 
 TOUCH_COUNTS = (0, 1, 3, 5)
+# Thin-plate R lower bound with the priors, m: with R = 0.1 m the free-space and support
+# observations grow sheets off round objects (training camera-only mean 9.0 → 7.1 mm).
+PRIORS_RADIUS_MIN = 0.3
+
+
+def free_space(cloud, points, table_z: float, args) -> dict:
+    """Keyword arguments of estimate_surface with the camera's free space near ``points``."""
+    if not args.free_space or cloud.view is None:
+        return {}
+    fp, fd = object_free_evidence(
+        cloud.view,
+        points,
+        table_z,
+        stride=args.free_stride,
+        voxel=args.free_voxel,
+        scale=args.free_scale,
+        ball=args.free_ball,
+    )
+    if args.free_cap is not None:
+        fd = np.minimum(fd, args.free_cap)
+    return dict(free_points=fp, free_distances=fd)
 
 
 def run_object(
-    name: str, params: GpisParams, max_touches: int, support_plane: bool, strategy: str
+    name: str,
+    params: GpisParams,
+    max_touches: int,
+    support_plane: bool,
+    strategy: str,
+    args=None,
 ) -> dict:
     t0 = time.perf_counter()
-    cloud, X_WO, table_z = look_at(name, SENSING_XY)
+    perception = None
+    if args:
+        merge = args.merge_distance if args.merge_distance >= 0 else None
+        perception = PerceptionParams(target_points=args.target_points, merge_distance=merge)
+    cloud, X_WO, table_z = look_at(name, SENSING_XY, perception=perception)
     pts, nrm = cloud.points, cloud.normals
+    if args and args.symmetry and cloud.status == "ok":  # mirrored points join the visual ones
+        free = (lambda q: cloud.view.seen_free(q, 0.005)) if cloud.view is not None else None
+        sp, sn, _ = symmetry_completion(
+            pts,
+            nrm,
+            free,
+            penalty=args.sym_penalty,
+            viewpoint=cloud.viewpoint,
+            max_view_angle_deg=args.sym_angle,
+        )
+        sp_ok = sp[:, 2] > table_z + 0.003
+        pts, nrm = np.vstack([pts, sp[sp_ok]]), np.vstack([nrm, sn[sp_ok]])
     obj = objects.load(name, collision="convex_hull")
     truth_W = trimesh.Trimesh(X_WO.multiply(obj.mesh.vertices.T).T, obj.mesh.faces)
     row = dict(
@@ -67,10 +119,18 @@ def run_object(
         support_z=table_z,
         viewpoint=cloud.viewpoint,
         rng=np.random.default_rng(0),
+        view=cloud.view if args and args.s2_view else None,
+        **(free_space(cloud, pts, table_z, args) if args else {}),
     )
     cp, cn = contacts_to_arrays(s2.contacts)
+    row["fit_mesh_s"] = {}
     for k in TOUCH_COUNTS:  # when S2 stopped early, the estimate stays as it was
-        est = estimate_surface(pts, nrm, cp[:k], cn[:k], params)
+        t1 = time.perf_counter()
+        free = free_space(cloud, np.vstack([pts, cp[:k]]), table_z, args) if args else {}
+        est = estimate_surface(pts, nrm, cp[:k], cn[:k], params, **free)
+        row["fit_mesh_s"][str(k)] = time.perf_counter() - t1
+        if k == 0:
+            row["free_points"] = len(free.get("free_points", ()))
         if est.mesh is not None:
             row["rmse_mm"][str(k)] = 1e3 * surface_error(est.mesh, truth_W).rmse
     row["touches"] = len(cp)
@@ -92,23 +152,90 @@ def main(argv=None):
     )
     parser.add_argument("--strategy", default="igef", choices=STRATEGIES, help="S2 touch rating")
     parser.add_argument(
+        "--priors",
+        action="store_true",
+        help="the chosen fusion: --support_plane --support_contacts --free_space, R ≥ 0.3 m",
+    )
+    parser.add_argument(
+        "--support_free", action="store_true", help="outside evidence below the table plane"
+    )
+    parser.add_argument(
+        "--support_contacts", action="store_true", help="contacts on the plane under the object"
+    )
+    parser.add_argument(
+        "--free_space", action="store_true", help="the camera's free space as outside evidence"
+    )
+    parser.add_argument(
+        "--s2_view",
+        action="store_true",
+        help="S2 skips targets the camera saw as empty (explore_geometric's view)",
+    )
+    parser.add_argument(
+        "--symmetry", action="store_true", help="complete by a vertical mirror plane"
+    )
+    parser.add_argument(
+        "--footprint_height",
+        type=float,
+        default=None,
+        help="GpisParams.support_footprint_height, m",
+    )
+    parser.add_argument("--sym_penalty", type=float, default=2.0, help="free-space penalty")
+    parser.add_argument("--sym_angle", type=float, default=50.0, help="plane normal vs view, deg")
+    parser.add_argument("--free_stride", type=int, default=2, help="every n-th depth pixel")
+    parser.add_argument("--free_voxel", type=float, default=0.015, help="one free point per m")
+    parser.add_argument(
+        "--free_scale", type=float, default=1.0, help="free distance = scale × ray offset"
+    )
+    parser.add_argument(
+        "--free_ball", action="store_true", help="free distances: the seen-free ball's radius"
+    )
+    parser.add_argument("--free_cap", type=float, default=None, help="free distances ≤ this, m")
+    parser.add_argument("--noise_free", type=float, default=None, help="GpisParams.noise_free")
+    parser.add_argument(
+        "--merge_distance",
+        type=float,
+        default=PerceptionParams().merge_distance,
+        help="PerceptionParams.merge_distance, m (negative: off)",
+    )
+    parser.add_argument("--target_points", type=int, default=100, help="S1 visual points")
+    parser.add_argument("--method", default="exact", choices=GPIS_METHODS, help="GPIS method")
+    parser.add_argument("--max_visual", type=int, default=400, help="points for --method voxel")
+    parser.add_argument("--max_touches", type=int, default=max(TOUCH_COUNTS), help="S2 touches")
+    parser.add_argument(
         "--radius_min", type=float, default=None, help="GpisParams.radius_min (thin-plate R), m"
     )
     parser.add_argument(
         "--radius_factor", type=float, default=None, help="GpisParams.radius_factor (R / extent)"
     )
     args = parser.parse_args(argv)
+    if args.priors:  # tuned on training objects (boxes, cans, fruit, balls; see README)
+        args.support_plane = args.support_contacts = args.free_space = True
+        if args.radius_min is None:
+            args.radius_min = PRIORS_RADIUS_MIN
     names = args.objects or list(objects.TEST_SET_YCB)
     if args.quick:
         names = names[:3]
-    params = GpisParams()
+    for name in names:  # library name or mesh file: fail before the first scene
+        try:
+            objects.load(name, collision="convex_hull")
+        except (ValueError, FileNotFoundError) as err:
+            parser.error(f"--objects: {name!r}: {err}")
+    params = GpisParams(
+        method=args.method,
+        max_visual=args.max_visual,
+        support_free=args.support_free,
+        support_contacts=args.support_contacts,
+        support_footprint_height=args.footprint_height,
+    )
+    if args.noise_free is not None:
+        params = dataclasses.replace(params, noise_free=args.noise_free)
     if args.radius_min is not None:
         params = dataclasses.replace(params, radius_min=args.radius_min)
     if args.radius_factor is not None:
         params = dataclasses.replace(params, radius_factor=args.radius_factor)
     rows = []
     for name in names:
-        row = run_object(name, params, max(TOUCH_COUNTS), args.support_plane, args.strategy)
+        row = run_object(name, params, args.max_touches, args.support_plane, args.strategy, args)
         print(json.dumps({k: v for k, v in row.items() if k != "contacts"}), flush=True)
         rows.append(row)
     mean = {
@@ -121,6 +248,18 @@ def main(argv=None):
         benchmark="bench_fusion",
         quick=args.quick,
         support_plane=args.support_plane,
+        free_space=args.free_space,
+        s2_view=args.s2_view,
+        symmetry=dict(on=args.symmetry, penalty=args.sym_penalty, angle=args.sym_angle),
+        free=dict(
+            stride=args.free_stride,
+            voxel=args.free_voxel,
+            scale=args.free_scale,
+            ball=args.free_ball,
+            cap=args.free_cap,
+        ),
+        target_points=args.target_points,
+        merge_distance=args.merge_distance,
         strategy=args.strategy,
         touches=TOUCH_COUNTS,
         gpis=vars(params),

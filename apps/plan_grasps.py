@@ -8,7 +8,10 @@ with the pipeline's ``GpisEstimator`` and ``GraspPlanner`` fuses them
 and plans candidates on the GPIS mesh (grey); each candidate is then labelled with P(FC) on the
 ground truth (yellow, translucent) and drawn as an arrow along its approach: green where
 P(FC) > 0.8, red otherwise. The kinematic hand is shown at the best candidate, closed on the
-ground truth. ``--loop_once`` runs once headless and exits.
+ground truth. ``--priors`` fuses with the scene priors (the table plane and the camera's free
+space, as ``bench_fusion --priors``); Meshcat then also
+shows the depth image's points around the object (full resolution, grey) and, with
+``--show_free``, the free-space evidence (cyan). ``--loop_once`` runs once headless and exits.
 """
 
 from __future__ import annotations
@@ -29,8 +32,10 @@ from vhdrake.grasping.candidates import PlannerParams, candidate_poses, candidat
 from vhdrake.grasping.hand import HandModel
 from vhdrake.grasping.quality import force_closure_probabilities
 from vhdrake.grasping.sdf import MeshSdf
+from vhdrake.grasping.support import SupportPlane
+from vhdrake.perception.free_space import object_free_evidence
 from vhdrake.perception.object_cloud import make_point_cloud
-from vhdrake.station.grasp_scene import make_scene, sense_scene
+from vhdrake.station.grasp_scene import TABLE_HEIGHT, make_scene, sense_scene
 from vhdrake.surface.estimate import GpisParams
 from vhdrake.systems.estimators.gpis_estimator import AddGpisEstimator
 from vhdrake.systems.planners.grasp_planner import AddGraspPlanner
@@ -44,14 +49,26 @@ from vhdrake.visualization import (
 from vhdrake.visualization.grasps import draw_candidate_arrows, draw_cloud, draw_hand
 
 
-def build(cloud: PointCloud, contacts: list[Contact], params: PlannerParams, hand):
+def build(
+    cloud: PointCloud,
+    contacts: list[Contact],
+    params: PlannerParams,
+    hand,
+    gpis=None,
+    free=None,
+    support_z=None,
+):
     builder = DiagramBuilder()
     cloud_src = builder.AddSystem(ConstantValueSource(AbstractValue.Make(cloud)))
     cloud_src.set_name("camera_cloud")
     touch_src = builder.AddSystem(ConstantValueSource(AbstractValue.Make(contacts)))
     touch_src.set_name("touches")
-    estimator = AddGpisEstimator(builder, GpisParams())
-    planner = AddGraspPlanner(builder, params, hand)
+    estimator = AddGpisEstimator(builder, gpis or GpisParams())
+    if free is not None:  # (points, distances): outside evidence
+        free_src = builder.AddSystem(ConstantValueSource(AbstractValue.Make(free)))
+        free_src.set_name("free_space")
+        builder.Connect(free_src.get_output_port(), estimator.free_space_input_port())
+    planner = AddGraspPlanner(builder, params, hand, support_z=support_z)
     builder.Connect(cloud_src.get_output_port(), estimator.visual_cloud_input_port())
     builder.Connect(touch_src.get_output_port(), estimator.contacts_input_port())
     builder.Connect(estimator.estimate_output_port(), planner.estimate_input_port())
@@ -72,6 +89,10 @@ def main(argv=None):
     parser.add_argument(
         "--standin", action="store_true", help="geometric stand-ins for the camera and touch"
     )
+    parser.add_argument(
+        "--priors", action="store_true", help="fuse with the table plane and the free space"
+    )
+    parser.add_argument("--show_free", action="store_true", help="draw the free-space evidence")
     args = parser.parse_args(argv)
     if args.num_candidates < 1:
         parser.error("--num_candidates: expected at least 1")
@@ -87,7 +108,23 @@ def main(argv=None):
         Contact(p_W=p, n_W=n, time=0.0, source="sampled" if args.standin else "geometric")
         for p, n in zip(scene.contact_points, scene.contact_normals, strict=True)
     ]
-    diagram = build(cloud, contacts, PlannerParams(num_candidates=args.num_candidates), hand)
+    gpis, free = GpisParams(), None
+    if args.priors and scene.table_z is not None:
+        gpis = GpisParams(support_z=scene.table_z, support_contacts=True, radius_min=0.3)
+    if args.priors and scene.view is not None:
+        known = np.vstack([scene.visual_points, scene.contact_points])
+        free = object_free_evidence(scene.view, known, scene.table_z)
+    # The table is an obstacle for the hand in planning and labels (issue 11).
+    table_z = scene.table_z if scene.table_z is not None else TABLE_HEIGHT
+    diagram = build(
+        cloud,
+        contacts,
+        PlannerParams(num_candidates=args.num_candidates),
+        hand,
+        gpis,
+        free,
+        support_z=table_z,
+    )
     sim = Simulator(diagram)
     planner = diagram.GetSubsystemByName("grasp_planner")
     planner.set_seed(planner.GetMyMutableContextFromRoot(sim.get_mutable_context()), args.seed)
@@ -111,7 +148,10 @@ def main(argv=None):
     t = time.perf_counter()
     X_OT = candidate_poses(cands, "O")
     pre = candidate_preshapes(cands)
-    pfc = force_closure_probabilities(hand, gt, X_OT, args.n_samples, rng=args.seed, preshape=pre)
+    table_O = SupportPlane.table(table_z, scene.X_WO)
+    pfc = force_closure_probabilities(
+        hand, gt, X_OT, args.n_samples, rng=args.seed, preshape=pre, support=table_O
+    )
     t_lab = time.perf_counter() - t
     eps = np.array([c.epsilon for c in cands])
     sel = eps > 0
@@ -126,12 +166,21 @@ def main(argv=None):
     draw_mesh(meshcat, "/vhdrake/grasps/ground_truth", scene.mesh_W, OBJECT_YELLOW)
     draw_estimate(meshcat, "/vhdrake/grasps/gpis", estimate, color_by_variance=False)
     draw_cloud(meshcat, "/vhdrake/grasps/camera_cloud", scene.visual_points)
+    if scene.view is not None:  # the depth image's points near the object, every pixel
+        dense = scene.view.points_W()
+        lo, hi = estimate.mesh.bounds if estimate.mesh is not None else scene.mesh_W.bounds
+        near = np.all((dense > lo - 0.02) & (dense < hi + 0.02), axis=1)
+        draw_cloud(meshcat, "/vhdrake/grasps/depth_points", dense[near], (150, 150, 150), 0.002)
+    if args.show_free and free is not None:
+        draw_cloud(meshcat, "/vhdrake/grasps/free_space", free[0], (0, 200, 220), 0.004)
     draw_contacts(meshcat, "/vhdrake/grasps/touches", scene.contact_points, scene.contact_normals)
     X_WT = candidate_poses(cands, "W")
     aim = X_WT[:, :3, 3] + np.einsum("nij,j->ni", X_WT[:, :3, :3], hand.X_TG[:3, 3])
     draw_candidate_arrows(meshcat, "/vhdrake/grasps/candidates", X_WT, pfc, aim=aim)
     best = int(np.lexsort((eps, pfc))[-1])
-    closed = hand.close(gt, X_OT[best], advance=True, max_travel=0.02, preshape=pre[best])
+    closed = hand.close(
+        gt, X_OT[best], advance=True, max_travel=0.02, preshape=pre[best], support=table_O
+    )
     draw_hand(meshcat, "/vhdrake/grasps/hand", hand, X_WO @ closed.X_OT[0], closed.theta[0])
     c = scene.mesh_W.centroid
     meshcat.SetCameraPose(c + np.array([-0.35, -0.3, 0.3]), c)

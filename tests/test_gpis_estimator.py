@@ -203,3 +203,23 @@ def test_radius_factor_sets_the_thin_plate_radius():
     floor = GpisParams(radius_min=1.0, radius_factor=2.0, mesh_resolution=16)
     est = estimate_surface(np.empty((0, 3)), np.empty((0, 3)), p, n, floor)
     assert est.gpis.kernel.scale == pytest.approx(1.0)
+
+
+def test_free_space_port_enters_the_fit_and_refits_when_it_changes():
+    dut = GpisEstimator(GpisParams(mesh_resolution=16))
+    assert dut.get_input_port(2).get_name() == "free_space"
+    context = dut.CreateDefaultContext()
+    p, n = sphere(60)
+    seen = p[:, 0] < CENTRE[0] + 0.01
+    dut.visual_cloud_input_port().FixValue(context, make_point_cloud(p[seen], n[seen]))
+    run_update(dut, context)
+    q = CENTRE + [[RADIUS + 0.02, 0.0, 0.0]]
+    before = dut.estimate_output_port().Eval(context).mean(q)[0]
+    dut.free_space_input_port().FixValue(context, (q, np.array([0.02])))
+    run_update(dut, context)
+    est = dut.estimate_output_port().Eval(context)
+    assert len(est.gpis.free_points) == 1 and abs(before + 0.02) > 0.01
+    assert abs(est.mean(q)[0] + 0.02) < 0.005  # the fit follows the free observation
+    dut.free_space_input_port().FixValue(context, "nonsense")
+    with pytest.raises(ValueError, match="free_space"):
+        run_update(dut, context)

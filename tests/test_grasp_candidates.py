@@ -5,6 +5,7 @@ import pytest
 import trimesh
 
 from vhdrake.core.transforms import pose_inverse
+from vhdrake.grasping import quality as q
 from vhdrake.grasping.candidates import (
     PlannerParams,
     candidate_poses,
@@ -106,6 +107,43 @@ def test_plan_candidates_counts_frames_and_top_filter(hand):
     assert all(c.preshape in params.preshapes for c in cands)
     for c in cands:
         np.testing.assert_allclose(c.preshape_theta, hand.preshape_theta(c.preshape_tendon)[0])
+
+
+def test_robust_pool_keeps_the_most_robust_on_the_planning_mesh(hand):
+    m = lying_cylinder()
+    plain = plan_candidates(m, PlannerParams(num_candidates=12), hand, rng=3)
+    assert all(np.isnan(c.robustness) for c in plain)
+    params = PlannerParams(num_candidates=12, robust_pool=3, robust_samples=4)
+    cands = plan_candidates(m, params, hand, rng=3)
+    assert len(cands) == 12
+    rob = np.array([c.robustness for c in cands])
+    assert np.all((rob >= 0) & (rob <= 1))
+    # The kept third is at least as robust (on the planning mesh) as a plain draw.
+    pfc_plain = q.force_closure_probabilities(
+        hand,
+        MeshSdf.from_mesh(m),
+        candidate_poses(plain),
+        4,
+        rng=0,
+        preshape=np.stack([c.preshape_tendon for c in plain]),
+    )
+    assert rob.mean() >= pfc_plain.mean()
+    with pytest.raises(ValueError, match="robust_pool"):
+        plan_candidates(m, PlannerParams(num_candidates=2, robust_pool=0), hand)
+
+
+def test_aim_offsets_move_the_aim_point(hand):
+    m = lying_cylinder()
+    params = PlannerParams(num_candidates=8, aim_offsets=((0.06, 0.0),))
+    cands = plan_candidates(m, params, hand, rng=1, planners=("surface",))
+    X = candidate_poses(cands)
+    z = X[:, :3, 2]
+    aim = X[:, :3, 3] + 0.06 * X[:, :3, 0]  # 6 cm along the fingers from the TCP
+    gcp = X[:, :3, 3] + np.einsum("nij,j->ni", X[:, :3, :3], hand.X_TG[:3, 3])
+    # The approach line through the aim point meets the cylinder; through the GCP mostly not.
+    hits = m.ray.intersects_any(aim - 0.3 * z, z)
+    assert hits.all()
+    assert m.ray.intersects_any(gcp - 0.3 * z, z).mean() < 1.0
 
 
 def test_bad_inputs_raise(hand):

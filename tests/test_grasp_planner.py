@@ -100,3 +100,23 @@ def test_bad_arguments_raise():
         GraspPlanner(update_period=0.0)
     with pytest.raises(ValueError, match="num_candidates"):
         GraspPlanner(PlannerParams(num_candidates=0))
+    with pytest.raises(ValueError, match="support_z"):
+        GraspPlanner(support_z=float("nan"))
+
+
+def test_table_keeps_the_planned_hands_above_it(sphere_estimate):
+    table_z = CENTRE[2] - 0.035  # the ball rests on it
+    dut = GraspPlanner(PlannerParams(num_candidates=12), support_z=table_z)
+    context = dut.CreateDefaultContext()
+    dut.estimate_input_port().FixValue(context, sphere_estimate)
+    dut.ExecuteInitializationEvents(context)
+    cands = dut.candidates_output_port().Eval(context)
+    assert cands
+    hand = dut.hand
+    for c in cands:
+        X_WP = c.X_WT @ np.linalg.inv(hand.X_PT)
+        p, r = hand.hand_points(c.theta)
+        z = (p @ X_WP[:3, :3].T + X_WP[:3, 3])[:, 2] - r
+        assert z.min() > table_z - 0.01  # closed digits at most one closing step into it
+        corners = hand.support_points[:8] @ X_WP[:3, :3].T + X_WP[:3, 3]
+        assert corners[:, 2].min() > table_z - 1e-3

@@ -163,6 +163,29 @@ def test_on_the_station_the_cloud_lies_on_the_object():
     obj = objects.load("cylinder")
     assert len(cloud.points) >= 80
     assert np.max(np.abs(objects.signed_distance(obj, p_O))) < 0.004
+    # The depth image comes along: the cloud projects onto pixels whose depth it matches
+    # (Drake's pixel centres, camera frame C from head_camera.X_WC).
+    view = cloud.view
+    assert view is not None and np.allclose(view.camera_position, cloud.viewpoint, atol=1e-5)
+    row, col, z = view.project(cloud.points)
+    assert np.all(row >= 0)
+    assert np.median(np.abs(view.depth[row, col] - z)) < 0.002
+    assert not np.any(view.seen_free(cloud.points, margin=0.005))
+
+
+def test_split_clusters_of_one_object_merge():
+    from vhdrake.perception.object_cloud import largest_cluster_near
+
+    rng = np.random.default_rng(0)
+    face = np.column_stack([rng.uniform(0.0, 0.1, 600), np.zeros(600), rng.uniform(0, 0.1, 600)])
+    top = face[:300] * [1, 0, 0] + [0.0, 0.03, 0.2] + rng.uniform(0, 0.03, (300, 3)) * [0, 1, 0]
+    far = face[:300] + [0.5, 0.5, 0.0]
+    pts = np.vstack([face, top, far])
+    centre = top.mean(axis=0)
+    alone = largest_cluster_near(pts, 0.01, centre)
+    assert alone.sum() == 300 and alone[600:900].all()
+    merged = largest_cluster_near(pts, 0.01, centre, merge=0.05)
+    assert merged[:900].all() and not merged[900:].any()
 
 
 def test_mask_depth_by_label():
@@ -213,7 +236,10 @@ def test_on_the_station_the_robot_hand_is_filtered_out():
     p_O = X_WO.inverse().multiply(cloud.points.T).T
     obj = objects.load("057_racquetball", collision="convex_hull")
     assert np.max(np.abs(objects.signed_distance(obj, p_O))) < 0.005
-    # The scene does exercise the filter: without it, S1 sees the hand.
-    cloud, _, _ = LookAtObject(scenario, PerceptionParams(self_filter=False))
-    p_O = X_WO.inverse().multiply(cloud.points.T).T
-    assert np.median(np.abs(objects.signed_distance(obj, p_O))) > 0.05
+    # The scene does exercise the filter: without it, S1 sees the hand (alone, or merged with
+    # the ball when split clusters merge: PerceptionParams.merge_distance).
+    for merge in (None, 0.08):
+        params = PerceptionParams(self_filter=False, merge_distance=merge)
+        cloud, _, _ = LookAtObject(scenario, params)
+        p_O = X_WO.inverse().multiply(cloud.points.T).T
+        assert np.mean(np.abs(objects.signed_distance(obj, p_O)) > 0.05) > 0.25

@@ -367,7 +367,10 @@ def test_arm_controller_reaches_pose_in_closed_loop(include_torso):
 
 def test_top_grasp_lifts_cylinder():
     """Approach from above, close fingers and thumb, lift 10 cm: the object comes along and
-    the wrist F/T reads hand + object weight."""
+    the wrist F/T reads hand + object weight. (The commanded pose puts the palm box 4.6 cm
+    into the cylinder: the arm stops ~3 cm short with the palm ~2 cm deep in the point
+    contact, whose edge then pushes the cylinder's side. The kinematic hand, which does not
+    enter the object, gives P(FC) = 0 there; see test_planned_grasp_executes_as_planned.)"""
     s = load_scenario(SCENARIO_DIR / "grasp_cylinder.yaml")
     s.camera.enabled = False
     s.object.params = {"radius": [0.025], "length": [0.12]}
@@ -396,3 +399,101 @@ def test_top_grasp_lifts_cylinder():
         if plant.get_body(b).name().startswith("HandR_")
     )
     assert np.linalg.norm(w[:3]) == pytest.approx((m_hand + m_obj) * 9.81, rel=0.1)
+
+
+# A side grasp of the grasp_cylinder.yaml cylinder planned by the kinematic hand with the
+# table (skeleton planner, "thumb_in" pre-shape): TCP pose in the object frame, m.
+_X_OT_SIDE = [
+    [-0.3503, 0.0062, 0.9366, 0.0005],
+    [0.9366, -0.0076, 0.3503, 0.0267],
+    [0.0093, 1.0, -0.0031, 0.0455],
+    [0.0, 0.0, 0.0, 1.0],
+]
+
+
+def _hand_contacts(station, ctx, X_fix):
+    """Drake contact points of the right hand on the object per kinematic link name
+    (``index1``, …, ``palm``), mapped by X_fix (4, 4) into the object's initial pose."""
+    plant = station.plant()
+    out = {}
+    cr = station.GetOutputPort("plant.contact_results").Eval(ctx)
+    for i in range(cr.num_point_pair_contacts()):
+        c = cr.point_pair_contact_info(i)
+        names = {plant.get_body(c.bodyA_index()).name(), plant.get_body(c.bodyB_index()).name()}
+        if "body" in names and len(names) == 2:
+            link = (names - {"body"}).pop()
+            if link.startswith("HandR_"):
+                key = link.removeprefix("HandR_").removesuffix("_link").lower()
+                p = X_fix[:3, :3] @ np.asarray(c.contact_point()) + X_fix[:3, 3]
+                out.setdefault(key, []).append(p)
+    return out
+
+
+def test_planned_grasp_executes_as_planned():
+    """A kinematic candidate with P(FC) ≥ 0.8 (table included) executed on the station: the
+    pre-shape is the tendon command (``fix_station_inputs(preshape=...)``), pre-grasp 9 cm
+    back, grasp pose, close, lift 10 cm. The hand reaches the pose, the pre-shape matches the
+    kinematic one, the fingertip contacts are where the kinematic closing puts them, and the
+    cylinder is lifted."""
+    from vhdrake.grasping.hand import HandModel
+    from vhdrake.grasping.quality import force_closure_probabilities
+    from vhdrake.grasping.sdf import MeshSdf
+    from vhdrake.grasping.support import SupportPlane
+
+    s = load_scenario(SCENARIO_DIR / "grasp_cylinder.yaml")
+    s.camera.enabled = False
+    station = MakeVhStation(s)
+    plant = station.plant()
+    sim = Simulator(station)
+    ctx = sim.get_mutable_context()
+    pctx = plant.GetMyContextFromRoot(ctx)
+    body = station.info.object_body
+    X_WO = plant.EvalBodyPoseInWorld(pctx, body).GetAsMatrix4()
+    mesh_W = station.info.object_model.mesh.copy()
+    mesh_W.apply_transform(X_WO)
+    sdf = MeshSdf.from_mesh(mesh_W)
+    hand = HandModel()
+    table = SupportPlane.table(s.table.top_height)
+    pre = (0.0, 0.4)
+    X_OT = np.array(_X_OT_SIDE)
+    U, _, Vt = np.linalg.svd(X_OT[:3, :3])  # re-orthonormalise the rounded rotation
+    X_OT[:3, :3] = U @ Vt
+    X_WT = X_WO @ X_OT
+    assert (
+        force_closure_probabilities(hand, sdf, X_WT, 16, rng=0, preshape=pre, support=table)[0]
+        >= 0.8
+    )
+    back = X_WT.copy()
+    back[:3, 3] -= 0.09 * X_WT[:3, 2]
+    fix_station_inputs(station, ctx, X_WG_desired=RigidTransform(back), preshape=pre)
+    sim.AdvanceTo(1.5)
+    theta = np.array([plant.GetJointByName(n).get_angle(pctx) for n in hand.joint_names])
+    # The free pre-shape: same tendon shortening; gravity on the thumb shifts ~10° between its
+    # two joints (the kinematic table has no gravity).
+    tendon = station.GetOutputPort("hand.tendon_state").Eval(ctx)
+    assert tendon[2] == pytest.approx(pre[1], abs=0.01) and tendon[0] < 0.02
+    assert np.max(np.abs(theta - hand.preshape_theta(pre)[0])) < np.radians(15)
+    fix_station_inputs(station, ctx, X_WG_desired=RigidTransform(X_WT), preshape=pre)
+    sim.AdvanceTo(2.5)
+    X_reached = station.info.tcp_frame.CalcPoseInWorld(pctx).GetAsMatrix4()
+    assert np.linalg.norm(X_reached[:3, 3] - X_WT[:3, 3]) < 0.01
+    fix_station_inputs(
+        station, ctx, X_WG_desired=RigidTransform(X_WT), finger_command=1.0, thumb_command=1.0
+    )
+    sim.AdvanceTo(4.0)
+    X_fix = X_WO @ np.linalg.inv(plant.EvalBodyPoseInWorld(pctx, body).GetAsMatrix4())
+    drake = _hand_contacts(station, ctx, X_fix)
+    res = hand.close(sdf, X_fix @ X_reached, preshape=pre, support=table)
+    kin = {res.links[i]: res.points[0, i] for i in np.flatnonzero(res.mask[0])}
+    tips = [k for k in kin if k.endswith("3")]
+    assert len(tips) >= 2
+    for k in tips:  # every kinematic fingertip contact has a Drake contact within 12 mm
+        assert k in drake, (k, sorted(drake))
+        assert np.min(np.linalg.norm(np.array(drake[k]) - kin[k], axis=1)) < 0.012, k
+    lift = X_WT.copy()
+    lift[2, 3] += 0.10
+    fix_station_inputs(
+        station, ctx, X_WG_desired=RigidTransform(lift), finger_command=1.0, thumb_command=1.0
+    )
+    sim.AdvanceTo(5.2)
+    assert plant.EvalBodyPoseInWorld(pctx, body).translation()[2] > X_WO[2, 3] + 0.07

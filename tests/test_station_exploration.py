@@ -2,6 +2,7 @@
 agrees with its geometric version (same fingertips, same line), unreachable targets are
 rejected, the app runs one touch, bad inputs raise."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -146,7 +147,7 @@ def test_targets_rejected_by_ik_are_replanned_around():
     # The default box's best-rated target fails IK; with one plan per round, the supervisor
     # stops at once without replanning and goes on to another target with it.
     scenario = load_scenario(filename=DEFAULT)
-    plan = TouchPlanParams(max_travel=0.12, max_plans=1)
+    plan = dataclasses.replace(TouchSupervisorParams().plan, max_plans=1)
     for replans, reason in ((0, "no target"), (5, "time out")):
         params = TouchSupervisorParams(plan=plan, ik_replans=replans)
         result = StationExploration(scenario, params).run(1, max_time=0.3)
@@ -205,3 +206,47 @@ def test_supervisor_alone_looks_then_stops_after_zero_touches():
     assert dut.seed(context) == 7 and dut.seed(dut.CreateDefaultContext()) == 0
     with pytest.raises(ValueError, match="seed"):
         dut.set_seed(context, 1.5)
+
+
+def test_supervisor_latches_the_depth_view_with_the_cloud():
+    from pydrake.common.value import AbstractValue
+    from pydrake.math import RigidTransform
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.sensors import ImageDepth32F
+
+    from vhdrake.perception.object_cloud import make_point_cloud
+    from vhdrake.station import MakeVhStation
+    from vhdrake.systems.supervisors.touch_supervisor import TouchSupervisor
+
+    scenario = load_scenario(filename=DEFAULT)
+    scenario.camera.enabled = False
+    station = MakeVhStation(scenario)
+    plant = station.plant()
+    K = np.array([[10.0, 0.0, 3.5], [0.0, 10.0, 2.5], [0.0, 0.0, 1.0]])
+    dut = TouchSupervisor(plant, station.scene_graph(), scenario.robot, camera_K=K)
+    context = dut.CreateDefaultContext()
+    plant_context = plant.CreateDefaultContext()
+    n = np.tile([0.0, 0.0, 1.0], (20, 1))
+    cloud = make_point_cloud(
+        [0.65, -0.15, 0.9] + 0.01 * np.random.default_rng(0).random((20, 3)), n
+    )
+    dut.visual_cloud_input_port().FixValue(context, AbstractValue.Make(cloud))
+    dut.camera_pose_input_port().FixValue(context, RigidTransform([0.0, 0.0, 1.6]))
+    image = ImageDepth32F(8, 6)
+    image.mutable_data[:] = 0.7
+    dut.depth_image_input_port().FixValue(context, image)
+    dut.estimate_input_port().FixValue(context, GpisEstimate())
+    dut.contacts_input_port().FixValue(context, AbstractValue.Make([]))
+    dut.body_poses_input_port().FixValue(
+        context, AbstractValue.Make(list(plant.get_body_poses_output_port().Eval(plant_context)))
+    )
+    dut.plant_state_input_port().FixValue(context, plant.GetPositionsAndVelocities(plant_context))
+    dut.set_num_touches(context, 0)
+    Simulator(dut, context).AdvanceTo(0.05)
+    status = dut.status_output_port().Eval(context)
+    assert status.mode == "done"
+    view = status.view
+    assert view is not None and view.depth.shape == (6, 8)
+    np.testing.assert_allclose(view.depth, 0.7)
+    np.testing.assert_allclose(view.K, K)
+    np.testing.assert_allclose(view.camera_position, [0.0, 0.0, 1.6])

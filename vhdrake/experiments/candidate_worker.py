@@ -19,6 +19,7 @@ Used by ``apps/bench_candidates.py`` through :func:`vhdrake.experiments.runner.r
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
@@ -33,7 +34,8 @@ from vhdrake.grasping.candidates import (
 from vhdrake.grasping.hand import HandModel
 from vhdrake.grasping.quality import force_closure_probabilities
 from vhdrake.grasping.sdf import MeshSdf
-from vhdrake.station.grasp_scene import make_scene, sense_scene
+from vhdrake.grasping.support import SupportPlane
+from vhdrake.station.grasp_scene import TABLE_HEIGHT, make_scene, sense_scene
 from vhdrake.surface.estimate import GpisParams, estimate_surface
 
 
@@ -44,6 +46,20 @@ def _single_thread_blas() -> None:
         threadpool_limits(1)
     except Exception:  # noqa: BLE001 (optional; throughput numbers then include BLAS threads)
         pass
+
+
+def planner_params(task: CandidateTask) -> PlannerParams:
+    """The task's :class:`PlannerParams`: defaults, ``task.planner`` overrides (lists become
+    tuples), ``task.num_candidates``. Raises ValueError naming an unknown field."""
+    over = dict(task.planner or {})
+    names = {f.name for f in dataclasses.fields(PlannerParams)}
+    if unknown := sorted(set(over) - names):
+        raise ValueError(f"planner: unknown PlannerParams fields {unknown}")
+    if "aim_offsets" in over:
+        over["aim_offsets"] = tuple(tuple(float(x) for x in a) for a in over["aim_offsets"])
+    if "preshapes" in over:
+        over["preshapes"] = {k: tuple(v) for k, v in over["preshapes"].items()}
+    return PlannerParams(**over, num_candidates=task.num_candidates)
 
 
 class CandidateBenchWorker:
@@ -84,8 +100,11 @@ class CandidateBenchWorker:
         if task.plan_on == "estimate" and est.mesh is None:
             raise RuntimeError(f"{task.object}: no GPIS mesh ({est.status})")
         mesh = est.mesh if task.plan_on == "estimate" else scene.mesh_W
-        params = PlannerParams(num_candidates=task.num_candidates)
-        cands = plan_candidates(mesh, params, self.hand, rng, X_WO=scene.X_WO)
+        params = planner_params(task)
+        table_z = getattr(scene, "table_z", None)
+        table_z = TABLE_HEIGHT if table_z is None else table_z
+        table = SupportPlane.table(table_z) if task.table else None
+        cands = plan_candidates(mesh, params, self.hand, rng, X_WO=scene.X_WO, support=table)
         t3 = time.perf_counter()
         sdf, sdf_s = self.ground_truth_sdf(scene.object_model)
         t4, c4 = time.perf_counter(), time.process_time()
@@ -96,6 +115,7 @@ class CandidateBenchWorker:
             task.n_samples,
             rng=rng,
             preshape=candidate_preshapes(cands),
+            support=None if table is None else table.in_frame(scene.X_WO),
         )
         t5, c5 = time.perf_counter(), time.process_time()
         return dict(

@@ -66,7 +66,7 @@ CANDIDATE_PLAN_ON = ("estimate", "ground_truth")
 class CandidateTask(Task):
     """One grasp-candidate scene of the Fig 4.6 baseline (``experiments.candidate_worker``)."""
 
-    object: str  # test-set object name (vhdrake.objects.load)
+    object: str  # library name or mesh file path (vhdrake.objects.load)
     orientation: int  # index of the scene's random yaw (no unit)
     seed: int  # with ``orientation`` seeds the yaw, the sensing and the planner (no unit)
     num_candidates: int  # grasp candidates planned on the estimate (count)
@@ -75,6 +75,8 @@ class CandidateTask(Task):
     plan_on: str = "estimate"  # plan on the GPIS "estimate" or the true mesh ("ground_truth")
     n_touches: int = 1  # touches on the unseen back (S2, count)
     n_visual: int = 100  # visual points of the "standin" inputs (count)
+    table: bool = True  # plan and label with the table top as an obstacle for the hand
+    planner: dict | None = None  # PlannerParams overrides (their units); None: defaults
 
     def __post_init__(self):
         if self.inputs not in CANDIDATE_INPUTS:
@@ -85,3 +87,7 @@ class CandidateTask(Task):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:
                 raise ValueError(f"{name}: expected a count ≥ 0, got {v!r}")
+        if self.planner is not None and not isinstance(self.planner, dict):
+            raise ValueError(
+                f"planner: expected a dict of PlannerParams fields, got {self.planner!r}"
+            )

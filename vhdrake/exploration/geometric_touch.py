@@ -125,3 +125,19 @@ def geometric_touch(
         obj, X_WO, start_W, direction_W, max_travel, radius, offsets_W, tolerance, time
     )
     return None if touch is None else touch.contact
+
+
+def swept_centres(start_W, direction_W, travel: float, spacing: float = 0.01) -> np.ndarray:
+    """Centres (M, 3) of a sphere swept from ``start_W`` along ``direction_W`` (normalised
+    here) for ``travel`` m, every ``spacing`` m or closer, both ends included (W, m). Where the
+    sweep touched nothing, each lies at least the sphere's radius outside the object."""
+    p = np.asarray(start_W, dtype=np.float64).reshape(3)
+    d = np.asarray(direction_W, dtype=np.float64).reshape(3)
+    if not (np.all(np.isfinite(d)) and np.linalg.norm(d) > 1e-12):
+        raise ValueError(f"direction_W: expected a finite non-zero 3-vector, got {direction_W!r}")
+    if not (np.isfinite(travel) and travel >= 0):
+        raise ValueError(f"travel: expected a length ≥ 0 in m, got {travel!r}")
+    if not (np.isfinite(spacing) and spacing > 0):
+        raise ValueError(f"spacing: expected a positive length in m, got {spacing!r}")
+    s = np.linspace(0.0, travel, int(np.ceil(travel / spacing)) + 1)
+    return p + s[:, None] * (d / np.linalg.norm(d))

@@ -15,6 +15,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from vhdrake.exploration.visuo_haptic import TouchPlan, TouchPlanParams, plan_touch
+from vhdrake.perception.free_space import DepthView
 from vhdrake.surface.estimate import GpisEstimate
 
 
@@ -44,6 +45,7 @@ def plan_reachable_touch(
     failed_targets=(),
     viewpoint=None,
     rng: np.random.Generator | None = None,
+    view: DepthView | None = None,
 ) -> tuple:
     """:func:`plan_touch` with an arm's reach model: from observations ``obs_p`` / ``obs_n``
     (N, 3) with the touching part at ``r`` (3,) and orientation ``R_WF``
@@ -52,7 +54,8 @@ def plan_reachable_touch(
     the best-rated ``params.max_plans`` plans are checked in rating order by ``reach.solve``
     (IK of their pre-touch pose), the hand clear of the table all along
     ``params.max_travel``. ``viewpoint``: the camera position (W, m), so targets lie on the
-    side it did not see. Returns (plan, its ``reach.solve`` solution (for
+    side it did not see; ``view``: its depth image, targets it saw as empty are skipped
+    (``params.free_margin``). Returns (plan, its ``reach.solve`` solution (for
     :class:`~vhdrake.control.reach.RightArmReach`: pre-touch TCP pose X_WG, arm q (8,)), the
     targets the IK rejected), or (None, None, ...) when no reachable target is left."""
     unreachable: list[np.ndarray] = []
@@ -80,5 +83,6 @@ def plan_reachable_touch(
         viewpoint=viewpoint,
         approach=reach.approach,
         accept_plan=reachable,
+        view=view,
     )
     return plan, (solutions[-1] if plan is not None else None), unreachable

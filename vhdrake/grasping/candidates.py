@@ -32,16 +32,21 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import trimesh
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
-from scipy.spatial import cKDTree
 
 from vhdrake import objects
 from vhdrake.core.transforms import pose_inverse
 from vhdrake.grasping.hand import ClosingResult, HandModel
-from vhdrake.grasping.quality import DEFAULT_MU, closing_epsilon, closing_force_closure
+from vhdrake.grasping.quality import (
+    DEFAULT_MU,
+    closing_epsilon,
+    closing_force_closure,
+    force_closure_probabilities,
+)
 from vhdrake.grasping.sdf import MeshSdf, mesh_centre
+from vhdrake.grasping.skeleton import Skeleton, curve_skeleton
+from vhdrake.grasping.skeleton import as_mesh as _as_mesh
+from vhdrake.grasping.skeleton import as_rng as _rng
+from vhdrake.grasping.support import SupportPlane
 
 PLANNERS = ("surface", "skeleton")
 
@@ -62,6 +67,8 @@ class GraspCandidate:
         epsilon: the planner's ε (L1) on the planning mesh (0 = not in force closure).
         force_closure: force closure on the planning mesh.
         num_contacts: contacts on the planning mesh.
+        robustness: the planner's P(FC) on the planning mesh (``PlannerParams.robust_pool``
+            > 1), NaN otherwise.
     """
 
     X_WT: np.ndarray
@@ -75,6 +82,7 @@ class GraspCandidate:
     epsilon: float
     force_closure: bool
     num_contacts: int
+    robustness: float = float("nan")  # P(FC) on the planning mesh (robust_pool > 1), else NaN
 
     def __deepcopy__(self, memo):
         return self  # immutable by contract (arrays are never written)
@@ -99,6 +107,16 @@ class PlannerParams:
     skeleton_slice: float = 0.01  # slice thickness of the skeleton, m
     skeleton_tolerance: float = 0.006  # straightness tolerance of skeleton segments, m
     end_fraction: float = 0.2  # share of skeleton candidates at skeleton end points
+    # Aim points (x along the fingers, y towards the thumb side) in the TCP frame, m, drawn
+    # uniformly per candidate; empty: the hand's grasp centre point ``hand.X_TG`` (a power
+    # grasp, the object against the palm). (0.05, 0) aims 5 cm beyond the finger bases: the
+    # object lies under the curling fingers (fingertip grasps of flat objects from above).
+    aim_offsets: tuple[tuple[float, float], ...] = ()
+    # Robust pool: plan robust_pool × num_candidates candidates, rate each by its P(FC) on the
+    # planning mesh (robust_samples pose perturbations, the labels' noise and table, the
+    # planner's μ) and keep the num_candidates most robust (ties: higher ε). 1: off.
+    robust_pool: int = 1
+    robust_samples: int = 8
     # Pre-shapes, name -> tendon fractions (fingers, thumb), drawn uniformly per candidate:
     # "open" (the thumb opened 45° out of the palm) and "thumb_in" (thumb tendon at 40 %:
     # the thumb lies along the fingers in front of the palm, out of the approach's way).
@@ -133,41 +151,37 @@ def rolled_rotations(approach: np.ndarray, roll: np.ndarray) -> np.ndarray:
     return tcp_rotations(z, x)
 
 
-def aim_poses(hand: HandModel, R_WT: np.ndarray, target: np.ndarray, standoff: float):
-    """TCP poses (N, 4, 4) whose grasp centre point lies ``standoff`` m before ``target``
-    (N, 3) on the approach axis (TCP z)."""
+def aim_poses(
+    hand: HandModel, R_WT: np.ndarray, target: np.ndarray, standoff: float, aim=None
+) -> np.ndarray:
+    """TCP poses (N, 4, 4) whose aim point lies ``standoff`` m before ``target`` (N, 3) on the
+    approach axis (TCP z). ``aim``: (N, 3) aim points in the TCP frame (m); default the grasp
+    centre point ``hand.X_TG``."""
     X = np.tile(np.eye(4), (len(R_WT), 1, 1))
     X[:, :3, :3] = R_WT
-    g = hand.X_TG[:3, 3]
+    g = hand.X_TG[:3, 3] if aim is None else np.asarray(aim, dtype=float)
     gcp = target - standoff * R_WT[:, :, 2]
-    X[:, :3, 3] = gcp - R_WT @ g
+    X[:, :3, 3] = gcp - np.einsum("nij,nj->ni", R_WT, np.broadcast_to(g, (len(R_WT), 3)))
     return X
 
 
-def _as_mesh(mesh) -> trimesh.Trimesh:
-    if isinstance(mesh, objects.ObjectModel):
-        mesh = mesh.mesh
-    if not isinstance(mesh, trimesh.Trimesh):
-        raise ValueError(f"mesh: expected a trimesh.Trimesh, got {type(mesh).__name__}")
-    if len(mesh.faces) == 0 or mesh.area <= 0 or not np.all(np.isfinite(mesh.vertices)):
-        raise ValueError("mesh: expected a non-degenerate triangle mesh (faces, positive area)")
-    return mesh
+def _aim_points(hand: HandModel, params: PlannerParams, m: int, rng) -> np.ndarray | None:
+    """Aim points (m, 3) in the TCP frame drawn from ``params.aim_offsets`` (None: GCP)."""
+    if not params.aim_offsets:
+        return None
+    offs = np.asarray(params.aim_offsets, dtype=float).reshape(-1, 2)
+    k = rng.integers(0, len(offs), m)
+    return np.column_stack([offs[k], np.zeros(m)])
 
 
-def _rng(rng) -> np.random.Generator:
-    if rng is None:
-        return np.random.default_rng(0)
-    if isinstance(rng, int | np.integer):
-        return np.random.default_rng(int(rng))
-    if not isinstance(rng, np.random.Generator):
-        raise ValueError(f"rng: expected a numpy Generator, an int seed or None, got {rng!r}")
-    return rng
-
-
-def _close_and_rate(hand, sdf, X, pre, params, planner) -> tuple[ClosingResult, np.ndarray, list]:
+def _close_and_rate(
+    hand, sdf, X, pre, params, planner, support=None
+) -> tuple[ClosingResult, np.ndarray, list]:
     names = list(params.preshapes)
     tendon = np.array([params.preshapes[k] for k in names], dtype=float)[pre]
-    res = hand.close(sdf, X, advance=True, max_travel=params.max_travel, preshape=tendon)
+    res = hand.close(
+        sdf, X, advance=True, max_travel=params.max_travel, preshape=tendon, support=support
+    )
     ok = res.valid & (res.num_contacts > 0)
     idx = np.flatnonzero(ok)
     eps = np.zeros(len(X))
@@ -213,7 +227,7 @@ def _top_ok(R: np.ndarray, params: PlannerParams) -> np.ndarray:
     return -R[:, 2, 2] >= np.cos(np.radians(params.top_angle))
 
 
-def _fill(n: int, propose, hand, sdf, params, planner, rng) -> list[dict]:
+def _fill(n: int, propose, hand, sdf, params, planner, rng, support=None) -> list[dict]:
     """Proposes, closes and rates hands until ``n`` made contact (at most ``max_tries``
     rounds, each one sized by the share of proposals that survived the previous round)."""
     out: list[dict] = []
@@ -227,7 +241,7 @@ def _fill(n: int, propose, hand, sdf, params, planner, rng) -> list[dict]:
         if len(X) == 0:
             continue
         pre = rng.integers(0, len(params.preshapes), len(X))
-        _, _, rated = _close_and_rate(hand, sdf, X, pre, params, planner)
+        _, _, rated = _close_and_rate(hand, sdf, X, pre, params, planner, support)
         out += rated
         ratio = 1.2 * m / max(len(rated), 1)
     return out[:n]
@@ -240,9 +254,11 @@ def plan_surface(
     params: PlannerParams | None = None,
     rng=None,
     sdf: MeshSdf | None = None,
+    support: SupportPlane | None = None,
 ) -> list[dict]:
     """Surface-based candidates on ``mesh`` (W). Returns up to ``n`` dicts with ``X_WT``,
-    ``theta``, ``planner``, ``epsilon``, ``force_closure``, ``num_contacts``."""
+    ``theta``, ``planner``, ``epsilon``, ``force_closure``, ``num_contacts``. ``support``: the
+    table in W (an obstacle for the hand; None: none)."""
     mesh = _as_mesh(mesh)
     hand = hand or HandModel()
     params = params or PlannerParams()
@@ -253,103 +269,11 @@ def plan_surface(
         p, nrm = objects.sample_surface(mesh, m, rng)
         R = rolled_rotations(-nrm, rng.uniform(0, 2 * np.pi, m))
         keep = _top_ok(R, params)
-        return aim_poses(hand, R[keep], p[keep], params.standoff)
+        aim = _aim_points(hand, params, m, rng)
+        aim = None if aim is None else aim[keep]
+        return aim_poses(hand, R[keep], p[keep], params.standoff, aim)
 
-    return _fill(n, propose, hand, sdf, params, "surface", rng)
-
-
-# ------------------------------------------------------------------------------ skeleton
-@dataclass(frozen=True)
-class Skeleton:
-    """Curve skeleton: ``nodes`` (M, 3) in W, straight ``segments`` (S, 2) node index pairs,
-    and ``ends`` (E,) indices of chain end nodes with ``end_directions`` (E, 3), unit vectors
-    pointing out of the object along the chain at each end."""
-
-    nodes: np.ndarray
-    segments: np.ndarray
-    ends: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
-    end_directions: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
-
-
-def _rdp(points: np.ndarray, tol: float) -> list[int]:
-    """Ramer–Douglas–Peucker: indices of the kept vertices of a polyline."""
-    if len(points) <= 2:
-        return list(range(len(points)))
-    a, b = points[0], points[-1]
-    ab = b - a
-    L = np.linalg.norm(ab)
-    rel = points - a
-    if L < 1e-12:
-        d = np.linalg.norm(rel, axis=1)
-    else:
-        d = np.linalg.norm(np.cross(rel, ab / L), axis=1)
-    i = int(np.argmax(d))
-    if d[i] <= tol:
-        return [0, len(points) - 1]
-    left = _rdp(points[: i + 1], tol)
-    right = _rdp(points[i:], tol)
-    return left[:-1] + [i + r for r in right]
-
-
-def curve_skeleton(
-    mesh, slice_width: float = 0.01, tolerance: float = 0.006, n_samples: int = 4000, rng=None
-) -> Skeleton:
-    """Compact curve skeleton of ``mesh`` (see the module docstring), in the mesh's frame."""
-    mesh = _as_mesh(mesh)
-    if not (slice_width > 0 and tolerance > 0):
-        raise ValueError("slice_width and tolerance: expected lengths > 0 m")
-    pts, _ = objects.sample_surface(mesh, n_samples, _rng(rng))
-    c = pts.mean(axis=0)
-    _, _, Vt = np.linalg.svd(pts - c, full_matrices=False)
-    axis = Vt[0]
-    s = (pts - c) @ axis
-    bins = np.floor((s - s.min()) / slice_width).astype(int)
-    link = 2.5 * slice_width
-    nodes, node_bin = [], []
-    for k in range(bins.max() + 1):
-        P = pts[bins == k]
-        if len(P) < 3:
-            continue
-        pairs = cKDTree(P).query_pairs(link, output_type="ndarray")
-        A = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(P),) * 2)
-        ncomp, lab = connected_components(A, directed=False)
-        for j in range(ncomp):
-            Q = P[lab == j]
-            if len(Q) >= 3:
-                nodes.append(Q.mean(axis=0))
-                node_bin.append(k)
-    nodes = np.asarray(nodes).reshape(-1, 3)
-    node_bin = np.asarray(node_bin)
-    if len(nodes) < 2:
-        return Skeleton(nodes=nodes, segments=np.zeros((0, 2), dtype=int))
-    # Chains: link each node to the nearest node of the next occupied slice (within reach).
-    nxt = -np.ones(len(nodes), dtype=int)
-    has_prev = np.zeros(len(nodes), dtype=bool)
-    for i in range(len(nodes)):
-        cand = np.flatnonzero((node_bin > node_bin[i]) & (node_bin <= node_bin[i] + 2))
-        if len(cand) == 0:
-            continue
-        d = np.linalg.norm(nodes[cand] - nodes[i], axis=1)
-        j = cand[np.argmin(d)]
-        if d.min() < 4 * slice_width and not has_prev[j]:
-            nxt[i], has_prev[j] = j, True
-    segments, ends, dirs = [], [], []
-    for i in np.flatnonzero(~has_prev):
-        chain = [i]
-        while nxt[chain[-1]] >= 0:
-            chain.append(nxt[chain[-1]])
-        if len(chain) < 2:
-            continue
-        keep = [chain[k] for k in _rdp(nodes[chain], tolerance)]
-        segments += list(zip(keep[:-1], keep[1:], strict=True))
-        ends += [keep[0], keep[-1]]
-        dirs += [_unit(nodes[keep[0]] - nodes[keep[1]]), _unit(nodes[keep[-1]] - nodes[keep[-2]])]
-    return Skeleton(
-        nodes=nodes,
-        segments=np.asarray(segments, dtype=int).reshape(-1, 2),
-        ends=np.asarray(ends, dtype=int),
-        end_directions=np.asarray(dirs).reshape(-1, 3),
-    )
+    return _fill(n, propose, hand, sdf, params, "surface", rng, support)
 
 
 def plan_skeleton(
@@ -360,6 +284,7 @@ def plan_skeleton(
     rng=None,
     sdf: MeshSdf | None = None,
     skeleton: Skeleton | None = None,
+    support: SupportPlane | None = None,
 ) -> list[dict]:
     """Skeleton-based candidates on ``mesh`` (W): perpendicular to straight skeleton segments
     (finger joint axes, TCP y, along the segment) and at the skeleton's end points (approach
@@ -400,9 +325,11 @@ def plan_skeleton(
         # Aim at the skeleton point from outside the mesh: start beyond the object's extent.
         reach = float(np.max(np.linalg.norm(mesh.vertices - target.mean(0), axis=1)))
         keep = _top_ok(R, params)
-        return aim_poses(hand, R[keep], target[keep], params.standoff + reach)
+        aim = _aim_points(hand, params, len(R), rng)
+        aim = None if aim is None else aim[keep]
+        return aim_poses(hand, R[keep], target[keep], params.standoff + reach, aim)
 
-    return _fill(n, propose, hand, sdf, params, "skeleton", rng)
+    return _fill(n, propose, hand, sdf, params, "skeleton", rng, support)
 
 
 def plan_candidates(
@@ -412,6 +339,7 @@ def plan_candidates(
     rng=None,
     X_WO=None,
     planners: tuple[str, ...] = PLANNERS,
+    support: SupportPlane | None = None,
 ) -> list[GraspCandidate]:
     """Candidates from both planners on ``mesh`` (W): ``params.num_candidates`` in all,
     ``params.skeleton_fraction`` of them skeleton-based (the surface planner fills up when the
@@ -419,7 +347,8 @@ def plan_candidates(
 
     ``X_WO`` (4, 4): the object frame O for ``GraspCandidate.X_OT``; default: the mesh's centre
     (:func:`~vhdrake.grasping.sdf.mesh_centre`) with the axes of W (an unknown object has no
-    other frame)."""
+    other frame). ``support``: the table in W (:class:`SupportPlane`), which the hand must not
+    enter; None: planned without a table."""
     mesh = _as_mesh(mesh)
     params = params or PlannerParams()
     if params.num_candidates < 0:
@@ -437,12 +366,18 @@ def plan_candidates(
         raise ValueError(f"X_WO: expected a finite (4, 4) pose, got shape {X_WO.shape}")
     sdf = MeshSdf.from_mesh(mesh, spacing=params.sdf_spacing)
     n = params.num_candidates
+    if not (isinstance(params.robust_pool, int) and params.robust_pool >= 1):
+        raise ValueError(f"robust_pool: expected an integer ≥ 1, got {params.robust_pool!r}")
+    pool = n * params.robust_pool
     rated: list[dict] = []
     if "skeleton" in planners:
-        n_sk = n if planners == ("skeleton",) else int(round(params.skeleton_fraction * n))
-        rated += plan_skeleton(mesh, n_sk, hand, params, rng, sdf)
+        n_sk = pool if planners == ("skeleton",) else int(round(params.skeleton_fraction * pool))
+        rated += plan_skeleton(mesh, n_sk, hand, params, rng, sdf, support=support)
     if "surface" in planners:
-        rated += plan_surface(mesh, n - len(rated), hand, params, rng, sdf)
+        rated += plan_surface(mesh, pool - len(rated), hand, params, rng, sdf, support=support)
+    robust = np.full(len(rated), np.nan)
+    if params.robust_pool > 1 and rated:
+        rated, robust = _most_robust(rated, n, hand, sdf, params, rng, support)
     X_OW = pose_inverse(X_WO)
     if not params.preshapes:
         raise ValueError("preshapes: expected at least one pre-shape")
@@ -459,9 +394,23 @@ def plan_candidates(
             epsilon=r["epsilon"],
             force_closure=r["force_closure"],
             num_contacts=r["num_contacts"],
+            robustness=float(rob),
         )
-        for r in rated
+        for r, rob in zip(rated, robust, strict=True)
     ]
+
+
+def _most_robust(rated, n, hand, sdf, params, rng, support):
+    """The ``n`` of ``rated`` with the highest P(FC) on the planning mesh (ties: higher ε),
+    in their planned order, and those P(FC)s."""
+    X = np.stack([r["X_WT"] for r in rated])
+    pre = np.stack([r["preshape_tendon"] for r in rated])
+    pfc = force_closure_probabilities(
+        hand, sdf, X, params.robust_samples, rng=rng, mu=params.mu, preshape=pre, support=support
+    )
+    eps = np.array([r["epsilon"] for r in rated])
+    keep = np.sort(np.lexsort((-eps, -pfc))[:n])
+    return [rated[i] for i in keep], pfc[keep]
 
 
 def candidate_preshapes(candidates: list[GraspCandidate]) -> np.ndarray:

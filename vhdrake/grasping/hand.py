@@ -22,8 +22,13 @@ at most ``n_joints`` rounds, each one evaluating all remaining steps vectorised.
 Before closing, :meth:`HandModel.settle` moves the open hand along its approach axis: back out
 until nothing penetrates (the robot stops on contact), and, for planning, forward until the
 first contact ("move in until the palm touches", §4.2.4); both by sphere tracing on the SDF.
+With a ``support`` (:class:`~vhdrake.grasping.support.SupportPlane`, the table top) the hand
+also keeps out of it: settling backs the open hand (palm, wrist cylinder, proximal segments;
+all digits without ``support_deflect``) out of the table; a digit whose distal segment meets
+it slides on (``support_slide``, :func:`~vhdrake.grasping.closing.slide_on_support`).
 
-Public API: :class:`HandModel` (``HandModel.armar6_right()``), :class:`ClosingResult`.
+Public API: :class:`HandModel` (``HandModel.armar6_right()``), :class:`ClosingResult` (from
+:mod:`vhdrake.grasping.closing`).
 """
 
 from __future__ import annotations
@@ -31,15 +36,23 @@ from __future__ import annotations
 import dataclasses
 import functools
 import importlib.util
-from dataclasses import dataclass
 
 import numpy as np
 
-from vhdrake.control.tendon import TendonParams, finger_params, quasi_static_closing, thumb_params
+from vhdrake.control.tendon import finger_params, quasi_static_closing, thumb_params
 from vhdrake.core import resources
 from vhdrake.core.rotations import rotations_about_axis
 from vhdrake.core.transforms import homogeneous, pose_inverse
+from vhdrake.grasping.closing import (
+    ClosingResult,
+    Digit,
+    check_poses,
+    farthest_subset,
+    slide_on_support,
+    support_grid,
+)
 from vhdrake.grasping.sdf import MeshSdf
+from vhdrake.grasping.support import SupportPlane
 from vhdrake.robot.armar6 import FINGER_NAMES, finger_joint_names, thumb_joint_names
 
 _GENERATOR = resources.armar6_generator()
@@ -52,80 +65,6 @@ def _generator():
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
-
-
-@dataclass(frozen=True)
-class Digit:
-    """One tendon chain (a finger or the thumb) in the palm frame P.
-
-    Fields: ``name``; ``joint_names`` (model joint names, proximal first); ``X_PJ0`` (4×4 pose
-    of the first joint's frame, zero angle, in P); ``lengths`` (segment lengths, m); ``radius``
-    (capsule radius, m); ``axis`` (joint axis in the link frames, unit); ``tendon``
-    (:class:`TendonParams`); ``table`` (n_steps, n) free-closing joint angles, rad.
-    """
-
-    name: str
-    joint_names: tuple[str, ...]
-    X_PJ0: np.ndarray
-    lengths: tuple[float, ...]
-    radius: float
-    axis: np.ndarray
-    tendon: TendonParams
-    table: np.ndarray
-    table_points: np.ndarray | None  # (n_steps, n, s, 3) segment samples in P along the table
-
-    @property
-    def n_joints(self) -> int:
-        return len(self.lengths)
-
-
-@dataclass(frozen=True)
-class ClosingResult:
-    """Closed hands for a batch of B poses (object/mesh frame O, m).
-
-    Fields:
-        X_OP: (B, 4, 4) palm poses after settling; X_OT: (B, 4, 4) TCP poses after settling.
-        travel: (B,) distance moved along the approach axis by settling (m; + = forward).
-        theta: (B, 14) joint angles (rad) in ``HandModel.joint_names`` order.
-        points, normals: (B, C, 3) contact points on the surface and outward unit normals.
-        mask: (B, C) bool, which contact slots are real.
-        links: (C,) slot names (14 segments, then ``palm0..palm{k-1}``).
-        valid: (B,) False where settling failed (the hand stays in collision).
-    """
-
-    X_OP: np.ndarray
-    X_OT: np.ndarray
-    travel: np.ndarray
-    theta: np.ndarray
-    points: np.ndarray
-    normals: np.ndarray
-    mask: np.ndarray
-    links: tuple[str, ...]
-    valid: np.ndarray
-
-    def contacts(self, b: int) -> tuple[np.ndarray, np.ndarray]:
-        """Contact points (k, 3) and outward normals (k, 3) of hand ``b``."""
-        m = self.mask[b] & self.valid[b]
-        return self.points[b][m], self.normals[b][m]
-
-    @property
-    def num_contacts(self) -> np.ndarray:
-        return np.sum(self.mask & self.valid[:, None], axis=1)
-
-
-def _check_poses(name: str, X) -> np.ndarray:
-    X = np.asarray(X, dtype=float)
-    if X.shape == (4, 4):
-        X = X[None]
-    if X.ndim != 3 or X.shape[1:] != (4, 4) or not np.all(np.isfinite(X)):
-        raise ValueError(f"{name}: expected finite (B, 4, 4) or (4, 4) poses, got {X.shape}")
-    if len(X) == 0:
-        raise ValueError(f"{name}: expected at least one pose")
-    R = X[:, :3, :3]
-    err = np.abs(np.einsum("bji,bjk->bik", R, R) - np.eye(3)).max()
-    if err > 1e-6:
-        raise ValueError(f"{name}: rotation blocks are not orthonormal (error {err:.2e})")
-    return X
 
 
 class HandModel:
@@ -156,6 +95,11 @@ class HandModel:
         palm_tolerance: float = 0.003,
         max_palm_contacts: int = 4,
         gcp_offset: tuple[float, float] = (0.025, 0.02),
+        wrist_radius: float = 0.04,
+        wrist_cylinder: bool = True,
+        support_slide: bool = True,
+        support_deflect: bool = False,
+        support_levels: int = 8,
     ):
         if n_steps < 2 or samples_per_segment < 2:
             raise ValueError("n_steps and samples_per_segment: expected integers ≥ 2")
@@ -189,12 +133,37 @@ class HandModel:
             dataclasses.replace(d, table_points=self.digit_points(d, d.table)) for d in digits
         )
         self.joint_names: tuple[str, ...] = tuple(n for d in self.digits for n in d.joint_names)
+        self.support_slide = bool(support_slide)
+        # ``support_deflect``: only the palm and proximal segments of the open hand stop there
+        self.support_deflect = bool(support_deflect)
+        seg0 = [
+            np.repeat(np.arange(d.n_joints) == 0, self.samples_per_segment) for d in self.digits
+        ]
+        self._rigid = np.concatenate([np.ones(palm_grid[0] * palm_grid[1], dtype=bool), *seg0])
+        self.support_levels = int(support_levels)
+        self._grids = {d.name: support_grid(d.table, self.support_levels) for d in self.digits}
+        self._grid_points = {d.name: self.digit_points(d, self._grids[d.name]) for d in self.digits}
         # Palm front face samples (y = min), inset by 5 mm from the edges.
         c, h = self.palm_center, self.palm_half
         xs = np.linspace(c[0] - h[0] + 0.005, c[0] + h[0] - 0.005, palm_grid[0])
         zs = np.linspace(c[2] - h[2] + 0.005, c[2] + h[2] - 0.005, palm_grid[1])
         X, Z = np.meshgrid(xs, zs, indexing="ij")
         self.palm_points = np.stack([X.ravel(), np.full(X.size, c[1] - h[1]), Z.ravel()], axis=1)
+        # Checked against the support only: the palm box's corners and the wrist behind the
+        # flange. ``wrist_cylinder``: armar6.sdf's collision cylinder of ArmR8_Wri2_link
+        # (radius ``wrist_radius`` m on the palm's x axis, x = −0.11 … −0.01 m: its two end
+        # discs) and the wrist joints' centre (x = −0.14 m, where the forearm capsule ends);
+        # otherwise spheres of ``wrist_radius`` m at x = 0, −0.07, −0.14 m.
+        corners = c + h * np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)])
+        self.wrist_cylinder = bool(wrist_cylinder)
+        if self.wrist_cylinder:
+            wrist = np.array([[-0.11, 0, 0], [-0.01, 0, 0], [-0.14, 0, 0]])
+            radii = [wrist_radius, wrist_radius, 0.0]
+        else:
+            wrist = np.array([[0.0, 0, 0], [-0.07, 0, 0], [-0.14, 0, 0]])
+            radii = [wrist_radius] * 3
+        self.support_points = np.vstack([corners, wrist])
+        self.support_radii = np.r_[np.zeros(8), np.asarray(radii, dtype=float)]
         self._offsets = np.concatenate([[0], np.cumsum([d.n_joints for d in self.digits])])
         self.links: tuple[str, ...] = tuple(
             f"{d.name}{k + 1}" for d in self.digits for k in range(d.n_joints)
@@ -295,6 +264,17 @@ class HandModel:
         k = self.preshape_steps(preshape, batch)
         return np.concatenate([d.table[k[:, i]] for i, d in enumerate(self.digits)], axis=1)
 
+    def support_clearance_radii(self, R, support: SupportPlane) -> np.ndarray:
+        """How far (B, len(support_points)) the hand reaches below each support point towards
+        the support, m, for palm rotations R (B, 3, 3) in the support's frame: the wrist
+        cylinder's end discs reach ``wrist_radius · sin(angle between its axis and the
+        normal)`` below their centres."""
+        r = np.broadcast_to(self.support_radii, (len(R), len(self.support_radii))).copy()
+        if self.wrist_cylinder:
+            along = np.einsum("bj,j->b", R[:, :, 0], support.normal)  # palm x · normal
+            r[:, 8:10] *= np.sqrt(np.clip(1.0 - along**2, 0.0, 1.0))[:, None]
+        return r
+
     # ---------------------------------------------------------------------------- settle
     def settle(
         self,
@@ -306,6 +286,7 @@ class HandModel:
         min_step: float = 1e-3,
         max_iterations: int = 60,
         preshape=None,
+        support: SupportPlane | None = None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Moves open hands along their approach axis (TCP z) against the surface.
 
@@ -314,32 +295,48 @@ class HandModel:
         ``max_travel`` m, by sphere tracing with steps of at least ``min_step`` m (a step that
         ends inside backs off to the surface). Returns (X_OT settled (B, 4, 4), travel (B,) m,
         ok (B,) bool; ok is False where the hand still penetrates, or, with ``advance``,
-        touched nothing). ``preshape``: the hands' pre-shapes (see :meth:`preshape_steps`).
+        touched nothing). ``preshape``: the hands' pre-shapes (see :meth:`preshape_steps`);
+        ``support``: the table, an obstacle (not a touch) in the mesh's frame.
         """
-        X_OT = _check_poses("X_OT", X_OT)
+        X_OT = check_poses("X_OT", X_OT)
         X_OP = X_OT @ pose_inverse(self.X_PT)
         R, o = X_OP[:, :3, :3], X_OP[:, :3, 3]
-        if preshape is None:
-            p_P, r = self._open_points()
-            base = p_P @ np.swapaxes(R, 1, 2) + o[:, None, :]  # (B, k, 3)
-        else:
-            p_P, r = self._open_points(self.preshape_theta(preshape, len(X_OT)))
-            base = p_P @ np.swapaxes(R, 1, 2) + o[:, None, :]
+        th = None if preshape is None else self.preshape_theta(preshape, len(X_OT))
+        p_P, r = self._open_points(th)
+        base = p_P @ np.swapaxes(R, 1, 2) + o[:, None, :]  # (B, k, 3)
         a = X_OT[:, :3, 2]  # approach direction in O
         t = np.zeros(len(X_OT))
+        if support is not None:
+            extra = self.support_points @ np.swapaxes(R, 1, 2) + o[:, None, :]
+            rigid = self._rigid if self.support_deflect else slice(None)
+            h0 = support.height(np.concatenate([base[:, rigid], extra], axis=1))
+            h0 -= np.concatenate(
+                [
+                    np.broadcast_to(r[rigid], h0.shape[:1] + r[rigid].shape),
+                    self.support_clearance_radii(R, support),
+                ],
+                axis=1,
+            )
+            rate = a @ support.normal  # height gained per unit travel
 
         def clearance(idx):
             pts = base[idx] + (t[idx, None] * a[idx])[:, None, :]
-            return np.min(-sdf(pts) - r, axis=1)  # > 0 free, < 0 penetrating
+            c = np.min(-sdf(pts) - r, axis=1)  # > 0 free, < 0 penetrating
+            if support is not None:
+                c = np.minimum(c, np.min(h0[idx], axis=1) + t[idx] * rate[idx])
+            return c
 
         everyone = np.arange(len(t))
         c = clearance(everyone)
+        stuck = np.zeros(len(t), dtype=bool)
         for _ in range(max_iterations):  # back out (each point moves ≤ 1 per unit travel)
-            bad = np.flatnonzero(c < 0)
+            bad = np.flatnonzero((c < 0) & ~stuck)
             if len(bad) == 0:
                 break
             t[bad] += c[bad] - 1e-4
             c[bad] = clearance(bad)
+            if support is not None:  # backing out goes deeper into the table: give up
+                stuck[bad[t[bad] < -max_travel]] = True
         ok = c >= 0
         if advance:
             touched = c < tolerance
@@ -362,13 +359,20 @@ class HandModel:
 
     # ---------------------------------------------------------------------------- closing
     def close(
-        self, sdf: MeshSdf, X_OT, advance: bool = False, preshape=None, **settle_kwargs
+        self,
+        sdf: MeshSdf,
+        X_OT,
+        advance: bool = False,
+        preshape=None,
+        support: SupportPlane | None = None,
+        **settle_kwargs,
     ) -> ClosingResult:
         """Settles the pre-shaped hands at TCP poses X_OT (B, 4, 4) in the mesh frame and
         closes fingers and thumb on the surface (see the module docstring). ``preshape``:
-        tendon fractions (fingers, thumb), (2,) or (B, 2), None = open."""
+        tendon fractions (fingers, thumb), (2,) or (B, 2), None = open; ``support``: the
+        table in the mesh's frame (None: no table)."""
         X_OT, travel, valid = self.settle(
-            sdf, X_OT, advance=advance, preshape=preshape, **settle_kwargs
+            sdf, X_OT, advance=advance, preshape=preshape, support=support, **settle_kwargs
         )
         B = len(X_OT)
         steps = self.preshape_steps(preshape, B)
@@ -380,7 +384,7 @@ class HandModel:
         cpts = np.zeros((B, C, 3))
         touch = np.zeros((B, C), dtype=bool)
         for i, d in enumerate(self.digits):
-            th, hit = self._close_digit(sdf, d, R, o, steps[:, i])
+            th, hit = self._close_digit(sdf, d, R, o, steps[:, i], support)
             sl = slice(self._offsets[i], self._offsets[i + 1])
             theta[:, sl] = th
             touch[:, sl] = hit[0]
@@ -391,7 +395,7 @@ class HandModel:
         near = phi >= -self.palm_tolerance
         for b in np.flatnonzero(near.any(axis=1)):
             idx = np.flatnonzero(near[b])
-            pick = _farthest_subset(palm_W[b, idx], self.max_palm_contacts, phi[b, idx])
+            pick = farthest_subset(palm_W[b, idx], self.max_palm_contacts, phi[b, idx])
             sel = idx[pick]
             touch[b, nseg : nseg + len(sel)] = True
             cpts[b, nseg : nseg + len(sel)] = palm_W[b, sel]
@@ -410,9 +414,12 @@ class HandModel:
             valid=valid,
         )
 
-    def _close_digit(self, sdf: MeshSdf, d: Digit, R: np.ndarray, o: np.ndarray, k_pre):
+    def _close_digit(self, sdf: MeshSdf, d: Digit, R, o, k_pre, support=None):
         """Closes one digit for all B hands from table steps ``k_pre`` (B,). Returns theta
         (B, n) and (touch (B, n) bool, deepest axis point per touching segment (B, n, 3) in O).
+        A segment that reaches the ``support`` stops like one on the object, without contact;
+        with ``support_slide`` a digit whose first stop is the table slides along it instead
+        (:func:`~vhdrake.grasping.closing.slide_on_support`).
         Invariant: the free joints of hand b stand at table step ``start[b] − 1``."""
         B, n, K = len(R), d.n_joints, len(d.table)
         k_pre = np.asarray(k_pre, dtype=int)
@@ -422,6 +429,7 @@ class HandModel:
         active = start < K
         touch = np.zeros((B, n), dtype=bool)
         deepest = np.zeros((B, n, 3))
+        slide_b, slide_k = [], []  # hands whose digit first meets the table, and the step
         for _ in range(n + 1):
             act = np.flatnonzero(active)
             if len(act) == 0:
@@ -440,8 +448,12 @@ class HandModel:
             pts_O = (pts.reshape(len(act), -1, 3) @ Ra + o[act][:, None, :]).reshape(pts.shape)
             pen = sdf(pts_O) + d.radius  # > 0 where the capsule reaches the surface
             seg_pen = pen.max(axis=-1)  # (A, K', n)
+            if support is not None:
+                seg_block = np.maximum(seg_pen, (d.radius - support.height(pts_O)).max(axis=-1))
+            else:
+                seg_block = seg_pen
             free_seg = ~frozen  # frozen segments are already resting (or never touched)
-            hit = (seg_pen >= 0) & free_seg[:, None, :]
+            hit = (seg_block >= 0) & free_seg[:, None, :]
             hit &= np.arange(k0, K)[None, :, None] >= start[act][:, None, None]
             any_hit = hit.any(axis=2)  # (A, K')
             has = any_hit.any(axis=1)
@@ -454,8 +466,17 @@ class HandModel:
             if len(a) == 0:
                 continue
             b, k = act[a], k_hit[a]
-            segs = hit[a, k]  # (H, n) segments touching at that step
+            segs = hit[a, k]  # (H, n) segments stopped at that step (object or table)
+            obj = segs & (seg_pen[a, k] >= 0)  # object contacts
+            if support is not None and self.support_slide:
+                # only the table, by a distal segment, nothing frozen yet: slide on it
+                sl = ~obj.any(axis=1) & (blocked[b] < 0) & ~segs[:, 0]
+                slide_b.append(b[sl])
+                slide_k.append(k0 + k[sl])
+                active[b[sl]] = False
+                a, b, k, segs, obj = a[~sl], b[~sl], k[~sl], segs[~sl], obj[~sl]
             j = n - 1 - np.argmax(segs[:, ::-1], axis=1)  # most distal touching segment
+            segs = obj
             # All joints stand where they were before touching (step k − 1); those up to j
             # stay there, the distal ones continue from there.
             prev = th[a, np.maximum(k - 1, 0)]
@@ -469,17 +490,11 @@ class HandModel:
             blocked[b] = j
             start[b] = k0 + k
             active[b[j == n - 1]] = False
+        if slide_b and len(sb := np.concatenate(slide_b)):
+            sk = np.concatenate(slide_k)
+            g, gp = self._grids[d.name], self._grid_points[d.name]
+            th_s, t, q = slide_on_support(
+                g, gp, d.table, d.radius, sdf, R[sb], o[sb], support, sk, self.support_levels
+            )
+            theta[sb], touch[sb], deepest[sb] = th_s, t, q
         return theta, (touch, deepest)
-
-
-def _farthest_subset(points: np.ndarray, k: int, score: np.ndarray) -> np.ndarray:
-    """Indices of up to k points: the best-scored first, then farthest-point sampling."""
-    if len(points) <= k:
-        return np.arange(len(points))
-    chosen = [int(np.argmax(score))]
-    dist = np.linalg.norm(points - points[chosen[0]], axis=1)
-    while len(chosen) < k:
-        i = int(np.argmax(dist))
-        chosen.append(i)
-        dist = np.minimum(dist, np.linalg.norm(points - points[i], axis=1))
-    return np.array(chosen)

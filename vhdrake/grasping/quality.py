@@ -286,6 +286,7 @@ def force_closure_probabilities(
     chunk: int = 512,
     approach_travel: float = 0.02,
     preshape=None,
+    support=None,
 ) -> np.ndarray:
     """P(FC) of N grasps X_OG (N, 4, 4) (TCP in the mesh frame O): one vectorised closing of
     all N·n_samples perturbed hands (in chunks of ``chunk`` hands). Returns (N,) in [0, 1].
@@ -295,7 +296,9 @@ def force_closure_probabilities(
     Each perturbed hand starts at its perturbed pose, moves in along its approach axis until
     it touches (at most ``approach_travel`` m; backs out if it starts in collision), as the
     execution does (§4.2.6), then closes. ``preshape``: tendon fractions (fingers, thumb) of
-    the grasps, (2,) or (N, 2), None = open."""
+    the grasps, (2,) or (N, 2), None = open. ``support``: the table
+    (:class:`~vhdrake.grasping.support.SupportPlane` in the mesh frame O), an obstacle the
+    perturbed hands back out of and stop on; None: no table."""
     X = np.asarray(X_OG, dtype=float)
     X = X[None] if X.shape == (4, 4) else X
     if X.ndim != 3 or X.shape[1:] != (4, 4) or not np.all(np.isfinite(X)):
@@ -322,6 +325,7 @@ def force_closure_probabilities(
             advance=approach_travel > 0,
             max_travel=approach_travel,
             preshape=None if pre is None else pre[s : s + chunk],
+            support=support,
         )
         fc[s : s + chunk] = closing_force_closure(res, sdf, mu, n_edges)
     return fc.reshape(len(X), n_samples).mean(axis=1)

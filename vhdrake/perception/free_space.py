@@ -10,7 +10,9 @@ surface estimate).
 Pixel values: a finite positive depth is a return (free up to it); ``+inf`` is "too far"
 (free up to ``max_range``); NaN or ≤ 0 is unknown (masked robot pixels, too close): no
 evidence. Frames: the camera frame C is Drake's (+x right, +y down, +z forward along the
-optical axis); depth is the z coordinate in C, in metres.
+optical axis); depth is the z coordinate in C, in metres. Pixels: pixel (row, col) is centred
+where ``K·[x/z, y/z, 1]`` = ``(col, row, 1)`` (Drake's ``CameraInfo``, whose principal point of
+a W×H image is ``((W−1)/2, (H−1)/2)``; ``DepthImageToPointCloud`` back-projects the same way).
 """
 
 from __future__ import annotations
@@ -63,7 +65,7 @@ class DepthView:
         with np.errstate(divide="ignore", invalid="ignore"):
             u = self.K[0, 0] * p_C[:, 0] / z + self.K[0, 2]
             v = self.K[1, 1] * p_C[:, 1] / z + self.K[1, 2]
-        col, row = np.floor(u), np.floor(v)
+        col, row = np.floor(u + 0.5), np.floor(v + 0.5)  # pixel centres at integer (u, v)
         inside = (z > 0) & (col >= 0) & (col < w) & (row >= 0) & (row < h)
         row = np.where(inside, row, -1).astype(int)
         col = np.where(inside, col, -1).astype(int)
@@ -84,6 +86,19 @@ class DepthView:
         with np.errstate(invalid="ignore"):
             return inside & (limit > 0) & (z < limit - margin)
 
+    def points_W(self, stride: int = 1) -> np.ndarray:
+        """The measured surface points (M, 3) in W of every ``stride``-th pixel with a return
+        (finite depth in (0, max_range]), back-projected as Drake's ``DepthImageToPointCloud``."""
+        if stride < 1:
+            raise ValueError(f"stride: expected ≥ 1, got {stride}")
+        rows, cols = np.mgrid[0 : self.depth.shape[0] : stride, 0 : self.depth.shape[1] : stride]
+        z = self.depth[rows, cols]
+        hit = np.isfinite(z) & (z > 0) & (z <= self.max_range)
+        rows, cols, z = rows[hit], cols[hit], z[hit]
+        x = (cols - self.K[0, 2]) / self.K[0, 0] * z
+        y = (rows - self.K[1, 2]) / self.K[1, 1] * z
+        return np.column_stack([x, y, z]) @ self.X_WC[:3, :3].T + self.X_WC[:3, 3]
+
     def free_space_points(self, stride: int = 8, offsets=(0.01, 0.02, 0.04)) -> np.ndarray:
         """Points (M, 3) in W on the rays of every ``stride``-th pixel (rows and columns) that
         saw a surface, at each distance of ``offsets`` (m, along the ray) in front of it."""
@@ -99,8 +114,8 @@ class DepthView:
         # Ray direction in C for pixel centres, scaled so that its z component is 1.
         d = np.stack(
             [
-                (cols + 0.5 - self.K[0, 2]) / self.K[0, 0],
-                (rows + 0.5 - self.K[1, 2]) / self.K[1, 1],
+                (cols - self.K[0, 2]) / self.K[0, 0],
+                (rows - self.K[1, 2]) / self.K[1, 1],
                 np.ones_like(z),
             ],
             axis=1,
@@ -109,3 +124,109 @@ class DepthView:
         points = [d * (z - s / length)[:, None] for s in offsets]
         p_C = np.concatenate(points)[np.concatenate([z - s / length for s in offsets]) > 0]
         return p_C @ self.X_WC[:3, :3].T + self.X_WC[:3, 3]
+
+    def free_evidence(
+        self,
+        lower,
+        upper,
+        stride: int = 2,
+        offsets=(0.01, 0.02, 0.04),
+        voxel: float = 0.01,
+        near_points=None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Outside evidence for a surface estimate inside the box ``lower``/``upper`` (W, m).
+
+        Points (M, 3) from :meth:`free_space_points` within the box, one per ``voxel`` (m; the
+        farthest from the measured surface), with distances (M,), m: each point's offset along
+        its ray, at most its distance to the nearest of ``near_points`` (N, 3) (e.g. the
+        object's visual points; a ray grazing the object passes closer to it than its
+        offset).
+        """
+        lo, hi = np.asarray(lower, dtype=np.float64), np.asarray(upper, dtype=np.float64)
+        if lo.shape != (3,) or hi.shape != (3,) or np.any(hi <= lo):
+            raise ValueError(f"lower/upper: expected a box with lower < upper, got {lo}, {hi}")
+        if not (np.isfinite(voxel) and voxel > 0):
+            raise ValueError(f"voxel: expected a positive edge in m, got {voxel}")
+        offsets = np.asarray(offsets, dtype=np.float64).reshape(-1)
+        pts, dist = [], []
+        for s in offsets:  # one offset at a time, so each point keeps its own distance
+            p = self.free_space_points(stride, (s,))
+            p = p[np.all((p >= lo) & (p <= hi), axis=1)]
+            pts.append(p)
+            dist.append(np.full(len(p), s))
+        p, d = np.concatenate(pts), np.concatenate(dist)
+        if len(p) == 0:
+            return np.empty((0, 3)), np.empty(0)
+        key = np.floor((p - lo) / voxel).astype(np.int64)
+        order = np.lexsort((-d, key[:, 2], key[:, 1], key[:, 0]))
+        k = key[order]
+        first = np.ones(len(k), dtype=bool)
+        first[1:] = np.any(k[1:] != k[:-1], axis=1)
+        p, d = p[order][first], d[order][first]
+        if near_points is not None and len(near_points):
+            from scipy.spatial import cKDTree
+
+            nn, _ = cKDTree(np.asarray(near_points, dtype=np.float64).reshape(-1, 3)).query(p)
+            d = np.minimum(d, nn)
+        return p, d
+
+    def free_radius(self, p_W, radii=(0.005, 0.01, 0.02, 0.04), floor_z=None) -> np.ndarray:
+        """(N,) m: for each point of ``p_W`` (N, 3) the largest of ``radii`` (ascending) such
+        that 26 points on the sphere of that radius around it (and the point) are
+        :meth:`seen_free` with no margin, or lie below ``floor_z`` (the table: nothing of the
+        object is there); 0 when none. A lower bound on the distance to anything the camera
+        did not see as empty, sampled on the sphere."""
+        p = np.asarray(p_W, dtype=np.float64).reshape(-1, 3)
+        radii = np.sort(np.asarray(radii, dtype=np.float64).reshape(-1))
+        g = np.stack(np.meshgrid([-1, 0, 1], [-1, 0, 1], [-1, 0, 1]), -1).reshape(-1, 3)
+        dirs = (
+            g[np.any(g != 0, axis=1)] / np.linalg.norm(g[np.any(g != 0, axis=1)], axis=1)[:, None]
+        )
+
+        def free(q):
+            ok = self.seen_free(q.reshape(-1, 3), margin=0.0)
+            if floor_z is not None:
+                ok |= q.reshape(-1, 3)[:, 2] < floor_z
+            return ok.reshape(q.shape[:-1])
+
+        out = np.zeros(len(p))
+        alive = free(p)
+        for r in radii:
+            alive &= np.all(free(p[:, None, :] + r * dirs[None]), axis=1)
+            out[alive] = r
+        return out
+
+
+def object_free_evidence(
+    view: DepthView,
+    points,
+    floor_z: float | None = None,
+    padding: float = 0.02,
+    stride: int = 2,
+    voxel: float = 0.015,
+    scale: float = 1.0,
+    ball: bool = False,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The camera's free space around an object, as outside evidence for its estimate.
+
+    ``points`` (N, 3): what is known of the object (visual points, contacts; W, m). The box is
+    their bounding box padded by ``padding`` m and 15 % of their extent (the estimate's mesh
+    box), above ``floor_z`` + 2 mm when given (the table top: its own pixels are no evidence
+    about the object). Returns points (M, 3) and distances (M,) in m
+    (:meth:`DepthView.free_evidence`, distances × ``scale``). ``ball``: the distances are
+    instead the conservative :meth:`DepthView.free_radius` (the table below ``floor_z`` counts
+    as free); points with none are dropped.
+    """
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if len(p) == 0:
+        raise ValueError("points: expected at least one object point")
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    pad = max(padding, 0.15 * float(np.max(hi - lo)))
+    lo, hi = lo - pad, hi + pad
+    if floor_z is not None:
+        lo[2] = max(lo[2], floor_z + 0.002)
+    fp, fd = view.free_evidence(lo, hi, stride=stride, voxel=voxel, near_points=p)
+    if ball:
+        fd = view.free_radius(fp, floor_z=floor_z)
+        fp, fd = fp[fd > 0], fd[fd > 0]
+    return fp, scale * fd

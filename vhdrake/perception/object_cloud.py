@@ -80,6 +80,11 @@ class PerceptionParams:
     outlier_std_ratio: float = 2.0  # ... and threshold in standard deviations
     normal_neighbours: int = 16  # PCA neighbourhood for normals
     target_points: int = 100  # voxel down-sampling target (thesis §4.2.3)
+    # Clusters (≥ 10 % of the points) within this xy distance of the chosen one join it, m;
+    # None: the chosen cluster alone (see largest_cluster_near). On the station a tall
+    # block's top beyond the camera's 0.35 m minimum depth splits it from the front face
+    # (bench_fusion, 036_wood_block camera-only 39 → 17 mm; other training objects unchanged).
+    merge_distance: float | None = 0.08
     min_points: int = 10  # fewer object points than this: "no object"
     seed: int = 0  # RANSAC sampling seed
     # Robot self-filter (used by AddObjectCloudExtractor, before the cloud is built):
@@ -94,7 +99,8 @@ class ObjectCloud:
     ``status`` is ``"ok"``, ``"empty_depth"`` (no valid depth at all) or ``"no_object"`` (no
     points left after table removal and segmentation); ``table`` is the plane (n, d) with
     ``n·p = d`` and n pointing up, or None; ``viewpoint`` the camera position (W, m) it was
-    seen from, or None.
+    seen from, or None; ``view`` the depth image it came from (a
+    :class:`~vhdrake.perception.free_space.DepthView`: free-space evidence), or None.
     """
 
     points: np.ndarray
@@ -102,6 +108,7 @@ class ObjectCloud:
     status: str
     table: tuple[np.ndarray, float] | None = None
     viewpoint: np.ndarray | None = None
+    view: object | None = None
 
     @staticmethod
     def empty(status: str, table=None) -> ObjectCloud:
@@ -178,11 +185,14 @@ def fit_plane_ransac(points, iterations: int, threshold: float, rng: np.random.G
     return n, d, np.abs(p @ n - d) < threshold
 
 
-def largest_cluster_near(points, link: float, centre) -> np.ndarray:
+def largest_cluster_near(points, link: float, centre, merge: float | None = None) -> np.ndarray:
     """Boolean mask of the Euclidean cluster (link distance ``link``) nearest ``centre``.
 
     Among clusters holding at least 10 % of the points, the one whose centroid is closest to
-    ``centre`` wins (so a large table remnant far away does not beat the object).
+    ``centre`` wins (so a large table remnant far away does not beat the object). ``merge``
+    (m): the other such clusters that come within this horizontal (xy) distance of the winner
+    join it — parts of one object that the view splits (a tall block's top beyond the
+    camera's minimum range, its front face below).
     """
     tree = cKDTree(points)
     pairs = tree.query_pairs(link, output_type="ndarray")
@@ -194,7 +204,14 @@ def largest_cluster_near(points, link: float, centre) -> np.ndarray:
     counts = np.bincount(labels)
     candidates = np.flatnonzero(counts >= max(1, 0.1 * n))
     dist = [np.linalg.norm(points[labels == k].mean(axis=0) - centre) for k in candidates]
-    return labels == candidates[int(np.argmin(dist))]
+    best = candidates[int(np.argmin(dist))]
+    mask = labels == best
+    if merge is not None:
+        chosen = cKDTree(points[mask, :2])
+        for k in candidates:
+            if k != best and np.min(chosen.query(points[labels == k, :2])[0]) < merge:
+                mask |= labels == k
+    return mask
 
 
 def remove_statistical_outliers(points, neighbours: int, std_ratio: float) -> np.ndarray:
@@ -306,7 +323,7 @@ def extract_object_cloud(points_W, p_WC, params: PerceptionParams) -> ObjectClou
     pts = voxel_points(pts, params.fine_voxel)  # the depth image over-samples near surfaces
     if len(pts) < params.min_points:
         return ObjectCloud.empty("no_object", table)
-    pts = pts[largest_cluster_near(pts, params.cluster_distance, centre)]
+    pts = pts[largest_cluster_near(pts, params.cluster_distance, centre, params.merge_distance)]
     pts = pts[remove_statistical_outliers(pts, params.outlier_neighbours, params.outlier_std_ratio)]
     if len(pts) < params.min_points:
         return ObjectCloud.empty("no_object", table)

@@ -213,18 +213,31 @@ def fix_station_inputs(
     X_WG_desired: RigidTransform | None = None,
     finger_command: float | None = None,
     thumb_command: float | None = None,
+    preshape=None,
 ) -> RigidTransform:
     """Fixes the station's exported inputs in the station's ``context`` (its own root context,
     or its subcontext inside a larger diagram): the desired right TCP pose (default: the
     current pose, i.e. hold) and the hand commands (default: the scenario's).
+    ``preshape``: a grasp candidate's pre-shape, tendon fractions (fingers, thumb) in [0, 1]
+    (``GraspCandidate.preshape_tendon``); they are the tendon commands that hold the hand in
+    that pre-shape (the kinematic hand's pre-shape is the free closing at that tendon
+    shortening), used where ``finger_command`` / ``thumb_command`` are not given.
     Returns the fixed X_WG_desired."""
     plant = station.plant()
     if X_WG_desired is None:
         pctx = station.GetSubsystemContext(plant, context)
         X_WG_desired = station.info.tcp_frame.CalcPoseInWorld(pctx)
     hand = station.info.scenario.hand
-    fc = hand.finger_command if finger_command is None else finger_command
-    tc = hand.thumb_command if thumb_command is None else thumb_command
+    fc, tc = hand.finger_command, hand.thumb_command
+    if preshape is not None:
+        pre = np.asarray(preshape, dtype=float).reshape(-1)
+        if pre.shape != (2,) or not np.all((pre >= 0) & (pre <= 1)):
+            raise ValueError(
+                f"preshape: expected tendon fractions (fingers, thumb) in [0, 1], got {preshape!r}"
+            )
+        fc, tc = float(pre[0]), float(pre[1])
+    fc = fc if finger_command is None else finger_command
+    tc = tc if thumb_command is None else thumb_command
     station.GetInputPort("arm.X_WG_desired").FixValue(context, AbstractValue.Make(X_WG_desired))
     station.GetInputPort("hand.finger_command").FixValue(context, [fc])
     station.GetInputPort("hand.thumb_command").FixValue(context, [tc])

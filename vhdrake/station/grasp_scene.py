@@ -56,6 +56,10 @@ class Scene:
     visual_normals: np.ndarray  # (N, 3) outward
     contact_points: np.ndarray  # (k, 3)
     contact_normals: np.ndarray  # (k, 3) outward
+    # The camera's depth image (vhdrake.perception.free_space.DepthView: free-space evidence),
+    # or None for the geometric stand-ins.
+    view: object | None = None
+    table_z: float | None = None  # m, the table top the object rests on (None: unknown)
 
 
 def visible_points(
@@ -157,14 +161,16 @@ def make_scene(
         cns.append(cn)
     cp = np.vstack(cps) if cps else np.zeros((0, 3))
     cn = np.vstack(cns) if cns else np.zeros((0, 3))
-    return Scene(name, obj, X_WO, mesh_W, vp, vn, cp, cn)
+    return Scene(name, obj, X_WO, mesh_W, vp, vn, cp, cn, table_z=TABLE_HEIGHT)
 
 
-def look_at(name: str, xy=SENSING_XY, yaw_deg: float = 0.0):
+def look_at(name: str, xy=SENSING_XY, yaw_deg: float = 0.0, perception=None):
     """S1 on the station: the object ``name`` rests on the table at ``xy`` (W, m) turned by
-    ``yaw_deg``; the head camera renders it and the extractor segments it. Returns
+    ``yaw_deg``; the head camera renders it and the extractor segments it (``perception``: a
+    :class:`~vhdrake.perception.object_cloud.PerceptionParams`, default ~100 points). Returns
     ``(ObjectCloud, X_WO, table top z)``; the cloud's ``status`` says whether anything was
-    seen."""
+    seen, its ``view`` is the depth image (:class:`~vhdrake.perception.free_space.DepthView`:
+    intrinsics and the camera's pose X_WC, the sensor frame)."""
     base = Scenario()
     scenario = replace(
         base,
@@ -178,7 +184,7 @@ def look_at(name: str, xy=SENSING_XY, yaw_deg: float = 0.0):
         ),
         camera=replace(base.camera, enabled=True),
     )
-    cloud, _, X_WO = LookAtObject(scenario)
+    cloud, _, X_WO = LookAtObject(scenario, perception)
     return cloud, X_WO, scenario.table.top_height
 
 
@@ -216,4 +222,6 @@ def sense_scene(
     X = X_WO.GetAsMatrix4()
     mesh_W = obj.mesh.copy()
     mesh_W.apply_transform(X)
-    return Scene(name, obj, X, mesh_W, cloud.points, cloud.normals, cp, cn)
+    return Scene(
+        name, obj, X, mesh_W, cloud.points, cloud.normals, cp, cn, view=cloud.view, table_z=table_z
+    )

@@ -3,7 +3,7 @@
 :class:`StationExploration` builds the diagram once::
 
     station ─depth─► ObjectCloudExtractor ─cloud─► TouchSupervisor ─latched cloud─► GpisEstimator
-    station ─camera pose─► TouchSupervisor
+    station ─camera pose, depth image─► TouchSupervisor
     station ─wrench, contact results─► ContactDetector ─contacts─► GpisEstimator, TouchSupervisor
     GpisEstimator ─estimate─► TouchSupervisor ─X_WG_desired─► station
     TouchSupervisor ─armed, direction, target normal─► ContactDetector
@@ -28,7 +28,7 @@ from vhdrake.exploration.geometric_touch import SphereTouch, sweep_spheres
 from vhdrake.exploration.visuo_haptic import TouchPlan
 from vhdrake.perception.object_cloud import PerceptionParams
 from vhdrake.station.build import MakeVhStation
-from vhdrake.station.scenario import Scenario
+from vhdrake.station.scenario import Scenario, camera_info
 from vhdrake.station.wiring import AddObjectCloudExtractor
 from vhdrake.surface.estimate import GpisEstimate, GpisParams
 from vhdrake.systems.estimators.gpis_estimator import AddGpisEstimator
@@ -107,12 +107,14 @@ class StationExploration:
                 scenario.robot,
                 params,
                 support_z=gpis.support_z,
+                camera_K=camera_info(scenario.camera).intrinsic_matrix(),
             )
         )
         supervisor.set_name("touch_supervisor")
         c = builder.Connect
         c(extractor.object_cloud_output_port(), supervisor.visual_cloud_input_port())
         c(station.GetOutputPort("head_camera.X_WC"), supervisor.camera_pose_input_port())
+        c(station.GetOutputPort("head_camera.depth_image"), supervisor.depth_image_input_port())
         c(supervisor.latched_cloud_output_port(), estimator.visual_cloud_input_port())
         c(detector.contacts_output_port(), estimator.contacts_input_port())
         c(detector.contacts_output_port(), supervisor.contacts_input_port())

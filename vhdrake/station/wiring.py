@@ -7,12 +7,16 @@ a station, lets it look for a moment and returns what S1 saw. Positions in W, m;
 
 from __future__ import annotations
 
+import dataclasses
+
+import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.perception import BaseField, DepthImageToPointCloud
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.sensors import PixelType
 
+from vhdrake.perception.free_space import DepthView
 from vhdrake.perception.object_cloud import ObjectCloud, PerceptionParams
 from vhdrake.station.build import MakeVhStation, VhStation, fix_station_inputs
 from vhdrake.station.scenario import Scenario, camera_info
@@ -84,7 +88,8 @@ def LookAtObject(
 ) -> tuple[ObjectCloud, str, RigidTransform]:
     """Simulates the station for ``duration`` s and returns what S1 saw and where the object is.
 
-    Returns ``(object_cloud, status, X_WO)``: the extractor's ``ObjectCloud`` (W, m), its
+    Returns ``(object_cloud, status, X_WO)``: the extractor's ``ObjectCloud`` (W, m; its
+    ``view`` holds the depth image with intrinsics and camera pose), its
     status string and the true object pose (a RigidTransform, for evaluation only). The arm
     holds its pose; the robot's own pixels are filtered out unless ``params.self_filter`` is
     False.
@@ -100,9 +105,32 @@ def LookAtObject(
     ApplySimulatorConfig(station.info.scenario.simulator_config, simulator)
     simulator.AdvanceTo(duration)
     result = extractor.last_result(extractor.GetMyContextFromRoot(context))
+    result = dataclasses.replace(result, view=_depth_view(diagram, station, context))
     plant = station.plant()
     X_WO = plant.EvalBodyPoseInWorld(plant.GetMyContextFromRoot(context), station.info.object_body)
     return result, result.status, X_WO
+
+
+def _depth_view(diagram, station: VhStation, context, name: str = "object_cloud_extractor"):
+    """The depth image S1 used (robot pixels NaN when self-filtered), with the intrinsics
+    and the camera pose X_WC of ``head_camera.X_WC`` (the sensor frame C itself: Drake's
+    ``DepthImageToPointCloud`` takes the same port), as a :class:`DepthView`."""
+    station_context = station.GetMyContextFromRoot(context)
+    if diagram.HasSubsystemNamed(f"{name}_self_filter"):
+        self_filter = diagram.GetSubsystemByName(f"{name}_self_filter")
+        image = self_filter.depth_image_output_port().Eval(
+            self_filter.GetMyContextFromRoot(context)
+        )
+    else:
+        image = station.GetOutputPort("head_camera.depth_image").Eval(station_context)
+    X_WC = station.GetOutputPort("head_camera.X_WC").Eval(station_context)
+    cfg = station.info.scenario.camera
+    return DepthView(
+        depth=np.array(image.data, dtype=np.float64)[:, :, 0],
+        K=camera_info(cfg).intrinsic_matrix(),
+        X_WC=X_WC.GetAsMatrix4(),
+        max_range=cfg.max_depth,
+    )
 
 
 __all__ = ["AddObjectCloudExtractor", "LookAtObject", "workspace_crop"]

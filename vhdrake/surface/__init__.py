@@ -12,8 +12,10 @@ Modules, one concept each:
 * :mod:`~vhdrake.surface.posterior` — chunked posterior mean, gradient and variance queries.
 * :mod:`~vhdrake.surface.meshing` — marching cubes of the zero level set, supporting plane.
 * :mod:`~vhdrake.surface.gpis` — the model, :class:`Gpis` (fit, add, copy, queries, mesh).
+* :mod:`~vhdrake.surface.priors` — scene priors beyond the thesis (the support plane) and
+  the voxel method for dense clouds.
 * :mod:`~vhdrake.surface.estimate` — the visuo-haptic estimate: :class:`GpisParams`,
-  :class:`GpisEstimate`, :func:`estimate_surface`.
+  :class:`GpisEstimate`, :func:`estimate_surface` (with outside evidence: ``free_points``).
 """
 
 from vhdrake.surface.estimate import GpisEstimate, GpisParams, estimate_surface, mesh_bounds

@@ -16,6 +16,9 @@ import numpy as np
 import trimesh
 
 from vhdrake.surface.gpis import Gpis
+from vhdrake.surface.priors import support_prior, voxel_average
+
+GPIS_METHODS = ("exact", "voxel")
 
 
 @dataclass(kw_only=True)
@@ -44,6 +47,34 @@ class GpisParams:
     support_z: float | None = None
     mesh_resolution: int = 40  # marching-cubes samples along the longest box axis
     mesh_padding: float = 0.02  # grid margin around the observations' bounding box, m
+    # "exact": every visual point enters the GPIS (the thesis); "voxel": dense visual clouds
+    # are first averaged on a voxel grid to at most ``max_visual`` points (coarse, scales).
+    method: str = "exact"
+    max_visual: int = 400  # "voxel": visual points kept, at most
+    # Outside evidence (free_points of estimate_surface, the support prior): value-only
+    # observations f = −distance with this value noise (std), m.
+    noise_free: float = 0.003
+    # Support prior (needs support_z; not in the thesis): outside evidence below the plane
+    # under the observations' footprint ("no surface below the table") ...
+    support_free: bool = False
+    # ... and contacts on the plane under the visual points' footprint, outward normal −z
+    # ("the object rests on it"); footprint shrunk by support_inset, m.
+    support_contacts: bool = False
+    # ... from the visual points at most this high above the plane only, m (None: all of
+    # them; an overhang — a handle — then puts contacts under itself).
+    support_footprint_height: float | None = None
+    support_spacing: float = 0.01  # m, grid spacing of the support prior's points
+    support_inset: float = 0.005  # m
+
+    def __post_init__(self):
+        if self.method not in GPIS_METHODS:
+            raise ValueError(f"method: expected one of {GPIS_METHODS}, got {self.method!r}")
+        if self.max_visual < 4:
+            raise ValueError(f"max_visual: expected at least 4 points, got {self.max_visual}")
+        for name in ("noise_free", "support_spacing"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"{name}: expected a positive number in m, got {v!r}")
 
     def make_gpis(self) -> Gpis:
         return Gpis(
@@ -132,12 +163,24 @@ class GpisEstimate:
 
 
 def estimate_surface(
-    visual_points, visual_normals, contact_points, contact_normals, params: GpisParams
+    visual_points,
+    visual_normals,
+    contact_points,
+    contact_normals,
+    params: GpisParams,
+    *,
+    free_points=None,
+    free_distances=None,
 ) -> GpisEstimate:
     """Fit one GPIS to visual points and tactile contacts, both (N, 3) with outward normals.
 
     Visual points come first in the model, contacts after them, so later contacts can be
     appended incrementally. With no observations at all, returns an empty estimate.
+
+    ``free_points`` (M, 3) in W with ``free_distances`` (M,), m: points known to lie at least
+    that far outside the object (free space seen by the camera, fingertip paths that touched
+    nothing). They enter as value-only outside observations ``f = −distance`` (noise
+    ``params.noise_free``), after the support prior's (``params.support_free``).
     """
     vp = np.asarray(visual_points, dtype=np.float64).reshape(-1, 3)
     vn = np.asarray(visual_normals, dtype=np.float64).reshape(-1, 3)
@@ -148,15 +191,40 @@ def estimate_surface(
             f"normals: expected one per point (visual {len(vp)} vs {len(vn)}, "
             f"contacts {len(cp)} vs {len(cn)})"
         )
-    points = np.vstack([vp, cp])
-    if len(points) == 0:
+    fp, fd = _free_evidence(free_points, free_distances)
+    if params.method == "voxel" and len(vp) > params.max_visual:
+        vp, vn = voxel_average(vp, vn, params.max_visual)
+    if len(vp) + len(cp) == 0:
         return GpisEstimate(params=params)
-    normals = np.vstack([vn, cn]) if params.use_normals else None
-    gpis = params.make_gpis().fit(points, normals)
+    sp, sn, sfp, sfd = support_prior(vp, cp, params)
+    points = np.vstack([vp, sp, cp])
+    normals = np.vstack([vn, sn, cn]) if params.use_normals else None
+    fp, fd = np.vstack([sfp, fp]), np.concatenate([sfd, fd])
+    free = dict(free_points=fp, free_values=-fd, free_noise=params.noise_free)
+    gpis = params.make_gpis().fit(points, normals, **free)
     twin = params.make_variance_gpis()
     if twin is not None:
-        twin.fit(points, normals)
+        twin.fit(points, normals, **free)
     return _finish(gpis, twin, len(vp), len(cp), params)
+
+
+def _free_evidence(points, distances) -> tuple[np.ndarray, np.ndarray]:
+    """Validated free points (M, 3) and distances (M,), m; empty when ``points`` is None."""
+    if points is None:
+        if distances is not None:
+            raise ValueError("free_distances: given without free_points")
+        return np.empty((0, 3)), np.empty(0)
+    p = np.asarray(points, dtype=np.float64)
+    if p.size == 0:
+        p = p.reshape(0, 3)
+    if p.ndim != 2 or p.shape[1] != 3 or not np.all(np.isfinite(p)):
+        raise ValueError(f"free_points: expected a finite (M, 3) array, got shape {p.shape}")
+    if distances is None:
+        raise ValueError("free_distances: expected (M,) distances in m with free_points")
+    d = np.broadcast_to(np.asarray(distances, dtype=np.float64), (len(p),)).copy()
+    if not np.all(np.isfinite(d) & (d >= 0)):
+        raise ValueError("free_distances: expected finite non-negative distances in m")
+    return p, d
 
 
 def mesh_bounds(points: np.ndarray, padding: float) -> np.ndarray:

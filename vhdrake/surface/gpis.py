@@ -166,6 +166,11 @@ class Gpis:
         self._y = np.empty((0,))  # stacked observation vector
         self._weights = np.empty((0, self._dim))
         self._work: posterior.Workspace | None = None  # query scratch, reused across calls
+        # Value-only "free" observations (outside evidence), after the contacts in _x.
+        self._free = np.empty((0, 3))
+        self._free_values = np.empty((0,))
+        self._free_noise = 0.0
+        self._keep: np.ndarray | None = None  # rows of the joint system kept (None: all)
 
     # ----------------------------------------------------------------- fitting
     @property
@@ -195,6 +200,11 @@ class Gpis:
     def contact_normals(self) -> np.ndarray:
         """Observed outward unit normals of the contacts, (N, 3); (0, 3) without normals."""
         return self._normals.copy()
+
+    @property
+    def free_points(self) -> np.ndarray:
+        """Value-only outside observations (M, 3) in m (see :meth:`fit`)."""
+        return self._free.copy()
 
     @property
     def observation_points(self) -> np.ndarray:
@@ -259,17 +269,44 @@ class Gpis:
             return CholeskyFactor(matrix)
         return BlockLdlFactor(matrix)
 
-    def fit(self, points, normals=None, inside_point=None) -> Gpis:
+    def fit(
+        self,
+        points,
+        normals=None,
+        inside_point=None,
+        free_points=None,
+        free_values=None,
+        free_noise: float | None = None,
+    ) -> Gpis:
         """Fit to contacts ``points`` (N, 3, m) with outward unit ``normals`` (N, 3).
 
         ``normals`` is required with ``use_normals=True`` and ignored otherwise.
         ``inside_point`` (3,), m: without normals, the +1 anchor (default: the contacts'
-        centroid, which only lies inside for contacts around a closed object). Returns self.
+        centroid, which only lies inside for contacts around a closed object).
+        ``free_points`` (M, 3) with ``free_values`` (M,): value-only observations
+        ``f(x_j) = free_values[j]`` (no gradient row in the joint system), e.g. outside
+        evidence ``−distance`` (m) from free space; their value noise is ``free_noise`` (std,
+        m; default ``noise_value``). Returns self.
         """
         points = _as_points("points", points)
         if inside_point is not None:
             inside_point = _as_points("inside_point", inside_point)[0]
         normals = _as_unit_normals(normals, len(points)) if self.use_normals else None
+        free = _as_points(
+            "free_points", np.empty((0, 3)) if free_points is None else free_points, True
+        )
+        free_values = np.asarray(
+            free_values if free_values is not None else np.zeros(len(free)), dtype=np.float64
+        ).reshape(-1)
+        if len(free_values) != len(free) or not np.all(np.isfinite(free_values)):
+            raise ValueError(
+                f"free_values: expected {len(free)} finite values (one per free point), "
+                f"got {len(free_values)}"
+            )
+        free_noise = self.noise_value if free_noise is None else float(free_noise)
+        if not (np.isfinite(free_noise) and free_noise >= 0):
+            raise ValueError(f"free_noise: expected a non-negative std in m, got {free_noise!r}")
+        self._free, self._free_values, self._free_noise = free, free_values, free_noise
         self._prior = None
         if self.prior_mean == "sphere":
             c = points.mean(axis=0)
@@ -279,10 +316,25 @@ class Gpis:
         if not self.use_normals:
             ax, ay = self._anchors(points, inside_point)
             x, values = np.vstack([points, ax]), np.concatenate([values, ay])
+        n_surface = len(x)
         y = self._observations(x, values, normals)
+        noise = self._noise_diag(len(x))
+        self._keep = None
+        if len(free):
+            y_free = self._observations(free, free_values, np.zeros_like(free))
+            x = np.vstack([x, free])
+            y = np.concatenate([y, y_free])
+            noise_free = self._noise_diag(len(free))
+            noise_free.reshape(len(free), -1)[:, 0] = free_noise**2
+            noise = np.concatenate([noise, noise_free])
+            self._keep = np.ones(len(y), dtype=bool)
+            if self.use_normals:  # value rows only for the free points
+                self._keep.reshape(len(x), 4)[n_surface:, 1:] = False
         self._kernel = self._make_kernel(x)
         K = self._kernel.joint_covariance(x, x, self.use_normals)
-        K[np.diag_indices_from(K)] += self._noise_diag(len(x))
+        K[np.diag_indices_from(K)] += noise
+        if self._keep is not None:
+            K = K[np.ix_(self._keep, self._keep)]
         with single_threaded_blas(len(K)):
             self._factor = self._new_factor(K)
             self._x, self._y = x, y
@@ -313,9 +365,14 @@ class Gpis:
                     np.vstack([self._contacts, points]),
                     all_normals,
                     inside_point=self._inside_point,
+                    free_points=self._free,
+                    free_values=self._free_values,
+                    free_noise=self._free_noise,
                 )
         y_new = self._observations(points, np.zeros(len(points)), normals)
         cross = self._kernel.joint_covariance(self._x, points, self.use_normals)
+        if self._keep is not None:
+            cross = cross[self._keep]
         block = self._kernel.joint_covariance(points, points, self.use_normals)
         block[np.diag_indices_from(block)] += self._noise_diag(len(points))
         with single_threaded_blas(len(cross) + len(block)):
@@ -325,6 +382,8 @@ class Gpis:
             self._contacts = np.vstack([self._contacts, points])
             if self.use_normals:
                 self._normals = np.vstack([self._normals, normals])
+            if self._keep is not None:
+                self._keep = np.concatenate([self._keep, np.ones(len(y_new), dtype=bool)])
             self._update_weights()
         return self
 
@@ -340,7 +399,11 @@ class Gpis:
         return other
 
     def _update_weights(self) -> None:
-        w = self._factor.solve(self._y)
+        if self._keep is None:
+            w = self._factor.solve(self._y)
+        else:  # masked rows (free points' gradients) carry zero weight
+            w = np.zeros(len(self._y))
+            w[self._keep] = self._factor.solve(self._y[self._keep])
         if not np.all(np.isfinite(w)):
             raise np.linalg.LinAlgError("GPIS weights are not finite; observations degenerate")
         self._weights = w.reshape(-1, self._dim)
@@ -402,7 +465,7 @@ class Gpis:
             )
         L = self._factor.compact()
         with single_threaded_blas(len(L)):
-            return posterior.variance(self._x, self._kernel, self.use_normals, L, x)
+            return posterior.variance(self._x, self._kernel, self.use_normals, L, x, self._keep)
 
     # ----------------------------------------------------------------- meshing
     def grid_values(self, bounds, resolution) -> tuple[np.ndarray, tuple, np.ndarray]:

@@ -139,9 +139,16 @@ def _se_chunk(qa, t, work: Workspace, f_out, grad_out) -> None:
 
 
 def variance(
-    X: np.ndarray, kern: RadialKernel, use_normals: bool, L: np.ndarray, x: np.ndarray
+    X: np.ndarray,
+    kern: RadialKernel,
+    use_normals: bool,
+    L: np.ndarray,
+    x: np.ndarray,
+    keep: np.ndarray | None = None,
 ) -> np.ndarray:
-    """``k(x, x) − k*ᵀ (L Lᵀ)⁻¹ k*`` at ``x`` (M, 3) for the Cholesky factor ``L``, (M,)."""
+    """``k(x, x) − k*ᵀ (L Lᵀ)⁻¹ k*`` at ``x`` (M, 3) for the Cholesky factor ``L``, (M,).
+
+    ``keep``: the rows of the joint system that ``L`` factors (None: all)."""
     out = np.empty(len(x))
     prior = kern.prior_variance()
     # Each chunk streams the whole factor L once: wider chunks (about 2 MB of
@@ -150,6 +157,8 @@ def variance(
     for start in range(0, len(x), cols):
         sl = slice(start, min(len(x), start + cols))
         kstar = kern.value_covariance(X, x[sl], use_normals)
+        if keep is not None:
+            kstar = kstar[keep]
         v = sla.solve_triangular(L, kstar, lower=True, check_finite=False)
         out[sl] = prior - np.einsum("ij,ij->j", v, v)
     return np.maximum(out, 0.0)

@@ -59,6 +59,9 @@ class GpisEstimator(LeafSystem):
         visual_cloud: ``PointCloud`` in W with outward normals (may be empty; points or
             normals that are NaN are dropped). Optional: unconnected means no visual data.
         contacts: ``list[Contact]`` in W, in the order they were made. Optional.
+        free_space: ``(points (M, 3), distances (M,))`` in W, m: outside evidence (points at
+            least that far outside the object, e.g. the camera's free space,
+            :func:`~vhdrake.perception.free_space.object_free_evidence`). Optional.
     Output ports:
         estimate: ``GpisEstimate`` (mean/gradient/variance queries in W, m; mesh in W).
     State:
@@ -79,6 +82,9 @@ class GpisEstimator(LeafSystem):
             "visual_cloud", AbstractValue.Make(PointCloud())
         )
         self._contacts_port = self.DeclareAbstractInputPort("contacts", AbstractValue.Make([]))
+        self._free_port = self.DeclareAbstractInputPort(
+            "free_space", AbstractValue.Make((np.empty((0, 3)), np.empty(0)))
+        )
         empty = _FitRecord(GpisEstimate(params=self._params), b"", ())
         self._state_index = self.DeclareAbstractState(AbstractValue.Make(empty))
         self._estimate_port = self.DeclareAbstractOutputPort(
@@ -96,6 +102,9 @@ class GpisEstimator(LeafSystem):
     def contacts_input_port(self):
         return self._contacts_port
 
+    def free_space_input_port(self):
+        return self._free_port
+
     def estimate_output_port(self):
         return self._estimate_port
 
@@ -110,11 +119,28 @@ class GpisEstimator(LeafSystem):
         contacts_to_arrays(contacts)  # validates the element types, naming the bad index
         return contacts
 
+    def _read_free(self, context: Context) -> tuple[np.ndarray, np.ndarray] | None:
+        if not self._free_port.HasValue(context):
+            return None
+        value = self._free_port.Eval(context)
+        try:
+            points, distances = value
+            points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+            distances = np.asarray(distances, dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError) as err:
+            raise ValueError(
+                f"free_space: expected (points (M, 3), distances (M,)), got {value!r}"
+            ) from err
+        return (points, distances) if len(points) else None
+
     def _refit(self, context: Context) -> _FitRecord | None:
         """The fit record for the current inputs, or None when the state already matches."""
         record: _FitRecord = context.get_abstract_state(self._state_index).get_value()
         cloud = self._cloud_port.Eval(context) if self._cloud_port.HasValue(context) else None
         key, vp, vn = _cloud_key(cloud or PointCloud(), self._params.use_normals)
+        free = self._read_free(context)
+        if free is not None:
+            key += hashlib.blake2b(free[0].tobytes() + free[1].tobytes(), digest_size=16).digest()
         contacts = self._read_contacts(context)
         fitted = record.contacts
         if (
@@ -133,7 +159,8 @@ class GpisEstimator(LeafSystem):
             estimate = record.estimate.with_contacts(cp, cn)
         else:
             cp, cn = contacts_to_arrays(contacts)
-            estimate = estimate_surface(vp, vn, cp, cn, self._params)
+            kw = {} if free is None else dict(free_points=free[0], free_distances=free[1])
+            estimate = estimate_surface(vp, vn, cp, cn, self._params, **kw)
         return _FitRecord(estimate, key, contacts)
 
     def _update(self, context: Context, state: State) -> EventStatus:

@@ -10,6 +10,7 @@ from pydrake.systems.framework import Context, DiagramBuilder, EventStatus, Leaf
 
 from vhdrake.grasping.candidates import GraspCandidate, PlannerParams, plan_candidates
 from vhdrake.grasping.hand import HandModel
+from vhdrake.grasping.support import SupportPlane
 from vhdrake.surface.estimate import GpisEstimate
 from vhdrake.systems import seed_parameter
 
@@ -45,7 +46,8 @@ class GraspPlanner(LeafSystem):
     when the estimate object changed (estimates are immutable snapshots, so identity is the
     test); an unchanged estimate costs nothing. The random generator is seeded from the seed
     parameter (``default_seed``; :meth:`set_seed` changes it) and the estimate's observation
-    counts, so a Context determines the run and one planner runs any seed.
+    counts, so a Context determines the run and one planner runs any seed. ``support_z``:
+    the table top's height (m, W), an obstacle for the hand (None: no table).
     """
 
     def __init__(
@@ -54,6 +56,7 @@ class GraspPlanner(LeafSystem):
         hand: HandModel | None = None,
         update_period: float = 0.1,
         default_seed: int = 0,
+        support_z: float | None = None,
     ):
         super().__init__()
         if not (np.isfinite(update_period) and update_period > 0):
@@ -64,6 +67,11 @@ class GraspPlanner(LeafSystem):
                 f"params.num_candidates: expected ≥ 1, got {self._params.num_candidates}"
             )
         self._hand = hand or HandModel()
+        if support_z is not None and not np.isfinite(support_z):
+            raise ValueError(
+                f"support_z: expected a table height in m (W) or None, got {support_z}"
+            )
+        self._support = None if support_z is None else SupportPlane.table(float(support_z))
         self._seed_index = seed_parameter.declare_seed_parameter(self, default_seed)
         self._estimate_port = self.DeclareAbstractInputPort(
             "estimate", AbstractValue.Make(GpisEstimate())
@@ -124,7 +132,7 @@ class GraspPlanner(LeafSystem):
             new = _PlanRecord(est, (), est.status)
         else:
             rng = np.random.default_rng([self.seed(context), est.num_visual, est.num_contacts])
-            cands = plan_candidates(est.mesh, self._params, self._hand, rng)
+            cands = plan_candidates(est.mesh, self._params, self._hand, rng, support=self._support)
             new = _PlanRecord(est, tuple(cands), "ok" if cands else "no candidates")
         state.get_mutable_abstract_state(self._state_index).set_value(new)
         return EventStatus.Succeeded()
@@ -143,8 +151,11 @@ def AddGraspPlanner(
     update_period: float = 0.1,
     default_seed: int = 0,
     name: str = "grasp_planner",
+    support_z: float | None = None,
 ) -> GraspPlanner:
     """Adds a named :class:`GraspPlanner` to ``builder``."""
-    planner = builder.AddSystem(GraspPlanner(params, hand, update_period, default_seed))
+    planner = builder.AddSystem(
+        GraspPlanner(params, hand, update_period, default_seed, support_z=support_z)
+    )
     planner.set_name(name)
     return planner

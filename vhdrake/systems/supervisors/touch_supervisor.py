@@ -32,12 +32,14 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.perception import PointCloud
 from pydrake.systems.framework import BasicVector, Context, EventStatus, LeafSystem, State
+from pydrake.systems.sensors import ImageDepth32F
 
 from vhdrake import exploration as ex
 from vhdrake.control.reach import RightArmReach, safe_waypoints
-from vhdrake.core.contact import Contact, contacts_to_arrays
+from vhdrake.core.contact import contacts_to_arrays
 from vhdrake.exploration.reachable_touch import plan_reachable_touch
-from vhdrake.exploration.visuo_haptic import TouchPlan, TouchPlanParams
+from vhdrake.exploration.visuo_haptic import TouchPlanParams
+from vhdrake.perception.free_space import DepthView
 from vhdrake.perception.object_cloud import make_point_cloud
 from vhdrake.robot import armar6 as A
 from vhdrake.robot.fingertips import (
@@ -48,6 +50,7 @@ from vhdrake.robot.fingertips import (
 )
 from vhdrake.surface.estimate import GpisEstimate
 from vhdrake.systems import seed_parameter
+from vhdrake.systems.supervisors.touch_status import SupervisorStatus, TouchRecord
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -58,8 +61,15 @@ class TouchSupervisorParams:
     # Touch planning; touch_radius is set from the touching part by the supervisor. An
     # approach of max_travel lowers the hand by max_travel · |d_z|, and the thumb and pinky
     # must clear the table all along: 12 cm (standoff + 4 cm for an estimate that bulges
-    # beyond the unseen face) keeps targets 5 cm above the table reachable.
-    plan: TouchPlanParams = field(default_factory=lambda: TouchPlanParams(max_travel=0.12))
+    # beyond the unseen face) keeps targets 5 cm above the table reachable; targets 1.5 cm
+    # above the table (the hand's clearance). free_margin off: the station's estimate has no
+    # free-space evidence yet, its thin-plate bulge behind the default box lies in space the
+    # camera saw empty, and the depth view would reject every target there.
+    plan: TouchPlanParams = field(
+        default_factory=lambda: TouchPlanParams(
+            max_travel=0.12, table_margin=0.015, free_margin=None
+        )
+    )
     touch_speed: float = 0.03  # m/s, constant approach speed along the direction
     settle_time: float = 0.3  # s, at the pre-touch pose before arming
     arm_lead: float = 0.05  # s, armed (F0 latched) before the approach starts
@@ -86,49 +96,6 @@ class TouchSupervisorParams:
                 raise ValueError(f"TouchSupervisorParams.{name}: expected > 0, got {v!r}")
 
 
-@dataclass(frozen=True)
-class TouchRecord:
-    """One executed approach: its plan, the measured TCP pose X_WG when armed, the measured
-    centres of the fingertips (:attr:`TouchSupervisor.fingertips`) relative to the middle one
-    then (K, 3), W, m (the open fingers sag), and the contact it gave (None: a miss)."""
-
-    plan: TouchPlan
-    X_WG: RigidTransform
-    tip_offsets_W: np.ndarray
-    contact: Contact | None = None
-
-
-@dataclass(frozen=True)
-class SupervisorStatus:
-    """What the supervisor is doing: ``mode`` ("look", "plan", "move", "settle", "approach",
-    "retreat", "done"), the current plan, all plans so far, the misses (no contact within
-    ``max_travel``, or a contact farther than ``miss_distance`` from its target), the
-    targets rejected as unreachable, the touches executed (:class:`TouchRecord`, one per
-    approach) and ``reason`` once done."""
-
-    mode: str = "look"
-    plan: TouchPlan | None = None
-    plans: tuple[TouchPlan, ...] = ()
-    touches: tuple[TouchRecord, ...] = ()
-    misses: int = 0
-    failed_targets: tuple[np.ndarray, ...] = ()
-    unreachable: tuple[np.ndarray, ...] = ()
-    reason: str = ""
-
-    # Sequencing (internal): visual cloud and camera position, TCP waypoints, mode start time,
-    # contacts before the current touch.
-    visual: tuple[np.ndarray, np.ndarray] | None = None
-    viewpoint: np.ndarray | None = None
-    waypoints: tuple[RigidTransform, ...] = ()
-    t_mode: float = 0.0
-    n_before: int = 0
-    corrections: int = 0
-    replans: int = 0  # planning rounds in a row whose plans all failed IK
-
-    def __deepcopy__(self, memo):
-        return self  # immutable
-
-
 class TouchSupervisor(LeafSystem):
     """Sequences the S2 touches of the right hand on the station (see the module docstring).
 
@@ -137,6 +104,10 @@ class TouchSupervisor(LeafSystem):
             it holds ``min_visual_points`` points.
         X_WC: ``RigidTransform``, the head camera's pose in W; its position is latched with
             the cloud (targets face away from it).
+        depth_image: ``ImageDepth32F`` (m) of the head camera, optional: with ``camera_K``
+            given and this port connected, it is latched with the cloud as a
+            :class:`~vhdrake.perception.free_space.DepthView`, and targets the camera saw
+            as empty are skipped (``params.plan.free_margin``).
         estimate: ``GpisEstimate`` (GpisEstimator fed by this system's latched cloud and the
             detector's contacts); planning waits until it includes all contacts.
         contacts: ``list[Contact]`` from the ContactDetector.
@@ -169,6 +140,7 @@ class TouchSupervisor(LeafSystem):
         support_z: float | None = None,
         period: float = 0.01,
         min_visual_points: int = 10,
+        camera_K=None,
     ):
         super().__init__()
         if not (np.isfinite(period) and period > 0):
@@ -179,6 +151,7 @@ class TouchSupervisor(LeafSystem):
         self._params = replace(params, plan=replace(params.plan, touch_radius=self._part.radius))
         self._reach = RightArmReach(robot_config, self._part, table_z=support_z)
         self._support_z, self._min_points = support_z, int(min_visual_points)
+        self._K = None if camera_K is None else np.asarray(camera_K, dtype=np.float64)
         tcp = plant.GetFrameByName("right_tcp")
         self._tcp_body = int(tcp.body().index())
         self._tip_bodies = [int(plant.GetBodyByName(t.body).index()) for t in self._tips]
@@ -196,6 +169,9 @@ class TouchSupervisor(LeafSystem):
         )
         self._estimate_port = self.DeclareAbstractInputPort(
             "estimate", AbstractValue.Make(GpisEstimate())
+        )
+        self._depth_port = self.DeclareAbstractInputPort(
+            "depth_image", AbstractValue.Make(ImageDepth32F())
         )
         self._contacts_port = self.DeclareAbstractInputPort("contacts", AbstractValue.Make([]))
         self._poses_port = self.DeclareAbstractInputPort(
@@ -246,6 +222,9 @@ class TouchSupervisor(LeafSystem):
 
     def estimate_input_port(self):
         return self._estimate_port
+
+    def depth_image_input_port(self):
+        return self._depth_port
 
     def contacts_input_port(self):
         return self._contacts_port
@@ -329,9 +308,18 @@ class TouchSupervisor(LeafSystem):
         if cloud.size() < self._min_points or not cloud.has_normals():
             return s
         visual = (np.asarray(cloud.xyzs(), float).T.copy(), np.asarray(cloud.normals(), float).T)
-        viewpoint = self._camera_port.Eval(context).translation().copy()
+        X_WC = self._camera_port.Eval(context)
+        view = None
+        if self._K is not None and self._depth_port.HasValue(context):
+            depth = np.array(self._depth_port.Eval(context).data, dtype=np.float64)
+            view = DepthView(depth=depth, K=self._K, X_WC=X_WC.GetAsMatrix4())
         return replace(
-            s, mode="plan", visual=visual, viewpoint=viewpoint, t_mode=context.get_time()
+            s,
+            mode="plan",
+            visual=visual,
+            viewpoint=X_WC.translation().copy(),
+            view=view,
+            t_mode=context.get_time(),
         )
 
     def _on_plan(self, context, s):
@@ -360,6 +348,7 @@ class TouchSupervisor(LeafSystem):
             failed_targets=s.failed_targets + s.unreachable,
             viewpoint=s.viewpoint,
             rng=rng,
+            view=s.view,
         )
         unreachable = s.unreachable + tuple(unreachable)
         if plan is None and len(unreachable) > len(s.unreachable) and s.replans < p.ik_replans:
