@@ -35,9 +35,9 @@ def main(argv=None):
     )
     meshcat = None
     if not args.loop_once:
-        from pydrake.geometry import StartMeshcat
+        from vhdrake.visualization import start_meshcat
 
-        meshcat = StartMeshcat()
+        meshcat = start_meshcat()
     try:
         sim = ExplorationSim(params, meshcat=meshcat)
     except (ValueError, FileNotFoundError) as err:

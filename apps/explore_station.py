@@ -42,9 +42,9 @@ def main(argv=None):
         parser.error(f"--touches: expected ≥ 0, got {args.touches}")
     meshcat = None
     if not args.loop_once:
-        from pydrake.geometry import StartMeshcat
+        from vhdrake.visualization import start_meshcat
 
-        meshcat = StartMeshcat()
+        meshcat = start_meshcat()
     try:
         s2 = StationExploration(scenario, meshcat=meshcat)
     except ValueError as err:

@@ -11,7 +11,6 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
-from pydrake.geometry import StartMeshcat
 from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
@@ -23,7 +22,7 @@ from vhdrake.surface.estimate import GpisParams
 from vhdrake.systems.estimators.gpis_estimator import AddGpisEstimator
 from vhdrake.systems.sensors.contact_replay import ContactReplay
 from vhdrake.systems.visualizers.gpis_meshcat_visualizer import GpisMeshcatVisualizer
-from vhdrake.visualization import OBJECT_YELLOW, draw_mesh, serve_until_interrupted
+from vhdrake.visualization import OBJECT_YELLOW, draw_mesh, serve_until_interrupted, start_meshcat
 
 
 def make_contacts(obj, n, seed, position_noise, normal_noise_deg, period):
@@ -58,7 +57,7 @@ def main(argv=None):
     contacts = make_contacts(
         obj, args.contacts, args.seed, args.position_noise, args.normal_noise_deg, args.touch_period
     )
-    meshcat = StartMeshcat()
+    meshcat = start_meshcat()
     offset = 0.6 * float(np.max(obj.mesh.extents)) + 0.05
     lift = 0.01 - float(obj.mesh.bounds[0, 2])  # rest both copies just above the grid
     X_left, X_right = RigidTransform([0, -offset, lift]), RigidTransform([0, offset, lift])

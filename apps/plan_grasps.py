@@ -21,7 +21,6 @@ import time
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.geometry import StartMeshcat
 from pydrake.perception import PointCloud
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
@@ -45,6 +44,7 @@ from vhdrake.visualization import (
     draw_estimate,
     draw_mesh,
     serve_until_interrupted,
+    start_meshcat,
 )
 from vhdrake.visualization.grasps import draw_candidate_arrows, draw_cloud, draw_hand
 
@@ -161,7 +161,7 @@ def main(argv=None):
         f" of {sel.sum()}; baseline pick (max ε) P(FC) = {pfc[np.argmax(eps)]:.2f}"
     )
 
-    meshcat = StartMeshcat()
+    meshcat = start_meshcat()
     X_WO = scene.X_WO
     draw_mesh(meshcat, "/vhdrake/grasps/ground_truth", scene.mesh_W, OBJECT_YELLOW)
     draw_estimate(meshcat, "/vhdrake/grasps/gpis", estimate, color_by_variance=False)

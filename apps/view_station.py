@@ -12,7 +12,6 @@ import sys
 import time
 
 import numpy as np
-from pydrake.geometry import StartMeshcat
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
 from vhdrake.robot import armar6 as A
@@ -23,6 +22,7 @@ from vhdrake.station import (
     load_scenario,
 )
 from vhdrake.systems.controllers.cartesian_nullspace_controller import ArmKinematics
+from vhdrake.visualization import start_meshcat
 
 
 def main(argv=None):
@@ -41,7 +41,7 @@ def main(argv=None):
         scenario = load_scenario(args.scenario_file or None, args.scenario_text)
     except (ValueError, FileNotFoundError) as err:
         parser.error(str(err))
-    meshcat = StartMeshcat()
+    meshcat = start_meshcat()
     station = MakeVhStation(scenario, meshcat=meshcat)
     plant = station.plant()
     sim = Simulator(station)

@@ -19,7 +19,7 @@ from vhdrake.visualization.drawing import (
     draw_points,
     draw_polyline,
 )
-from vhdrake.visualization.serve import serve_until_interrupted
+from vhdrake.visualization.serve import serve_until_interrupted, start_meshcat
 
 __all__ = [
     "CONTACT_BLUE",
@@ -33,5 +33,6 @@ __all__ = [
     "draw_polyline",
     "rating_colors",
     "serve_until_interrupted",
+    "start_meshcat",
     "variance_colors",
 ]

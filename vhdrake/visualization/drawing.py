@@ -1,6 +1,6 @@
 """Meshcat drawing of contacts, meshes, points and GPIS estimates (thesis Table 3.4 colours).
 
-Library code never starts Meshcat: callers pass a ``Meshcat`` (from ``StartMeshcat()`` in an
+Library code never starts Meshcat: callers pass a ``Meshcat`` (from ``start_meshcat()`` in an
 app). Everything is drawn under namespaced paths such as ``/vhdrake/gpis/mesh``.
 """
 

@@ -1,8 +1,17 @@
-"""App helper: keep a Meshcat server alive until the user quits."""
+"""App helpers: start Meshcat on this machine only, keep it alive until the user quits."""
 
 from __future__ import annotations
 
 import time
+
+from pydrake.geometry import Meshcat, MeshcatParams
+
+
+def start_meshcat(host: str = "localhost") -> Meshcat:
+    """A Meshcat server bound to ``host`` (default: this machine only; Drake's own default,
+    ``"*"``, listens on every network interface). Apps call this instead of ``StartMeshcat``;
+    on a remote machine, forward the port (``ssh -L 7000:localhost:7000 host``)."""
+    return Meshcat(MeshcatParams(host=host))
 
 
 def serve_until_interrupted() -> None:
