@@ -18,7 +18,10 @@ Runs on Ray actors via ``vhdrake.experiments.runner`` (``--workers``; 0 = in-pro
 :class:`~vhdrake.experiments.tasks.CandidateTask` per scene; per-scene records go to
 ``<json>.jsonl`` as they finish (``--resume`` continues an interrupted run).
 ``--quick``: 1 orientation and 200 candidates per object; ``--inputs standin`` replaces S1/S2 by
-the fast geometric stand-ins of ``vhdrake.station.grasp_scene``.
+the fast geometric stand-ins of ``vhdrake.station.grasp_scene``. ``--priors``: S2 and the
+GPIS use the scene priors of ``apps/bench_fusion.py --priors`` (not in the thesis: the estimate
+cut at the table, contacts on it under the seen footprint, the camera's free space, thin-plate
+R ≥ 0.3 m; ``vhdrake.station.grasp_scene.prior_gpis`` / ``free_space_evidence``).
 """
 
 from __future__ import annotations
@@ -204,6 +207,11 @@ def main(argv=None):
         help="plan and label with the table top as an obstacle for the hand (off: as before)",
     )
     parser.add_argument(
+        "--priors",
+        action="store_true",
+        help="S2 and the GPIS with the scene priors of bench_fusion --priors (not in the thesis)",
+    )
+    parser.add_argument(
         "--planner_params",
         type=json.loads,
         default=None,
@@ -229,6 +237,7 @@ def main(argv=None):
                 plan_on=args.plan_on,
                 table=args.table == "on",
                 planner=args.planner_params,
+                priors=args.priors,
             )
             for n in names
             for k in range(n_orient)
@@ -265,6 +274,7 @@ def main(argv=None):
             plan_on=args.plan_on,
             table=args.table,
             planner_params=args.planner_params,
+            priors=args.priors,
             wall_s=wall,
             inputs=INPUTS[args.inputs],
         ),

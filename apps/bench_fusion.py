@@ -37,23 +37,25 @@ from vhdrake.core.contact import contacts_to_arrays
 from vhdrake.experiments.metrics import surface_error
 from vhdrake.exploration import STRATEGIES
 from vhdrake.exploration.visuo_haptic import TouchPlanParams, explore_geometric
-from vhdrake.perception.free_space import object_free_evidence
 from vhdrake.perception.object_cloud import PerceptionParams
-from vhdrake.station.grasp_scene import SENSING_XY, look_at
+from vhdrake.station.grasp_scene import (
+    PRIORS_RADIUS_MIN,
+    SENSING_XY,
+    free_space_evidence,
+    look_at,
+    prior_gpis,
+)
 from vhdrake.surface.estimate import GPIS_METHODS, GpisParams, estimate_surface
 from vhdrake.surface.priors import symmetry_completion
 
 TOUCH_COUNTS = (0, 1, 3, 5)
-# Thin-plate R lower bound with the priors, m: with R = 0.1 m the free-space and support
-# observations grow sheets off round objects (training camera-only mean 9.0 → 7.1 mm).
-PRIORS_RADIUS_MIN = 0.3
 
 
 def free_space(cloud, points, table_z: float, args) -> dict:
     """Keyword arguments of estimate_surface with the camera's free space near ``points``."""
-    if not args.free_space or cloud.view is None:
+    if not args.free_space:
         return {}
-    fp, fd = object_free_evidence(
+    return free_space_evidence(
         cloud.view,
         points,
         table_z,
@@ -61,10 +63,8 @@ def free_space(cloud, points, table_z: float, args) -> dict:
         voxel=args.free_voxel,
         scale=args.free_scale,
         ball=args.free_ball,
+        cap=args.free_cap,
     )
-    if args.free_cap is not None:
-        fd = np.minimum(fd, args.free_cap)
-    return dict(free_points=fp, free_distances=fd)
 
 
 def run_object(
@@ -209,9 +209,7 @@ def main(argv=None):
     )
     args = parser.parse_args(argv)
     if args.priors:  # tuned on training objects (boxes, cans, fruit, balls; see README)
-        args.support_plane = args.support_contacts = args.free_space = True
-        if args.radius_min is None:
-            args.radius_min = PRIORS_RADIUS_MIN
+        args.support_plane = args.free_space = True  # + prior_gpis below
     names = args.objects or list(objects.TEST_SET_YCB)
     if args.quick:
         names = names[:3]
@@ -227,6 +225,9 @@ def main(argv=None):
         support_contacts=args.support_contacts,
         support_footprint_height=args.footprint_height,
     )
+    if args.priors:  # the same priors as bench_candidates --priors (station.grasp_scene)
+        r_min = PRIORS_RADIUS_MIN if args.radius_min is None else args.radius_min
+        params = prior_gpis(params, radius_min=r_min)
     if args.noise_free is not None:
         params = dataclasses.replace(params, noise_free=args.noise_free)
     if args.radius_min is not None:

@@ -3,19 +3,24 @@
 object, then the right hand's open middle fingertip touches it where the GPIS estimate is
 most informative and reachable (thesis §4.2.2).
 
-Shown: the station (robot, table, object), the visual cloud (blue), the touches (red, with
-normals) and the final estimate mesh (grey). Printed: each touch's contact next to its
+Shown: the station (robot, table, object), the depth image's points around the object (full
+resolution, grey), the visual cloud (blue), the touches (red, with normals), the final
+estimate and, with ``--show_free``, the free-space evidence (cyan). ``--priors``: the GPIS uses
+the scene priors of ``apps/bench_fusion.py --priors`` (support plane and contacts, R ≥ 0.3 m,
+the camera's free space; not in the thesis). Printed (JSON): each touch's contact next to its
 geometric version (the same fingertips swept along the same line against the ground truth),
-the fingertip that leads there and their distance. ``--loop_once`` runs one touch headless
-and exits.
+the fingertip that leads there and their distance, and the estimate's surface RMSE against
+the ground truth (mm). ``--loop_once`` runs one touch headless and exits.
 """
 
 import argparse
 import json
 
 import numpy as np
+import trimesh
 
 from vhdrake.core.contact import contacts_to_arrays
+from vhdrake.experiments.metrics import surface_error
 from vhdrake.station import SCENARIO_DIR, load_scenario
 from vhdrake.station.touch_exploration import StationExploration
 
@@ -30,6 +35,12 @@ def main(argv=None):
     parser.add_argument("--touches", type=int, default=3)
     parser.add_argument("--max_time", type=float, default=60.0, help="simulated s")
     parser.add_argument("--loop_once", action="store_true", help="1 touch headless, then exit")
+    parser.add_argument(
+        "--priors", action="store_true", help="scene priors in the GPIS (bench_fusion --priors)"
+    )
+    parser.add_argument(
+        "--show_free", action="store_true", help="draw the free-space evidence (with --priors)"
+    )
     args = parser.parse_args(argv)
     try:
         scenario = load_scenario(args.scenario_file or None, args.scenario_text)
@@ -38,6 +49,8 @@ def main(argv=None):
     if args.object is not None:
         scenario.object.name, scenario.object.params = args.object, {}
         scenario.object.collision = "convex_hull"
+    if args.show_free and not args.priors:
+        parser.error("--show_free: the free-space evidence is used only with --priors")
     if args.touches < 0:
         parser.error(f"--touches: expected ≥ 0, got {args.touches}")
     meshcat = None
@@ -46,7 +59,7 @@ def main(argv=None):
 
         meshcat = start_meshcat()
     try:
-        s2 = StationExploration(scenario, meshcat=meshcat)
+        s2 = StationExploration(scenario, meshcat=meshcat, priors=args.priors)
     except ValueError as err:
         parser.error(str(err))
     touches = 1 if args.loop_once else args.touches
@@ -64,6 +77,12 @@ def main(argv=None):
             error = np.linalg.norm(record.contact.p_W - geo.contact.p_W)
             row["agreement_mm"] = round(1000 * float(error), 2)
         compared.append(row)
+    rmse_mm = None
+    if result.estimate.mesh is not None and len(result.estimate.mesh.faces):
+        obj = s2.station.info.object_model
+        truth_W = trimesh.Trimesh(result.X_WO.multiply(obj.mesh.vertices.T).T, obj.mesh.faces)
+        rmse_mm = round(1e3 * surface_error(result.estimate.mesh, truth_W).rmse, 2)
+    free = result.free_space
     print(
         json.dumps(
             {
@@ -74,6 +93,9 @@ def main(argv=None):
                 "misses": result.misses,
                 "unreachable": len(result.unreachable),
                 "sim_time": round(result.sim_time, 2),
+                "priors": args.priors,
+                "free_points": None if free is None else len(free[0]),
+                "rmse_mm": rmse_mm,
             },
             indent=1,
         )
@@ -81,18 +103,26 @@ def main(argv=None):
     if meshcat is not None:
         from vhdrake.visualization import (
             draw_contacts,
-            draw_mesh,
+            draw_estimate,
             draw_points,
             serve_until_interrupted,
         )
+        from vhdrake.visualization.grasps import draw_cloud
 
         if result.visual is not None:
             draw_points(meshcat, "/vhdrake/s2/visual", result.visual[0], np.array([0.2, 0.4, 1.0]))
+            if result.view is not None:  # the depth image's points near the object, every pixel
+                dense = result.view.points_W()
+                lo, hi = result.visual[0].min(axis=0) - 0.03, result.visual[0].max(axis=0) + 0.03
+                near = np.all((dense > lo) & (dense < hi), axis=1)
+                draw_cloud(meshcat, "/vhdrake/s2/depth_points", dense[near], (150, 150, 150), 0.002)
+        if args.show_free and free is not None and len(free[0]):
+            draw_cloud(meshcat, "/vhdrake/s2/free_space", free[0], (0, 200, 220), 0.004)
         cp, cn = contacts_to_arrays(result.contacts)
         if len(cp):
             draw_contacts(meshcat, "/vhdrake/s2/contacts", cp, cn)
         if result.estimate.mesh is not None:
-            draw_mesh(meshcat, "/vhdrake/s2/estimate", result.estimate.mesh)
+            draw_estimate(meshcat, "/vhdrake/s2/estimate", result.estimate, color_by_variance=False)
         serve_until_interrupted()
 
 

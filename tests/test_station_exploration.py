@@ -89,6 +89,15 @@ def test_loop_once_touches_the_default_box(run_app, tmp_path):
     assert touch["agreement_mm"] < 5.0
 
 
+def test_loop_once_with_priors_feeds_the_free_space(run_app):
+    args = ("apps/explore_station.py", "--loop_once", "--max_time", "30", "--priors")
+    out = json.loads(run_app(*args))
+    print(json.dumps(out))
+    assert out["priors"] and out["free_points"] > 50, out
+    assert len(out["contacts"]) >= 1, out["reason"]
+    assert out["rmse_mm"] is not None and out["rmse_mm"] < 15.0
+
+
 def test_closest_direction_in_cone_is_exact():
     rng = np.random.default_rng(0)
     u = rng.normal(size=(50, 3))

@@ -4,9 +4,12 @@ For a :class:`~vhdrake.experiments.tasks.CandidateTask` the worker places the gr
 object on the table at a random yaw, takes ~100 visual points from the station's head camera
 (S1) and one touch on the unseen back from the next-best-touch planner (S2, executed
 geometrically) — with ``inputs="standin"`` the geometric stand-ins of
-:mod:`vhdrake.station.grasp_scene` instead — fuses them into one GPIS (§4.2.3), plans candidates
-on the estimate's mesh (both planners, §4.2.4; with ``plan_on="ground_truth"`` on the true mesh
-instead, a control without estimation error), labels every candidate with P(FC) on the
+:mod:`vhdrake.station.grasp_scene` instead — fuses them into one GPIS (§4.2.3; with ``priors``
+S2 and the GPIS also use the scene priors of ``apps/bench_fusion.py --priors``:
+:func:`vhdrake.station.grasp_scene.prior_gpis` and the camera's free space near the visual
+points and touches), plans candidates on the estimate's mesh (both planners, §4.2.4; with
+``plan_on="ground_truth"`` on the true mesh instead, a control without estimation error),
+labels every candidate with P(FC) on the
 ground-truth mesh (Weisz & Allen, §4.3.2). It returns the planner's ε, P(FC), planner and
 pre-shape per candidate, and the time spent on each stage; the label throughput is labels per
 second of one process (= one core; the worker pins BLAS to 1 thread), both per wall-clock second
@@ -35,7 +38,13 @@ from vhdrake.grasping.hand import HandModel
 from vhdrake.grasping.quality import force_closure_probabilities
 from vhdrake.grasping.sdf import MeshSdf
 from vhdrake.grasping.support import SupportPlane
-from vhdrake.station.grasp_scene import TABLE_HEIGHT, make_scene, sense_scene
+from vhdrake.station.grasp_scene import (
+    TABLE_HEIGHT,
+    free_space_evidence,
+    make_scene,
+    prior_gpis,
+    sense_scene,
+)
 from vhdrake.surface.estimate import GpisParams, estimate_surface
 
 
@@ -83,26 +92,32 @@ class CandidateBenchWorker:
         yaw = float(rng.uniform(0, 2 * np.pi))
         t0 = time.perf_counter()
         if task.inputs == "station":
-            scene = sense_scene(task.object, yaw, rng, n_touches=task.n_touches)
+            scene = sense_scene(task.object, yaw, rng, n_touches=task.n_touches, priors=task.priors)
         else:
             scene = make_scene(
                 task.object, yaw, rng, n_visual=task.n_visual, n_touches=task.n_touches
             )
         t1 = time.perf_counter()
+        table_z = getattr(scene, "table_z", None)
+        table_z = TABLE_HEIGHT if table_z is None else table_z
+        gpis, free = GpisParams(), {}
+        if task.priors:  # as bench_fusion --priors: free space near the visual points + touches
+            gpis = prior_gpis(gpis, table_z)
+            known = np.vstack([scene.visual_points, scene.contact_points])
+            free = free_space_evidence(scene.view, known, table_z)
         est = estimate_surface(
             scene.visual_points,
             scene.visual_normals,
             scene.contact_points,
             scene.contact_normals,
-            GpisParams(),
+            gpis,
+            **free,
         )
         t2 = time.perf_counter()
         if task.plan_on == "estimate" and est.mesh is None:
             raise RuntimeError(f"{task.object}: no GPIS mesh ({est.status})")
         mesh = est.mesh if task.plan_on == "estimate" else scene.mesh_W
         params = planner_params(task)
-        table_z = getattr(scene, "table_z", None)
-        table_z = TABLE_HEIGHT if table_z is None else table_z
         table = SupportPlane.table(table_z) if task.table else None
         cands = plan_candidates(mesh, params, self.hand, rng, X_WO=scene.X_WO, support=table)
         t3 = time.perf_counter()

@@ -77,6 +77,9 @@ class CandidateTask(Task):
     n_visual: int = 100  # visual points of the "standin" inputs (count)
     table: bool = True  # plan and label with the table top as an obstacle for the hand
     planner: dict | None = None  # PlannerParams overrides (their units); None: defaults
+    # S2 and the fused estimate with the scene priors (support plane and contacts, the camera's
+    # free space, R ≥ 0.3 m; station.grasp_scene.prior_gpis, as bench_fusion --priors)
+    priors: bool = False
 
     def __post_init__(self):
         if self.inputs not in CANDIDATE_INPUTS:
@@ -87,6 +90,8 @@ class CandidateTask(Task):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:
                 raise ValueError(f"{name}: expected a count ≥ 0, got {v!r}")
+        if not isinstance(self.priors, bool):
+            raise ValueError(f"priors: expected a bool, got {self.priors!r}")
         if self.planner is not None and not isinstance(self.planner, dict):
             raise ValueError(
                 f"planner: expected a dict of PlannerParams fields, got {self.planner!r}"

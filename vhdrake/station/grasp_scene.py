@@ -17,8 +17,12 @@ Geometric stand-ins (no rendering, no robot; fast, for tests and quick looks):
 
 Everything is in the world frame W, metres.
 
+Scene priors (not in the thesis; the chosen set of ``apps/bench_fusion.py --priors``):
+:func:`prior_gpis` — the support plane and its contacts, thin-plate R ≥ 0.3 m — and
+:func:`free_space_evidence` — the camera's free space as outside evidence.
+
 Public API: :class:`Scene`, :func:`sense_scene`, :func:`look_at`, :func:`make_scene`,
-:func:`visible_points`, :func:`back_touch`.
+:func:`visible_points`, :func:`back_touch`, :func:`prior_gpis`, :func:`free_space_evidence`.
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ import trimesh
 from vhdrake import objects
 from vhdrake.core.contact import contacts_to_arrays
 from vhdrake.exploration.visuo_haptic import explore_geometric
+from vhdrake.perception.free_space import object_free_evidence
 from vhdrake.station.scenario import Scenario
 from vhdrake.station.wiring import LookAtObject
 from vhdrake.surface.estimate import GpisParams
@@ -42,6 +47,49 @@ OBJECT_XY = (0.55, -0.25)  # m, W: the table spot in front of the right hand
 # which hangs above OBJECT_XY in its nominal posture (S1 filters the robot out of the depth
 # image, but the hand would still hide part of the object).
 SENSING_XY = (0.6, -0.15)
+# Thin-plate R lower bound with the priors, m: with R = 0.1 m the free-space and support
+# observations grow sheets off round objects (training camera-only mean 9.0 → 7.1 mm).
+PRIORS_RADIUS_MIN = 0.3
+
+
+def prior_gpis(
+    params: GpisParams | None = None,
+    table_z: float | None = None,
+    radius_min: float = PRIORS_RADIUS_MIN,
+) -> GpisParams:
+    """``params`` (default ``GpisParams()``) with the scene priors: contacts on the support
+    plane under the seen footprint (``support_contacts``), thin-plate R ≥ ``radius_min`` (m)
+    and, given ``table_z`` (W, m), the estimate cut at the table (``support_z``; None keeps
+    ``params.support_z``). The free space comes separately (:func:`free_space_evidence`)."""
+    params = GpisParams() if params is None else params
+    over = dict(support_contacts=True, radius_min=float(radius_min))
+    if table_z is not None:
+        over["support_z"] = float(table_z)
+    return replace(params, **over)
+
+
+def free_space_evidence(
+    view,
+    points,
+    table_z: float | None,
+    stride: int = 2,
+    voxel: float = 0.015,
+    scale: float = 1.0,
+    ball: bool = False,
+    cap: float | None = None,
+) -> dict:
+    """Keyword arguments of ``estimate_surface`` / ``explore_geometric`` with the camera's free
+    space near ``points`` (N, 3; W, m): ``free_points``, ``free_distances`` (m, at most
+    ``cap``) from :func:`~vhdrake.perception.free_space.object_free_evidence` of ``view`` (a
+    ``DepthView``) above ``table_z``; ``{}`` when ``view`` is None (no depth image)."""
+    if view is None:
+        return {}
+    fp, fd = object_free_evidence(
+        view, points, table_z, stride=stride, voxel=voxel, scale=scale, ball=ball
+    )
+    if cap is not None:
+        fd = np.minimum(fd, cap)
+    return dict(free_points=fp, free_distances=fd)
 
 
 @dataclass(frozen=True)
@@ -196,16 +244,23 @@ def sense_scene(
     touch_params=None,
     gpis=None,
     xy=SENSING_XY,
+    priors: bool = False,
 ) -> Scene:
     """S1 + S2 for one scene: ``name`` at ``xy`` turned by ``yaw`` (rad), seen by the station's
     camera (:func:`look_at`) and touched ``n_touches`` times by the shared planner
     (:class:`vhdrake.exploration.visuo_haptic.TouchPlanParams`, default IGEF) against the
-    ground truth. Raises ValueError when S1 sees nothing."""
+    ground truth. ``priors``: S2's GPIS uses the scene priors (:func:`prior_gpis` of ``gpis``
+    at the table, the camera's free space near the visual points), as
+    ``apps/bench_fusion.py --priors`` does. Raises ValueError when S1 sees nothing."""
     rng = np.random.default_rng(rng)
     cloud, X_WO, table_z = look_at(name, xy, np.degrees(yaw))
     if cloud.status != "ok":
         raise ValueError(f"{name}: the head camera saw no object ({cloud.status})")
     obj = objects.load(name, collision="convex_hull")
+    free = {}
+    if priors:
+        gpis = prior_gpis(gpis, table_z)
+        free = free_space_evidence(cloud.view, cloud.points, table_z)
     s2 = explore_geometric(
         obj,
         X_WO,
@@ -217,6 +272,7 @@ def sense_scene(
         support_z=table_z,
         viewpoint=cloud.viewpoint,
         rng=rng,
+        **free,
     )
     cp, cn = contacts_to_arrays(s2.contacts)
     X = X_WO.GetAsMatrix4()

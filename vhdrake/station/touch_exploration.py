@@ -7,6 +7,8 @@
     station ─wrench, contact results─► ContactDetector ─contacts─► GpisEstimator, TouchSupervisor
     GpisEstimator ─estimate─► TouchSupervisor ─X_WG_desired─► station
     TouchSupervisor ─armed, direction, target normal─► ContactDetector
+    station ─self-filtered depth, camera pose─► FreeSpaceEvidence ─free_space─► GpisEstimator
+        (with ``priors``; FreeSpaceEvidence also reads the extractor's cloud)
 
 and :meth:`StationExploration.run` simulates it from a fresh default context for a number of
 touches (the diagram is reused, so rendering is set up once). Positions in W, m; times in s.
@@ -26,13 +28,16 @@ from pydrake.systems.primitives import ConstantVectorSource
 from vhdrake.core.contact import Contact
 from vhdrake.exploration.geometric_touch import SphereTouch, sweep_spheres
 from vhdrake.exploration.visuo_haptic import TouchPlan
+from vhdrake.perception.free_space import DepthView
 from vhdrake.perception.object_cloud import PerceptionParams
 from vhdrake.station.build import MakeVhStation
+from vhdrake.station.grasp_scene import prior_gpis
 from vhdrake.station.scenario import Scenario, camera_info
 from vhdrake.station.wiring import AddObjectCloudExtractor
 from vhdrake.surface.estimate import GpisEstimate, GpisParams
 from vhdrake.systems.estimators.gpis_estimator import AddGpisEstimator
 from vhdrake.systems.sensors.contact_detector import ContactDetector
+from vhdrake.systems.sensors.free_space_evidence import FreeSpaceEvidence
 from vhdrake.systems.supervisors.touch_supervisor import (
     SupervisorStatus,
     TouchRecord,
@@ -47,7 +52,8 @@ class StationS2Result:
     approaches executed (:class:`~vhdrake.systems.supervisors.touch_supervisor.TouchRecord`),
     the misses, the targets rejected as unreachable, the final estimate, the visual cloud
     (points, normals (N, 3), W) the touches were planned from, the true object pose, why the
-    run ended and the simulated time (s)."""
+    run ended, the simulated time (s), the depth view latched with the cloud and, with
+    ``priors``, the free-space evidence the estimate used (points (M, 3) W, distances (M,) m)."""
 
     contacts: list[Contact]
     plans: list[TouchPlan]
@@ -59,6 +65,8 @@ class StationS2Result:
     X_WO: RigidTransform
     reason: str
     sim_time: float
+    view: DepthView | None = None
+    free_space: tuple[np.ndarray, np.ndarray] | None = None
 
 
 class StationExploration:
@@ -67,7 +75,11 @@ class StationExploration:
     ``force_threshold`` is the detector's ΔF (N): 1 N, as the touch on a box at 3 cm/s was
     measured within 0.9 mm of the geometric touch at 1 N and 7.7 mm at 3 N (the fingertip
     slides on while the force builds up); ``gpis.support_z`` defaults to the table top;
-    ``meshcat`` shows the station.
+    ``meshcat`` shows the station. ``priors`` (not in the thesis): the GPIS uses the scene
+    priors of ``apps/bench_fusion.py --priors`` — :func:`~vhdrake.station.grasp_scene.prior_gpis`
+    of ``gpis`` at the table top, and the head camera's free space near the object
+    (:class:`~vhdrake.systems.sensors.free_space_evidence.FreeSpaceEvidence` on S1's
+    self-filtered depth image) as outside evidence (``self.free_space``; None without).
     """
 
     def __init__(
@@ -78,11 +90,14 @@ class StationExploration:
         perception: PerceptionParams | None = None,
         force_threshold: float = 1.0,
         meshcat: Meshcat | None = None,
+        priors: bool = False,
     ):
         if not scenario.camera.enabled:
             raise ValueError("scenario.camera.enabled: S2 plans from the head camera's cloud")
         top = scenario.table.top_height
         gpis = gpis or GpisParams(support_z=top)
+        if priors:
+            gpis = prior_gpis(gpis, table_z=top)
         builder = DiagramBuilder()
         station = builder.AddSystem(MakeVhStation(scenario, meshcat))
         station.set_name("station")
@@ -112,6 +127,9 @@ class StationExploration:
         )
         supervisor.set_name("touch_supervisor")
         c = builder.Connect
+        self.free_space = None
+        if priors:
+            self.free_space = self._add_free_space(builder, station, extractor, estimator, top)
         c(extractor.object_cloud_output_port(), supervisor.visual_cloud_input_port())
         c(station.GetOutputPort("head_camera.X_WC"), supervisor.camera_pose_input_port())
         c(station.GetOutputPort("head_camera.depth_image"), supervisor.depth_image_input_port())
@@ -138,6 +156,28 @@ class StationExploration:
         self.gpis = gpis
         self.simulator = Simulator(self.diagram)
         ApplySimulatorConfig(scenario.simulator_config, self.simulator)
+
+    @staticmethod
+    def _add_free_space(builder, station, extractor, estimator, top: float) -> FreeSpaceEvidence:
+        """FreeSpaceEvidence on the depth image S1 uses (robot pixels NaN when S1
+        self-filters), the camera pose and S1's cloud, feeding ``estimator``."""
+        cfg = station.info.scenario.camera
+        free = builder.AddSystem(
+            FreeSpaceEvidence(
+                camera_info(cfg).intrinsic_matrix(), max_range=cfg.max_depth, floor_z=top
+            )
+        )
+        free.set_name("free_space_evidence")
+        name = f"{extractor.get_name()}_self_filter"
+        if builder.HasSubsystemNamed(name):
+            depth = builder.GetSubsystemByName(name).depth_image_output_port()
+        else:
+            depth = station.GetOutputPort("head_camera.depth_image")
+        builder.Connect(depth, free.depth_image_input_port())
+        builder.Connect(station.GetOutputPort("head_camera.X_WC"), free.camera_pose_input_port())
+        builder.Connect(extractor.object_cloud_output_port(), free.object_cloud_input_port())
+        builder.Connect(free.free_space_output_port(), estimator.free_space_input_port())
+        return free
 
     def geometric_touches(self, result: StationS2Result) -> list[SphereTouch | None]:
         """The geometric version of each of ``result``'s touches: the open hand's fingertips
@@ -203,6 +243,11 @@ class StationExploration:
             plant.GetMyContextFromRoot(context), self.station.info.object_body
         )
         estimate = self.estimator.current_estimate(self.estimator.GetMyContextFromRoot(context))
+        free = None
+        if self.free_space is not None:
+            free = self.free_space.free_space_output_port().Eval(
+                self.free_space.GetMyContextFromRoot(context)
+            )
         return StationS2Result(
             contacts=contacts,
             plans=list(status.plans),
@@ -214,4 +259,6 @@ class StationExploration:
             X_WO=X_WO,
             reason=status.reason or f"time out at {t:.1f} s",
             sim_time=t,
+            view=status.view,
+            free_space=free,
         )
