@@ -223,8 +223,14 @@ def main(argv=None):
         names = resolve_objects(args.objects or ["test"])
     except (ValueError, FileNotFoundError) as err:
         parser.error(f"--objects: {err}")
-    n_orient = args.orientations or (1 if args.quick else 5)
-    n_cand = args.num_candidates or (200 if args.quick else 800)
+    for flag in ("orientations", "num_candidates"):
+        value = getattr(args, flag)
+        if value is not None and value < 1:
+            parser.error(f"--{flag}: expected an integer ≥ 1, got {value}")
+    n_orient = args.orientations if args.orientations is not None else (1 if args.quick else 5)
+    n_cand = (
+        args.num_candidates if args.num_candidates is not None else (200 if args.quick else 800)
+    )
     try:
         tasks = [
             CandidateTask(

@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import time
 from pathlib import Path
 
@@ -208,6 +209,23 @@ def main(argv=None):
         "--radius_factor", type=float, default=None, help="GpisParams.radius_factor (R / extent)"
     )
     args = parser.parse_args(argv)
+    checks = {  # flag: (value, allowed, what is expected); None = flag not given
+        "--free_stride": (args.free_stride, args.free_stride >= 1, "an integer ≥ 1"),
+        "--target_points": (args.target_points, args.target_points >= 1, "an integer ≥ 1"),
+        "--max_visual": (args.max_visual, args.max_visual >= 1, "an integer ≥ 1"),
+        "--max_touches": (args.max_touches, args.max_touches >= 0, "an integer ≥ 0"),
+    }
+    for flag in ("free_voxel", "free_scale", "free_cap", "noise_free", "footprint_height"):
+        v = getattr(args, flag)
+        checks[f"--{flag}"] = (v, v is None or (math.isfinite(v) and v > 0), "a positive number")
+    for flag in ("radius_min", "radius_factor", "sym_penalty", "sym_angle"):
+        v = getattr(args, flag)
+        checks[f"--{flag}"] = (v, v is None or (math.isfinite(v) and v >= 0), "a number ≥ 0")
+    if not math.isfinite(args.merge_distance):
+        parser.error(f"--merge_distance: expected a number in m, got {args.merge_distance}")
+    for flag, (value, ok, what) in checks.items():
+        if not ok:
+            parser.error(f"{flag}: expected {what}, got {value}")
     if args.priors:  # tuned on training objects (boxes, cans, fruit, balls; see README)
         args.support_plane = args.free_space = True  # + prior_gpis below
     names = args.objects or list(objects.TEST_SET_YCB)

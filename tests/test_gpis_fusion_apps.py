@@ -62,3 +62,21 @@ def test_bench_fusion_scaling_quick(tmp_path, run_app):
     assert {r["method"] for r in result["rows"]} == {"exact", "voxel"}
     voxel = [r for r in result["rows"] if r["method"] == "voxel" and r["target_points"] == 300]
     assert voxel[0]["gpis_points"] <= 150 and voxel[0]["rmse_mm"] < 10.0
+
+
+def test_bench_fusion_rejects_bad_numbers_before_any_scene(tmp_path):
+    import subprocess
+    import sys
+
+    from tests.conftest import ROOT
+
+    for flag, value in [("--max_touches", "-2"), ("--radius_min", "nan"), ("--free_scale", "-1")]:
+        done = subprocess.run(
+            [sys.executable, "apps/bench_fusion.py", flag, value, "--json", str(tmp_path / "x")],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert done.returncode == 2 and f"{flag}: expected" in done.stderr
+        assert "Traceback" not in done.stderr and not (tmp_path / "x").exists()

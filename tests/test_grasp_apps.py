@@ -57,3 +57,20 @@ def test_bench_candidates_one_scene(tmp_path, run_app):
     assert 0.0 <= r["fraction_truly_good"] <= 1.0 and r["labels_per_s_per_core"] > 0
     assert "| 013_apple | 1 |" in stdout
     assert path.with_suffix(".jsonl").exists()
+
+
+def test_bench_candidates_rejects_zero_counts(tmp_path):
+    import subprocess
+    import sys
+
+    from tests.conftest import ROOT
+
+    for flag in ("--orientations", "--num_candidates"):
+        done = subprocess.run(
+            [sys.executable, "apps/bench_candidates.py", flag, "0", "--json", str(tmp_path / "x")],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert done.returncode == 2 and f"{flag}: expected an integer ≥ 1" in done.stderr
