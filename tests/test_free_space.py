@@ -61,3 +61,14 @@ def test_bad_input_is_named():
         wall_view().seen_free([[0, 0, 0.5]], margin=-1)
     with pytest.raises(ValueError, match="offsets"):
         wall_view().free_space_points(offsets=(0.0,))
+
+
+def test_object_free_evidence_of_an_object_box_below_the_floor_is_empty():
+    from vhdrake.perception.free_space import object_free_evidence
+
+    view = wall_view(depth=1.0)
+    points = np.array([[0.0, 0.0, 0.97], [0.01, 0.0, 0.98]])  # just in front of the wall
+    fp, fd = object_free_evidence(view, points, floor_z=1.05)
+    assert fp.shape == (0, 3) and fd.shape == (0,)
+    fp, fd = object_free_evidence(view, points)  # no floor: the rays in front of the wall
+    assert len(fp) > 0 and np.all(fd > 0)

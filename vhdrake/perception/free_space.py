@@ -20,6 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -86,32 +87,15 @@ class DepthView:
         with np.errstate(invalid="ignore"):
             return inside & (limit > 0) & (z < limit - margin)
 
-    def points_W(self, stride: int = 1) -> np.ndarray:
-        """The measured surface points (M, 3) in W of every ``stride``-th pixel with a return
-        (finite depth in (0, max_range]), back-projected as Drake's ``DepthImageToPointCloud``."""
+    def _pixel_rays(self, stride: int) -> tuple[np.ndarray, np.ndarray]:
+        """Rays (M, 3) in C, scaled to z = 1, of every ``stride``-th pixel (rows and columns)
+        with a return (finite depth in (0, max_range]), and their depths (M,), m."""
         if stride < 1:
             raise ValueError(f"stride: expected ≥ 1, got {stride}")
         rows, cols = np.mgrid[0 : self.depth.shape[0] : stride, 0 : self.depth.shape[1] : stride]
         z = self.depth[rows, cols]
         hit = np.isfinite(z) & (z > 0) & (z <= self.max_range)
         rows, cols, z = rows[hit], cols[hit], z[hit]
-        x = (cols - self.K[0, 2]) / self.K[0, 0] * z
-        y = (rows - self.K[1, 2]) / self.K[1, 1] * z
-        return np.column_stack([x, y, z]) @ self.X_WC[:3, :3].T + self.X_WC[:3, 3]
-
-    def free_space_points(self, stride: int = 8, offsets=(0.01, 0.02, 0.04)) -> np.ndarray:
-        """Points (M, 3) in W on the rays of every ``stride``-th pixel (rows and columns) that
-        saw a surface, at each distance of ``offsets`` (m, along the ray) in front of it."""
-        if stride < 1:
-            raise ValueError(f"stride: expected ≥ 1, got {stride}")
-        offsets = np.asarray(offsets, dtype=np.float64).reshape(-1)
-        if offsets.size == 0 or not np.all(np.isfinite(offsets) & (offsets > 0)):
-            raise ValueError(f"offsets: expected positive distances in m, got {offsets}")
-        rows, cols = np.mgrid[0 : self.depth.shape[0] : stride, 0 : self.depth.shape[1] : stride]
-        z = self.depth[rows, cols]
-        hit = np.isfinite(z) & (z > 0) & (z <= self.max_range)
-        rows, cols, z = rows[hit], cols[hit], z[hit]
-        # Ray direction in C for pixel centres, scaled so that its z component is 1.
         d = np.stack(
             [
                 (cols - self.K[0, 2]) / self.K[0, 0],
@@ -120,10 +104,37 @@ class DepthView:
             ],
             axis=1,
         )
-        length = np.linalg.norm(d, axis=1)  # ray length per unit z-depth
-        points = [d * (z - s / length)[:, None] for s in offsets]
-        p_C = np.concatenate(points)[np.concatenate([z - s / length for s in offsets]) > 0]
+        return d, z
+
+    def _to_world(self, p_C: np.ndarray) -> np.ndarray:
         return p_C @ self.X_WC[:3, :3].T + self.X_WC[:3, 3]
+
+    def points_W(self, stride: int = 1) -> np.ndarray:
+        """The measured surface points (M, 3) in W of every ``stride``-th pixel with a return
+        (finite depth in (0, max_range]), back-projected as Drake's ``DepthImageToPointCloud``."""
+        d, z = self._pixel_rays(stride)
+        return self._to_world(d * z[:, None])
+
+    def _ray_points(self, stride: int, offsets) -> tuple[np.ndarray, np.ndarray]:
+        """Points (M, 3) in W on the pixels' rays ``offsets`` m (along the ray) in front of
+        what they hit, offset by offset, and each point's offset (M,), m."""
+        offsets = np.asarray(offsets, dtype=np.float64).reshape(-1)
+        if offsets.size == 0 or not np.all(np.isfinite(offsets) & (offsets > 0)):
+            raise ValueError(f"offsets: expected positive distances in m, got {offsets}")
+        d, z = self._pixel_rays(stride)
+        length = np.linalg.norm(d, axis=1)  # ray length per unit z-depth
+        depths = [z - s / length for s in offsets]
+        keep = [t > 0 for t in depths]  # in front of the camera
+        p_C = np.concatenate([d[k] * t[k, None] for t, k in zip(depths, keep, strict=True)])
+        offset = np.concatenate(
+            [np.full(int(k.sum()), s) for s, k in zip(offsets, keep, strict=True)]
+        )
+        return self._to_world(p_C), offset
+
+    def free_space_points(self, stride: int = 8, offsets=(0.01, 0.02, 0.04)) -> np.ndarray:
+        """Points (M, 3) in W on the rays of every ``stride``-th pixel (rows and columns) that
+        saw a surface, at each distance of ``offsets`` (m, along the ray) in front of it."""
+        return self._ray_points(stride, offsets)[0]
 
     def free_evidence(
         self,
@@ -147,14 +158,9 @@ class DepthView:
             raise ValueError(f"lower/upper: expected a box with lower < upper, got {lo}, {hi}")
         if not (np.isfinite(voxel) and voxel > 0):
             raise ValueError(f"voxel: expected a positive edge in m, got {voxel}")
-        offsets = np.asarray(offsets, dtype=np.float64).reshape(-1)
-        pts, dist = [], []
-        for s in offsets:  # one offset at a time, so each point keeps its own distance
-            p = self.free_space_points(stride, (s,))
-            p = p[np.all((p >= lo) & (p <= hi), axis=1)]
-            pts.append(p)
-            dist.append(np.full(len(p), s))
-        p, d = np.concatenate(pts), np.concatenate(dist)
+        p, d = self._ray_points(stride, offsets)
+        inside = np.all((p >= lo) & (p <= hi), axis=1)
+        p, d = p[inside], d[inside]
         if len(p) == 0:
             return np.empty((0, 3)), np.empty(0)
         key = np.floor((p - lo) / voxel).astype(np.int64)
@@ -164,8 +170,6 @@ class DepthView:
         first[1:] = np.any(k[1:] != k[:-1], axis=1)
         p, d = p[order][first], d[order][first]
         if near_points is not None and len(near_points):
-            from scipy.spatial import cKDTree
-
             nn, _ = cKDTree(np.asarray(near_points, dtype=np.float64).reshape(-1, 3)).query(p)
             d = np.minimum(d, nn)
         return p, d
@@ -212,7 +216,8 @@ def object_free_evidence(
     ``points`` (N, 3): what is known of the object (visual points, contacts; W, m). The box is
     their bounding box padded by ``padding`` m and 15 % of their extent (the estimate's mesh
     box), above ``floor_z`` + 2 mm when given (the table top: its own pixels are no evidence
-    about the object). Returns points (M, 3) and distances (M,) in m
+    about the object; a box wholly below it gives no evidence). Returns points (M, 3) and
+    distances (M,) in m
     (:meth:`DepthView.free_evidence`, distances × ``scale``). ``ball``: the distances are
     instead the conservative :meth:`DepthView.free_radius` (the table below ``floor_z`` counts
     as free); points with none are dropped.
@@ -225,6 +230,8 @@ def object_free_evidence(
     lo, hi = lo - pad, hi + pad
     if floor_z is not None:
         lo[2] = max(lo[2], floor_z + 0.002)
+        if lo[2] >= hi[2]:  # the whole box lies below the floor: nothing to say
+            return np.empty((0, 3)), np.empty(0)
     fp, fd = view.free_evidence(lo, hi, stride=stride, voxel=voxel, near_points=p)
     if ball:
         fd = view.free_radius(fp, floor_z=floor_z)

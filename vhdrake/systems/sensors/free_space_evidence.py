@@ -139,9 +139,6 @@ class FreeSpaceEvidence(LeafSystem):
             return None
         if len(points) == 0:
             return None if not stored.key else _empty()
-        pad = max(self._padding, 0.15 * float(np.max(np.ptp(points, axis=0))))
-        if self._floor_z is not None and points[:, 2].max() + pad <= self._floor_z + 0.002:
-            return _empty(key)  # the box (object_free_evidence's) lies below the floor
         image = self._depth_port.Eval(context)
         if not isinstance(image, ImageDepth32F):
             raise ValueError(f"depth_image: expected ImageDepth32F, got {type(image).__name__}")
