@@ -17,8 +17,10 @@ seen footprint, ``GpisParams``); ``--free_space`` adds the camera's free space a
 evidence (``DepthView.free_evidence``: points on the depth pixels' rays in front of what they
 hit). ``--target_points`` keeps more of the depth image (S1's down-sampling target) and
 ``--method voxel`` averages it back to ``--max_visual`` points for the GPIS; ``--symmetry``
-adds mirrored points (a vertical mirror plane). ``--priors`` is the chosen combination.
-``--objects`` takes library names or mesh files.
+adds mirrored points (a vertical mirror plane). ``--priors`` is the chosen combination (with
+the symmetry; ``--no_symmetry`` drops it). The camera looks from the sensing pose (the torso
+raised, ``vhdrake.station.grasp_scene.SENSING_JOINTS``; ``--torso`` sets the torso joint, m,
+−0.3 is the nominal posture). ``--objects`` takes library names or mesh files.
 """
 
 from __future__ import annotations
@@ -39,8 +41,10 @@ from vhdrake.experiments.metrics import surface_error
 from vhdrake.exploration import STRATEGIES
 from vhdrake.exploration.visuo_haptic import TouchPlanParams, explore_geometric
 from vhdrake.perception.object_cloud import PerceptionParams
+from vhdrake.robot.armar6 import TORSO_LIMITS
 from vhdrake.station.grasp_scene import (
     PRIORS_RADIUS_MIN,
+    SENSING_JOINTS,
     SENSING_XY,
     free_space_evidence,
     look_at,
@@ -68,6 +72,14 @@ def free_space(cloud, points, table_z: float, args) -> dict:
     )
 
 
+def sensing_joints(args) -> dict:
+    """The head pose's joints over the nominal posture: SENSING_JOINTS, or ``--torso``."""
+    joints = dict(SENSING_JOINTS)
+    if args is not None and args.torso is not None:
+        joints["TorsoJoint"] = args.torso
+    return joints
+
+
 def run_object(
     name: str,
     params: GpisParams,
@@ -81,7 +93,8 @@ def run_object(
     if args:
         merge = args.merge_distance if args.merge_distance >= 0 else None
         perception = PerceptionParams(target_points=args.target_points, merge_distance=merge)
-    cloud, X_WO, table_z = look_at(name, SENSING_XY, perception=perception)
+    joints = sensing_joints(args)
+    cloud, X_WO, table_z = look_at(name, SENSING_XY, perception=perception, joint_positions=joints)
     pts, nrm = cloud.points, cloud.normals
     if args and args.symmetry and cloud.status == "ok":  # mirrored points join the visual ones
         free = (lambda q: cloud.view.seen_free(q, 0.005)) if cloud.view is not None else None
@@ -175,6 +188,15 @@ def main(argv=None):
         "--symmetry", action="store_true", help="complete by a vertical mirror plane"
     )
     parser.add_argument(
+        "--no_symmetry", action="store_true", help="--priors without the mirror plane"
+    )
+    parser.add_argument(
+        "--torso",
+        type=float,
+        default=None,
+        help="TorsoJoint of the sensing pose, m (default SENSING_JOINTS; -0.3: nominal)",
+    )
+    parser.add_argument(
         "--footprint_height",
         type=float,
         default=None,
@@ -226,8 +248,12 @@ def main(argv=None):
     for flag, (value, ok, what) in checks.items():
         if not ok:
             parser.error(f"{flag}: expected {what}, got {value}")
+    lo, hi = TORSO_LIMITS
+    if args.torso is not None and not (math.isfinite(args.torso) and lo <= args.torso <= hi):
+        parser.error(f"--torso: expected the torso joint in [{lo}, {hi}] m, got {args.torso}")
     if args.priors:  # tuned on training objects (boxes, cans, fruit, balls; see README)
         args.support_plane = args.free_space = True  # + prior_gpis below
+        args.symmetry = not args.no_symmetry
     names = args.objects or list(objects.TEST_SET_YCB)
     if args.quick:
         names = names[:3]
@@ -277,6 +303,7 @@ def main(argv=None):
             ball=args.free_ball,
             cap=args.free_cap,
         ),
+        sensing_joints=sensing_joints(args),
         target_points=args.target_points,
         merge_distance=args.merge_distance,
         strategy=args.strategy,

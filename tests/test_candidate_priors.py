@@ -3,6 +3,7 @@
 import dataclasses
 import importlib.util
 import inspect
+import json
 
 import pytest
 
@@ -63,3 +64,26 @@ def test_free_space_evidence_without_a_view_is_empty():
     assert free_space_evidence(None, [[0.0, 0.0, 0.9]], 0.85) == {}
     assert prior_gpis(GpisParams(support_z=0.7)).support_z == 0.7
     assert "priors" in inspect.signature(grasp_scene.sense_scene).parameters
+
+
+def test_bench_fusion_priors_include_symmetry_and_the_sensing_pose(tmp_path, monkeypatch):
+    fusion = _app("bench_fusion")
+    seen = []
+    monkeypatch.setattr(
+        fusion,
+        "run_object",
+        lambda name, params, touches, plane, strategy, args: (
+            seen.append(args) or dict(object=name, rmse_mm={})
+        ),
+    )
+    out = tmp_path / "f.json"
+    fusion.main(["--objects", "box", "--priors", "--json", str(out)])
+    fusion.main(
+        ["--objects", "box", "--priors", "--no_symmetry", "--torso", "-0.3", "--json", str(out)]
+    )
+    assert seen[0].symmetry and not seen[1].symmetry
+    assert fusion.sensing_joints(seen[0]) == grasp_scene.SENSING_JOINTS
+    assert fusion.sensing_joints(seen[1]) == {"TorsoJoint": -0.3}
+    assert json.loads(out.read_text())["sensing_joints"] == {"TorsoJoint": -0.3}
+    with pytest.raises(SystemExit):
+        fusion.main(["--objects", "box", "--torso", "0.2", "--json", str(out)])

@@ -170,3 +170,18 @@ def test_sense_scene_sees_and_touches_the_object_not_the_robot():
         p_O = points @ X_OW[:3, :3].T + X_OW[:3, 3]
         assert np.all(np.abs(objects.signed_distance(scene.object_model, p_O)) < 0.005)
     assert len(scene.visual_points) >= 80 and len(scene.contact_points) == 1
+
+
+def test_look_at_from_the_sensing_pose_sees_the_top_of_a_tall_object():
+    """The nominal posture's camera is nearer than its 0.35 m minimum depth to the top of the
+    0.24 m pitcher (the top 9 cm were lost); the sensing pose (torso raised) sees all of it."""
+    from vhdrake.station.grasp_scene import SENSING_JOINTS, look_at
+
+    gaps = []  # true top height − highest visual point, m
+    for pose in (SENSING_JOINTS, {}):
+        cloud, X_WO, table_z = look_at("019_pitcher_base", joint_positions=pose)
+        assert cloud.status == "ok"
+        obj = objects.load("019_pitcher_base", collision="convex_hull")
+        true_top = X_WO.multiply(obj.mesh.vertices.T).T[:, 2].max()
+        gaps.append(true_top - cloud.points[:, 2].max())
+    assert gaps[0] < 0.01 and gaps[1] > 0.05

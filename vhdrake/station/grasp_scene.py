@@ -22,7 +22,8 @@ Scene priors (not in the thesis; the chosen set of ``apps/bench_fusion.py --prio
 :func:`free_space_evidence` — the camera's free space as outside evidence.
 
 Public API: :class:`Scene`, :func:`sense_scene`, :func:`look_at`, :func:`make_scene`,
-:func:`visible_points`, :func:`back_touch`, :func:`prior_gpis`, :func:`free_space_evidence`.
+:func:`visible_points`, :func:`back_touch`, :func:`prior_gpis`, :func:`free_space_evidence`,
+:data:`SENSING_JOINTS`.
 """
 
 from __future__ import annotations
@@ -47,6 +48,14 @@ OBJECT_XY = (0.55, -0.25)  # m, W: the table spot in front of the right hand
 # which hangs above OBJECT_XY in its nominal posture (S1 filters the robot out of the depth
 # image, but the hand would still hide part of the object).
 SENSING_XY = (0.6, -0.15)
+# The head pose S1 looks from (over the nominal posture): the torso 0.2 m higher. In the
+# nominal posture (torso at −0.3 m) the camera sits 0.37 m above the table and 0.3 m behind
+# SENSING_XY, so the top of an object taller than ~0.15 m is nearer than the camera's 0.35 m
+# minimum depth and above the image (a 0.24 m pitcher lost its top 9 cm). At −0.1 m it is
+# 0.45 m away and inside the image up to ~0.3 m tall objects (training camera-only mean with
+# the priors, 13 objects: 7.6 → 5.9 mm; −0.2 / 0.0 m: 6.0 / 5.9 mm). The arm keeps its joint
+# posture, so the hand rises with the torso, out of the line of sight.
+SENSING_JOINTS = {"TorsoJoint": -0.1}
 # Thin-plate R lower bound with the priors, m: with R = 0.1 m the free-space and support
 # observations grow sheets off round objects (training camera-only mean 9.0 → 7.1 mm).
 PRIORS_RADIUS_MIN = 0.3
@@ -212,14 +221,23 @@ def make_scene(
     return Scene(name, obj, X_WO, mesh_W, vp, vn, cp, cn, table_z=TABLE_HEIGHT)
 
 
-def look_at(name: str, xy=SENSING_XY, yaw_deg: float = 0.0, perception=None):
+def look_at(
+    name: str,
+    xy=SENSING_XY,
+    yaw_deg: float = 0.0,
+    perception=None,
+    joint_positions=None,
+):
     """S1 on the station: the object ``name`` rests on the table at ``xy`` (W, m) turned by
     ``yaw_deg``; the head camera renders it and the extractor segments it (``perception``: a
     :class:`~vhdrake.perception.object_cloud.PerceptionParams`, default ~100 points). Returns
     ``(ObjectCloud, X_WO, table top z)``; the cloud's ``status`` says whether anything was
     seen, its ``view`` is the depth image (:class:`~vhdrake.perception.free_space.DepthView`:
-    intrinsics and the camera's pose X_WC, the sensor frame)."""
+    intrinsics and the camera's pose X_WC, the sensor frame). ``joint_positions``: joint name →
+    position (rad or m) over the nominal posture while looking (default
+    :data:`SENSING_JOINTS`, the torso raised; ``{}``: the nominal posture)."""
     base = Scenario()
+    joints = SENSING_JOINTS if joint_positions is None else joint_positions
     scenario = replace(
         base,
         object=replace(
@@ -232,6 +250,8 @@ def look_at(name: str, xy=SENSING_XY, yaw_deg: float = 0.0, perception=None):
         ),
         camera=replace(base.camera, enabled=True),
     )
+    if joints:
+        scenario = replace(scenario, robot=replace(base.robot, joint_positions=dict(joints)))
     cloud, _, X_WO = LookAtObject(scenario, perception)
     return cloud, X_WO, scenario.table.top_height
 
