@@ -19,7 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.math import RigidTransform
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.solvers import Solve
@@ -255,6 +255,39 @@ class RightArmReach:
             if result.is_success():
                 q_arm = result.GetSolution(q)[self._arm]
                 return self.pose(q_arm), q_arm
+        return None
+
+    def solve_tcp(
+        self, X_WG, q_seed=None, position_tol: float = 2e-3, angle_tol: float | None = None
+    ) -> np.ndarray | None:
+        """Arm joint positions (8,) that put the TCP at the full pose ``X_WG`` (a grasp: its
+        position within ``position_tol`` m, its orientation within ``angle_tol`` rad, default
+        the class's), within the shrunk joint limits and closest to the nominal posture;
+        tried from ``q_seed`` (8,) first, then the nominal and perturbed seeds. None when
+        every attempt fails. The table is not checked here: grasp candidates are planned
+        with it."""
+        X = X_WG if isinstance(X_WG, RigidTransform) else RigidTransform(np.asarray(X_WG))
+        plant, W = self._plant, self._plant.world_frame()
+        tol = self._angle_tol if angle_tol is None else float(angle_tol)
+        fixed = np.setdiff1d(np.arange(plant.num_positions()), self._arm)
+        seeds = self._seeds
+        if q_seed is not None:
+            first = self._q0.copy()
+            first[self._arm] = q_seed
+            seeds = [first] + seeds
+        p = X.translation()
+        for seed in seeds:
+            ik = InverseKinematics(plant, with_joint_limits=True)
+            q, prog = ik.q(), ik.get_mutable_prog()
+            prog.AddBoundingBoxConstraint(self._q0[fixed], self._q0[fixed], q[fixed])
+            prog.AddBoundingBoxConstraint(self._lower, self._upper, q[self._arm])
+            ik.AddPositionConstraint(self._tcp, [0, 0, 0], W, p - position_tol, p + position_tol)
+            ik.AddOrientationConstraint(self._tcp, RotationMatrix(), W, X.rotation(), tol)
+            prog.AddQuadraticErrorCost(np.eye(len(self._arm)), self._q0[self._arm], q[self._arm])
+            prog.SetInitialGuess(q, seed)
+            result = Solve(prog)
+            if result.is_success():
+                return result.GetSolution(q)[self._arm]
         return None
 
 

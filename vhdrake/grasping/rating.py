@@ -3,8 +3,10 @@
 A rater maps the candidates planned on one surface estimate to one score each, higher meaning
 a better grasp; the pipeline executes the best-scored reachable candidate. The conventional
 baseline (thesis Fig 4.6) is :class:`EpsilonRater`: the planner's Ferrari–Canny ε on the
-estimate. A learned metric implements the same protocol (numpy in, numpy out), so a rating
-system can hold either, and tests can pass a stub.
+estimate. :class:`RobustnessRater` rates by the candidates' P(FC) on the estimate (the
+label's pose perturbations, closed on the estimate's mesh instead of the ground truth): a
+stronger analytic baseline, not in the thesis. A learned metric implements the same protocol
+(numpy in, numpy out), so a rating system can hold any of them, and tests can pass a stub.
 """
 
 from __future__ import annotations
@@ -14,7 +16,11 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from vhdrake.grasping.candidates import GraspCandidate
+from vhdrake.grasping.candidates import GraspCandidate, candidate_poses, candidate_preshapes
+from vhdrake.grasping.hand import HandModel
+from vhdrake.grasping.quality import force_closure_probabilities
+from vhdrake.grasping.sdf import MeshSdf
+from vhdrake.grasping.support import SupportPlane
 from vhdrake.surface.estimate import GpisEstimate
 
 
@@ -36,6 +42,46 @@ class EpsilonRater:
 
     def __call__(self, estimate: GpisEstimate, candidates: Sequence[GraspCandidate]) -> np.ndarray:
         return np.array([float(c.epsilon) for c in candidates], dtype=float)
+
+
+class RobustnessRater:
+    """P(FC) of each candidate on the estimate's mesh (``n_samples`` pose perturbations as
+    in the labels, the hand closed on the estimate, the table ``support_z`` m as an
+    obstacle), plus 10⁻³ × ε to order ties. Seeded, so one estimate gives one rating."""
+
+    name = "robust"
+
+    def __init__(
+        self,
+        hand: HandModel | None = None,
+        support_z: float | None = None,
+        n_samples: int = 16,
+        seed: int = 0,
+    ):
+        if not (isinstance(n_samples, int | np.integer) and n_samples >= 1):
+            raise ValueError(f"n_samples: expected an integer ≥ 1, got {n_samples!r}")
+        if support_z is not None and not np.isfinite(support_z):
+            raise ValueError(f"support_z: expected a table height in m or None, got {support_z}")
+        self.hand = hand or HandModel()
+        self.support = None if support_z is None else SupportPlane.table(float(support_z))
+        self.n_samples, self.seed = int(n_samples), int(seed)
+
+    def __call__(self, estimate: GpisEstimate, candidates: Sequence[GraspCandidate]) -> np.ndarray:
+        eps = EpsilonRater()(estimate, candidates)
+        if not len(candidates):
+            return eps
+        if estimate.mesh is None:
+            raise ValueError(f"estimate: expected a mesh to rate on ({estimate.status})")
+        pfc = force_closure_probabilities(
+            self.hand,
+            MeshSdf.from_mesh(estimate.mesh),
+            candidate_poses(list(candidates), "W"),
+            self.n_samples,
+            rng=self.seed,
+            preshape=candidate_preshapes(list(candidates)),
+            support=self.support,
+        )
+        return pfc + 1e-3 * eps
 
 
 def best_candidates(scores, k: int | None = None) -> np.ndarray:

@@ -149,7 +149,7 @@ def load_scenario(
         if not Path(filename).is_file():
             raise FileNotFoundError(f"scenario file {filename} does not exist")
         sources.append((f"scenario file {filename}", {"filename": str(filename)}))
-    if text is not None:
+    if text is not None and text.strip():  # an empty overlay changes nothing
         sources.append(("scenario text", {"data": text}))
     for source, where in sources:
         try:

@@ -35,9 +35,10 @@ from vhdrake.station.grasp_scene import prior_gpis
 from vhdrake.station.scenario import Scenario, camera_info
 from vhdrake.station.wiring import AddObjectCloudExtractor
 from vhdrake.surface.estimate import GpisEstimate, GpisParams
-from vhdrake.systems.estimators.gpis_estimator import AddGpisEstimator
+from vhdrake.systems.estimators.gpis_estimator import AddGpisEstimator, GpisEstimator
 from vhdrake.systems.sensors.contact_detector import ContactDetector
 from vhdrake.systems.sensors.free_space_evidence import FreeSpaceEvidence
+from vhdrake.systems.sensors.object_cloud_extractor import ObjectCloudExtractor
 from vhdrake.systems.supervisors.touch_supervisor import (
     SupervisorStatus,
     TouchRecord,
@@ -69,6 +70,112 @@ class StationS2Result:
     free_space: tuple[np.ndarray, np.ndarray] | None = None
 
 
+@dataclass(frozen=True)
+class TouchParts:
+    """The S1/S2 systems :func:`AddTouchExploration` added, and the GPIS parameters used."""
+
+    extractor: ObjectCloudExtractor
+    estimator: GpisEstimator
+    detector: ContactDetector
+    supervisor: TouchSupervisor
+    free_space: FreeSpaceEvidence | None
+    gpis: GpisParams
+
+
+def AddTouchExploration(
+    builder: DiagramBuilder,
+    station,
+    params: TouchSupervisorParams | None = None,
+    gpis: GpisParams | None = None,
+    perception: PerceptionParams | None = None,
+    force_threshold: float = 1.0,
+    priors: bool = False,
+) -> TouchParts:
+    """Adds S1 and S2 for ``station`` (a :class:`~vhdrake.station.build.VhStation` in
+    ``builder``, camera enabled) and wires them as in the module docstring, except the
+    supervisor's ``X_WG_desired`` and the hand commands, which the caller connects (see
+    :class:`StationExploration` for the parameters)."""
+    scenario = station.info.scenario
+    if not scenario.camera.enabled:
+        raise ValueError("scenario.camera.enabled: S2 plans from the head camera's cloud")
+    top = scenario.table.top_height
+    gpis = gpis or GpisParams(support_z=top)
+    if priors:
+        gpis = prior_gpis(gpis, table_z=top)
+    plant = station.plant()
+    # S1 runs once: run() primes the depth hold with a rendered frame, so the extractor's
+    # initialisation event already sees the object; its periodic event is never needed.
+    extractor = AddObjectCloudExtractor(builder, station, perception, period=1e6)
+    estimator = AddGpisEstimator(builder, gpis, update_period=0.05)
+    hand = [
+        b
+        for b in plant.GetBodyIndices(station.info.robot_instance)
+        if plant.get_body(b).name().startswith("HandR_")
+    ]
+    detector = builder.AddSystem(
+        ContactDetector.for_bodies(plant, hand, force_threshold=force_threshold)
+    )
+    detector.set_name("contact_detector")
+    supervisor = builder.AddSystem(
+        TouchSupervisor(
+            plant,
+            station.scene_graph(),
+            scenario.robot,
+            params,
+            support_z=gpis.support_z,
+            camera_K=camera_info(scenario.camera).intrinsic_matrix(),
+        )
+    )
+    supervisor.set_name("touch_supervisor")
+    c = builder.Connect
+    free_space = None
+    if priors:
+        free_space = _add_free_space(builder, station, extractor, estimator, top)
+    c(extractor.object_cloud_output_port(), supervisor.visual_cloud_input_port())
+    c(station.GetOutputPort("head_camera.X_WC"), supervisor.camera_pose_input_port())
+    c(station.GetOutputPort("head_camera.depth_image"), supervisor.depth_image_input_port())
+    c(supervisor.latched_cloud_output_port(), estimator.visual_cloud_input_port())
+    c(detector.contacts_output_port(), estimator.contacts_input_port())
+    c(detector.contacts_output_port(), supervisor.contacts_input_port())
+    c(estimator.estimate_output_port(), supervisor.estimate_input_port())
+    c(station.GetOutputPort("plant.body_poses"), supervisor.body_poses_input_port())
+    c(station.GetOutputPort("plant.state"), supervisor.plant_state_input_port())
+    c(supervisor.armed_output_port(), detector.armed_input_port())
+    c(supervisor.approach_direction_output_port(), detector.approach_direction_input_port())
+    c(supervisor.target_normal_output_port(), detector.normal_input_port())
+    c(station.GetOutputPort("wrist_ft.wrench"), detector.wrench_input_port())
+    c(station.GetOutputPort("plant.contact_results"), detector.contact_results_input_port())
+    return TouchParts(extractor, estimator, detector, supervisor, free_space, gpis)
+
+
+def prime_depth_hold(station, context) -> None:
+    """Renders the head camera once into its depth hold in the root ``context``, so S1's
+    initialisation already sees the object (the hold's periodic update comes later)."""
+    camera, hold = station.info.head_camera, station.info.head_camera_depth_hold
+    image = camera.depth_image_32F_output_port().Eval(camera.GetMyContextFromRoot(context))
+    hold.GetMyMutableContextFromRoot(context).get_mutable_abstract_state(0).set_value(image)
+
+
+def _add_free_space(builder, station, extractor, estimator, top: float) -> FreeSpaceEvidence:
+    """FreeSpaceEvidence on the depth image S1 uses (robot pixels NaN when S1
+    self-filters), the camera pose and S1's cloud, feeding ``estimator``."""
+    cfg = station.info.scenario.camera
+    free = builder.AddSystem(
+        FreeSpaceEvidence(camera_info(cfg).intrinsic_matrix(), max_range=cfg.max_depth, floor_z=top)
+    )
+    free.set_name("free_space_evidence")
+    name = f"{extractor.get_name()}_self_filter"
+    if builder.HasSubsystemNamed(name):
+        depth = builder.GetSubsystemByName(name).depth_image_output_port()
+    else:
+        depth = station.GetOutputPort("head_camera.depth_image")
+    builder.Connect(depth, free.depth_image_input_port())
+    builder.Connect(station.GetOutputPort("head_camera.X_WC"), free.camera_pose_input_port())
+    builder.Connect(extractor.object_cloud_output_port(), free.object_cloud_input_port())
+    builder.Connect(free.free_space_output_port(), estimator.free_space_input_port())
+    return free
+
+
 class StationExploration:
     """The S2 diagram for ``scenario`` (camera enabled): built once, run many times.
 
@@ -92,92 +199,25 @@ class StationExploration:
         meshcat: Meshcat | None = None,
         priors: bool = False,
     ):
-        if not scenario.camera.enabled:
-            raise ValueError("scenario.camera.enabled: S2 plans from the head camera's cloud")
-        top = scenario.table.top_height
-        gpis = gpis or GpisParams(support_z=top)
-        if priors:
-            gpis = prior_gpis(gpis, table_z=top)
         builder = DiagramBuilder()
         station = builder.AddSystem(MakeVhStation(scenario, meshcat))
         station.set_name("station")
-        plant = station.plant()
-        # S1 runs once: run() primes the depth hold with a rendered frame, so the extractor's
-        # initialisation event already sees the object; its periodic event is never needed.
-        extractor = AddObjectCloudExtractor(builder, station, perception, period=1e6)
-        estimator = AddGpisEstimator(builder, gpis, update_period=0.05)
-        hand = [
-            b
-            for b in plant.GetBodyIndices(station.info.robot_instance)
-            if plant.get_body(b).name().startswith("HandR_")
-        ]
-        detector = builder.AddSystem(
-            ContactDetector.for_bodies(plant, hand, force_threshold=force_threshold)
+        parts = AddTouchExploration(
+            builder, station, params, gpis, perception, force_threshold, priors
         )
-        detector.set_name("contact_detector")
-        supervisor = builder.AddSystem(
-            TouchSupervisor(
-                plant,
-                station.scene_graph(),
-                scenario.robot,
-                params,
-                support_z=gpis.support_z,
-                camera_K=camera_info(scenario.camera).intrinsic_matrix(),
-            )
-        )
-        supervisor.set_name("touch_supervisor")
         c = builder.Connect
-        self.free_space = None
-        if priors:
-            self.free_space = self._add_free_space(builder, station, extractor, estimator, top)
-        c(extractor.object_cloud_output_port(), supervisor.visual_cloud_input_port())
-        c(station.GetOutputPort("head_camera.X_WC"), supervisor.camera_pose_input_port())
-        c(station.GetOutputPort("head_camera.depth_image"), supervisor.depth_image_input_port())
-        c(supervisor.latched_cloud_output_port(), estimator.visual_cloud_input_port())
-        c(detector.contacts_output_port(), estimator.contacts_input_port())
-        c(detector.contacts_output_port(), supervisor.contacts_input_port())
-        c(estimator.estimate_output_port(), supervisor.estimate_input_port())
-        c(station.GetOutputPort("plant.body_poses"), supervisor.body_poses_input_port())
-        c(station.GetOutputPort("plant.state"), supervisor.plant_state_input_port())
-        c(supervisor.X_WG_desired_output_port(), station.GetInputPort("arm.X_WG_desired"))
-        c(supervisor.armed_output_port(), detector.armed_input_port())
-        c(supervisor.approach_direction_output_port(), detector.approach_direction_input_port())
-        c(supervisor.target_normal_output_port(), detector.normal_input_port())
-        c(station.GetOutputPort("wrist_ft.wrench"), detector.wrench_input_port())
-        c(station.GetOutputPort("plant.contact_results"), detector.contact_results_input_port())
+        c(parts.supervisor.X_WG_desired_output_port(), station.GetInputPort("arm.X_WG_desired"))
         for name, value in (("finger", 0.0), ("thumb", 0.0)):  # open hand
             src = builder.AddSystem(ConstantVectorSource([value]))
             src.set_name(f"{name}_command")
             c(src.get_output_port(), station.GetInputPort(f"hand.{name}_command"))
         self.diagram = builder.Build()
         self.diagram.set_name("station_s2")
-        self.station, self.supervisor, self.estimator = station, supervisor, estimator
-        self.detector, self.extractor, self.scenario = detector, extractor, scenario
-        self.gpis = gpis
+        self.station, self.supervisor, self.estimator = station, parts.supervisor, parts.estimator
+        self.detector, self.extractor, self.scenario = parts.detector, parts.extractor, scenario
+        self.gpis, self.free_space = parts.gpis, parts.free_space
         self.simulator = Simulator(self.diagram)
         ApplySimulatorConfig(scenario.simulator_config, self.simulator)
-
-    @staticmethod
-    def _add_free_space(builder, station, extractor, estimator, top: float) -> FreeSpaceEvidence:
-        """FreeSpaceEvidence on the depth image S1 uses (robot pixels NaN when S1
-        self-filters), the camera pose and S1's cloud, feeding ``estimator``."""
-        cfg = station.info.scenario.camera
-        free = builder.AddSystem(
-            FreeSpaceEvidence(
-                camera_info(cfg).intrinsic_matrix(), max_range=cfg.max_depth, floor_z=top
-            )
-        )
-        free.set_name("free_space_evidence")
-        name = f"{extractor.get_name()}_self_filter"
-        if builder.HasSubsystemNamed(name):
-            depth = builder.GetSubsystemByName(name).depth_image_output_port()
-        else:
-            depth = station.GetOutputPort("head_camera.depth_image")
-        builder.Connect(depth, free.depth_image_input_port())
-        builder.Connect(station.GetOutputPort("head_camera.X_WC"), free.camera_pose_input_port())
-        builder.Connect(extractor.object_cloud_output_port(), free.object_cloud_input_port())
-        builder.Connect(free.free_space_output_port(), estimator.free_space_input_port())
-        return free
 
     def geometric_touches(self, result: StationS2Result) -> list[SphereTouch | None]:
         """The geometric version of each of ``result``'s touches: the open hand's fingertips
@@ -218,10 +258,7 @@ class StationExploration:
         if noise_seed is not None:
             station_context = self.station.GetMyMutableContextFromRoot(context)
             self.station.set_noise_seed(station_context, noise_seed)
-        camera = self.station.info.head_camera
-        hold = self.station.info.head_camera_depth_hold
-        image = camera.depth_image_32F_output_port().Eval(camera.GetMyContextFromRoot(context))
-        hold.GetMyMutableContextFromRoot(context).get_mutable_abstract_state(0).set_value(image)
+        prime_depth_hold(self.station, context)
         self.simulator.reset_context(context)
         self.simulator.set_target_realtime_rate(realtime_rate)
         self.simulator.Initialize()

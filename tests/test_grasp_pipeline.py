@@ -1,0 +1,76 @@
+"""The whole grasp (S1–S6) in one station diagram: with a rating that knows the true object
+(a test stub: P(FC) on the ground-truth mesh), the robot picks the cylinder up, the wrist F/T
+verdict agrees with the ground truth, and every mode is logged in order."""
+
+import numpy as np
+import pytest
+
+from vhdrake.grasping.candidates import candidate_poses, candidate_preshapes
+from vhdrake.grasping.hand import HandModel
+from vhdrake.grasping.quality import force_closure_probabilities
+from vhdrake.grasping.sdf import MeshSdf
+from vhdrake.grasping.support import SupportPlane
+from vhdrake.station import SCENARIO_DIR, load_scenario
+from vhdrake.station.grasp_pipeline import StationGrasping
+from vhdrake.systems.supervisors.grasp_status import GraspMode
+
+
+class TrueMeshRater:
+    """Test stub: P(FC) on the ground truth (what a perfect learned metric would predict)."""
+
+    name = "true_mesh"
+
+    def __init__(self, mesh_W, table_z):
+        self.sdf, self.table = MeshSdf.from_mesh(mesh_W), SupportPlane.table(table_z)
+        self.hand = HandModel()
+
+    def __call__(self, estimate, candidates):
+        pfc = force_closure_probabilities(
+            self.hand,
+            self.sdf,
+            candidate_poses(list(candidates)),
+            16,
+            rng=0,
+            preshape=candidate_preshapes(list(candidates)),
+            support=self.table,
+        )
+        return pfc + 1e-3 * np.array([c.epsilon for c in candidates])
+
+
+def test_pipeline_picks_up_the_cylinder():
+    s = load_scenario(SCENARIO_DIR / "grasp_cylinder.yaml")
+    probe = StationGrasping(s, num_candidates=10)
+    plant = probe.station.plant()
+    X_WO = plant.EvalBodyPoseInWorld(
+        plant.CreateDefaultContext(), probe.station.info.object_body
+    ).GetAsMatrix4()
+    mesh = probe.station.info.object_model.mesh.copy()
+    mesh.apply_transform(X_WO)
+    dut = StationGrasping(s, rater=TrueMeshRater(mesh, s.table.top_height))
+    seen = []
+    result = dut.run(num_touches=0, max_time=40.0, monitor=lambda ctx, st: seen.append(st.mode))
+    status = result.status
+    assert status.mode is GraspMode.DONE, status.reason
+    order = [c.entered for c in status.log]
+    assert order == [
+        GraspMode.TOUCH,  # no touch asked: the TouchSupervisor is done at once
+        GraspMode.FUSE,
+        GraspMode.PLAN,
+        GraspMode.RATE,
+        GraspMode.FILTER,
+        GraspMode.APPROACH,
+        GraspMode.DESCEND,
+        GraspMode.GRASP,
+        GraspMode.LIFT,
+        GraspMode.HOLD,
+        GraspMode.DONE,
+    ]
+    assert seen[-1] is GraspMode.DONE
+    assert len(result.candidates) == 500 and len(result.scores) == 500
+    assert result.chosen is result.candidates[status.chosen]
+    # Ground truth and the robot's own F/T verdict agree: lifted and held.
+    assert result.lifted, result.outcome
+    assert status.verdict == "held" and status.weight_N > 1.0  # the 0.19 kg cylinder
+    assert set(result.sim_s) >= {"plan", "approach", "grasp", "hold"}
+    assert result.sim_s["hold"] == pytest.approx(2.0, abs=0.05)
+    assert sum(result.sim_s.values()) == pytest.approx(result.sim_time, abs=1e-6)

@@ -1,0 +1,257 @@
+"""The grasp (S3–S6) systems on their own: GraspRating, the RobustnessRater, the arm's
+full-pose IK, the ground-truth lift judge, and the GraspSupervisor's modes with fixed inputs
+(a Simulator on the supervisor alone)."""
+
+from dataclasses import replace
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+
+from vhdrake.control.grasp_trajectory import COORDINATED_KEY_POINTS, grasp_trajectory_at
+from vhdrake.control.reach import RightArmReach
+from vhdrake.grasping.candidates import PlannerParams, plan_candidates
+from vhdrake.grasping.hand import HandModel
+from vhdrake.grasping.quality import force_closure_probabilities
+from vhdrake.grasping.rating import EpsilonRater, RobustnessRater
+from vhdrake.grasping.sdf import MeshSdf
+from vhdrake.robot import armar6 as A
+from vhdrake.robot.fingertips import middle_fingertip
+from vhdrake.station.grasp_pipeline import LIFT_HEIGHT, judge_lift
+from vhdrake.surface.estimate import GpisEstimate, GpisParams, estimate_surface
+from vhdrake.surface.gpis import fibonacci_sphere
+from vhdrake.systems.planners.grasp_rating import GraspRating
+from vhdrake.systems.supervisors.grasp_status import GraspMode, GraspStatus
+from vhdrake.systems.supervisors.grasp_supervisor import (
+    GraspSupervisor,
+    GraspSupervisorParams,
+    backed_off,
+)
+from vhdrake.systems.supervisors.touch_status import SupervisorStatus
+
+TABLE_Z = 0.85
+CENTRE = np.array([0.62, -0.2, TABLE_Z + 0.05])
+
+
+@pytest.fixture(scope="module")
+def ball():
+    """A GPIS estimate of a 7 cm ball resting on the table and 30 candidates on it."""
+    n = fibonacci_sphere(60)
+    est = estimate_surface(
+        CENTRE + 0.035 * n, n, np.zeros((0, 3)), np.zeros((0, 3)), GpisParams(mesh_resolution=24)
+    )
+    cands = plan_candidates(est.mesh, PlannerParams(num_candidates=30), HandModel(), 0)
+    return est, cands
+
+
+@pytest.fixture(scope="module")
+def robot():
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
+    A.add_armar6(plant)
+    plant.Finalize()
+    part = middle_fingertip(plant, scene_graph)
+    reach = RightArmReach(SimpleNamespace(posture="nominal", joint_positions={}), part, TABLE_Z)
+    return plant, reach
+
+
+def test_rating_system_scores_with_its_rater(ball):
+    est, cands = ball
+    dut = GraspRating()
+    assert dut.rater.name == "epsilon"
+    ctx = dut.CreateDefaultContext()
+    dut.candidates_input_port().FixValue(ctx, AbstractValue.Make(list(cands)))
+    dut.estimate_input_port().FixValue(ctx, AbstractValue.Make(est))
+    np.testing.assert_array_equal(dut.scores_output_port().Eval(ctx), EpsilonRater()(est, cands))
+    dut.candidates_input_port().FixValue(ctx, AbstractValue.Make([]))
+    assert dut.scores_output_port().Eval(ctx).shape == (0,)
+
+
+def test_rating_system_rejects_bad_raters_and_bad_scores(ball):
+    est, cands = ball
+    with pytest.raises(ValueError, match="rater: expected a GraspRater"):
+        GraspRating(rater=lambda e, c: np.zeros(len(c)))
+
+    class NaNRater:
+        name = "nan"
+
+        def __call__(self, estimate, candidates):
+            return np.full(len(candidates), np.nan)
+
+    dut = GraspRating(NaNRater())
+    ctx = dut.CreateDefaultContext()
+    dut.candidates_input_port().FixValue(ctx, AbstractValue.Make(list(cands)))
+    dut.estimate_input_port().FixValue(ctx, AbstractValue.Make(est))
+    with pytest.raises(ValueError, match="rater 'nan': expected 30 finite scores"):
+        dut.scores_output_port().Eval(ctx)
+
+
+def test_robustness_rater_is_pfc_on_the_estimate(ball):
+    est, cands = ball
+    rater = RobustnessRater(support_z=TABLE_Z, n_samples=8, seed=4)
+    scores = rater(est, cands)
+    pfc = force_closure_probabilities(
+        rater.hand,
+        MeshSdf.from_mesh(est.mesh),
+        np.stack([c.X_WT for c in cands]),
+        8,
+        rng=4,
+        preshape=np.stack([c.preshape_tendon for c in cands]),
+        support=rater.support,
+    )
+    eps = np.array([c.epsilon for c in cands])
+    np.testing.assert_allclose(scores, pfc + 1e-3 * eps)
+    assert np.all((scores >= 0) & (scores <= 1.001)) and np.ptp(pfc) > 0
+    np.testing.assert_array_equal(rater(est, cands), scores)  # seeded
+    with pytest.raises(ValueError, match="expected a mesh"):
+        rater(GpisEstimate(), cands)
+    with pytest.raises(ValueError, match="n_samples"):
+        RobustnessRater(n_samples=0)
+
+
+def test_full_pose_ik(robot):
+    _, reach = robot
+    X = RigidTransform(RotationMatrix.MakeXRotation(np.pi), [0.6, -0.2, TABLE_Z + 0.12])
+    q = reach.solve_tcp(X)
+    assert q is not None
+    X_q = reach.pose(q)
+    assert np.linalg.norm(X_q.translation() - X.translation()) <= np.sqrt(3) * 2e-3 + 1e-6
+    R = X_q.rotation().inverse().multiply(X.rotation())
+    assert np.arccos(np.clip((np.trace(R.matrix()) - 1) / 2, -1, 1)) <= 0.02 + 1e-6
+    lower, upper = reach.arm_limits
+    assert np.all(q >= lower - 1e-6) and np.all(q <= upper + 1e-6)
+    assert reach.solve_tcp(RigidTransform([1.8, -0.2, 1.0])) is None  # out of reach
+
+
+def test_judge_lift():
+    assert judge_lift(LIFT_HEIGHT + 0.01, 0.0, True) == (True, "lifted 6.0 cm")
+    lifted, why = judge_lift(0.02, 0.0, True)
+    assert not lifted and "2.0 cm above the table" in why
+    lifted, why = judge_lift(0.08, 0.03, True)
+    assert not lifted and "slipped 3.0 cm" in why
+    assert judge_lift(0.08, 0.0, False) == (False, "no hand contact")
+
+
+def _supervisor(plant, reach, est, cands, scores):
+    """The supervisor alone in a Simulator, every input fixed (the arm 'at' the nominal TCP
+    pose, no contacts, the wrench constant)."""
+    dut = GraspSupervisor(plant, reach, GraspSupervisorParams(move_timeout=0.5))
+    sim = Simulator(dut)
+    ctx = sim.get_mutable_context()
+    pctx = plant.CreateDefaultContext()
+    poses = plant.get_body_poses_output_port().Eval(pctx)
+    fix = {
+        "touch_status": SupervisorStatus(mode="look"),
+        "touch_X_WG": RigidTransform([0.1, 0.2, 0.3]),
+        "estimate": est,
+        "contacts": [],
+        "candidates": list(cands),
+        "planner_status": "no estimate",
+        "scores": np.asarray(scores, float),
+        "trajectory_X_WG": RigidTransform(),
+        "body_poses": poses,
+    }
+    for name, value in fix.items():
+        dut.GetInputPort(name).FixValue(ctx, AbstractValue.Make(value))
+    for name in ("trajectory_finger", "trajectory_thumb", "trajectory_done"):
+        dut.GetInputPort(name).FixValue(ctx, [0.0])
+    dut.GetInputPort("wrench").FixValue(ctx, np.zeros(6))
+    dut.GetInputPort("plant_state").FixValue(
+        ctx, np.concatenate([plant.GetPositions(pctx), np.zeros(plant.num_velocities())])
+    )
+    return dut, sim, ctx
+
+
+def test_supervisor_sequences_s1_to_the_approach(robot, ball):
+    plant, reach = robot
+    est, cands = ball
+    # Candidate 0 is made reachable (a top grasp above the ball, the hand turned as in the
+    # nominal posture); the better-scored ones are far out.
+    R_top = reach.pose(reach.q_nominal).rotation()
+    reachable = RigidTransform(R_top, CENTRE + [0, 0, 0.1])
+    far = RigidTransform(RotationMatrix.MakeXRotation(np.pi), [1.9, -0.2, 1.0])
+    cands = [replace(cands[0], X_WT=reachable.GetAsMatrix4())] + [
+        replace(c, X_WT=far.GetAsMatrix4()) for c in cands[1:4]
+    ]
+    dut, sim, ctx = _supervisor(plant, reach, est, cands, [0.1, 0.9, 0.5, 0.4])
+
+    def status() -> GraspStatus:
+        return dut.status_output_port().Eval(ctx)
+
+    sim.AdvanceTo(0.05)
+    assert status().mode is GraspMode.LOOK
+    # Before a candidate is chosen the arm follows the TouchSupervisor, the hand is open.
+    assert (
+        dut.X_WG_desired_output_port().Eval(ctx).IsExactlyEqualTo(RigidTransform([0.1, 0.2, 0.3]))
+    )
+    assert list(dut.GetOutputPort("finger_command").Eval(ctx)) == [0.0]
+    assert dut.GetOutputPort("estimate_to_plan").Eval(ctx).is_empty
+    dut.GetInputPort("touch_status").FixValue(
+        ctx, AbstractValue.Make(SupervisorStatus(mode="plan"))
+    )
+    sim.AdvanceTo(0.1)
+    assert status().mode is GraspMode.TOUCH
+    done = SupervisorStatus(mode="done", reason="touches done")
+    dut.GetInputPort("touch_status").FixValue(ctx, AbstractValue.Make(done))
+    sim.AdvanceTo(0.2)
+    assert status().mode is GraspMode.PLAN  # FUSE latched the estimate at once
+    assert dut.GetOutputPort("estimate_to_plan").Eval(ctx) is est
+    dut.GetInputPort("planner_status").FixValue(ctx, AbstractValue.Make("ok"))
+    sim.AdvanceTo(0.5)
+    s = status()
+    assert s.mode is GraspMode.APPROACH
+    assert s.order == (1, 2, 3, 0) and s.tried == (1, 2, 3)  # the far ones failed IK
+    assert s.chosen == 0 and s.X_grasp.IsExactlyEqualTo(reachable)
+    X_start = grasp_trajectory_at(COORDINATED_KEY_POINTS, reachable, 0.0).X_WD
+    assert s.X_pre.IsNearlyEqualTo(backed_off(X_start, 0.09), 1e-12)
+    # The pre-shape is held and offered to the trajectory, and the approach starts upwards.
+    pre = cands[0].preshape_tendon
+    assert list(dut.GetOutputPort("grasp_preshape").Eval(ctx)) == list(pre)
+    assert dut.GetOutputPort("thumb_command").Eval(ctx)[0] == pre[1]
+    X = dut.X_WG_desired_output_port().Eval(ctx)
+    assert X.IsExactlyEqualTo(s.waypoints[0]) and s.waypoints[-1].IsExactlyEqualTo(s.X_pre)
+    assert dut.GetOutputPort("grasp_start").Eval(ctx)[0] == 0.0
+    # The arm never gets there (its measured pose is fixed): the candidate is given up, no
+    # other is reachable, and the supervisor ends without a grasp.
+    sim.AdvanceTo(1.5)
+    s = status()
+    assert s.mode is GraspMode.DONE and s.verdict == "failed"
+    assert s.tried == (1, 2, 3, 0) and "no reachable candidate" in s.reason
+    modes = [c.entered for c in s.log]
+    assert modes[:6] == [
+        GraspMode.TOUCH,
+        GraspMode.FUSE,
+        GraspMode.PLAN,
+        GraspMode.RATE,
+        GraspMode.FILTER,
+        GraspMode.APPROACH,
+    ]
+    assert "not reached" in s.log[-2].note
+    durations = s.durations(ctx.get_time())
+    assert sum(durations.values()) == pytest.approx(ctx.get_time())
+
+
+def test_supervisor_fails_clearly_without_candidates(robot, ball):
+    plant, reach = robot
+    est, _ = ball
+    dut, sim, ctx = _supervisor(plant, reach, est, [], [])
+    dut.GetInputPort("touch_status").FixValue(
+        ctx, AbstractValue.Make(SupervisorStatus(mode="done"))
+    )
+    dut.GetInputPort("planner_status").FixValue(ctx, AbstractValue.Make("no candidates"))
+    sim.AdvanceTo(0.2)
+    s = dut.status_output_port().Eval(ctx)
+    assert s.mode is GraspMode.DONE and s.verdict == "failed"
+    assert s.reason == "planner: no candidates"
+
+
+def test_supervisor_params_are_checked():
+    with pytest.raises(ValueError, match="descend_speed"):
+        GraspSupervisorParams(descend_speed=0.0)
+    with pytest.raises(ValueError, match="max_ik_candidates"):
+        GraspSupervisorParams(max_ik_candidates=0)

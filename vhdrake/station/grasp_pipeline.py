@@ -1,0 +1,269 @@
+"""The whole visuo-haptic grasp (thesis §4.2, S1–S6) on the simulated ARMAR-6 station.
+
+:class:`StationGrasping` builds one diagram::
+
+    station ─► S1/S2 (AddTouchExploration: extractor, TouchSupervisor, ContactDetector,
+               GpisEstimator) ─status, pose, estimate, contacts─► GraspSupervisor
+    GraspSupervisor ─latched estimate─► GraspPlanner ─candidates─► GraspRating ─scores─►
+    GraspSupervisor ─grasp pose, start─► CoordinatedGraspTrajectory ─pose, tendons─►
+    GraspSupervisor ─X_WG_desired, finger/thumb commands─► station
+    station ─wrist wrench, body poses, state─► GraspSupervisor
+
+and :meth:`StationGrasping.run` simulates it from a fresh context until the supervisor is
+DONE. The outcome is judged on the ground truth (:func:`judge_lift`), separately from the
+supervisor's own verdict, which only uses the wrist F/T. Positions in W, m; times in s.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.geometry import Meshcat
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+from pydrake.systems.framework import DiagramBuilder
+
+from vhdrake.control.grasp_trajectory import COORDINATED_KEY_POINTS, GraspKeyPoints
+from vhdrake.grasping.candidates import GraspCandidate, PlannerParams
+from vhdrake.grasping.rating import GraspRater
+from vhdrake.perception.object_cloud import PerceptionParams
+from vhdrake.station.build import MakeVhStation
+from vhdrake.station.scenario import Scenario
+from vhdrake.station.touch_exploration import AddTouchExploration, prime_depth_hold
+from vhdrake.surface.estimate import GpisEstimate, GpisParams
+from vhdrake.systems.controllers.coordinated_grasp_trajectory import CoordinatedGraspTrajectory
+from vhdrake.systems.planners.grasp_planner import AddGraspPlanner
+from vhdrake.systems.planners.grasp_rating import AddGraspRating
+from vhdrake.systems.supervisors.grasp_status import GraspMode, GraspStatus
+from vhdrake.systems.supervisors.grasp_supervisor import GraspSupervisor, GraspSupervisorParams
+from vhdrake.systems.supervisors.touch_supervisor import TouchSupervisorParams
+
+LIFT_HEIGHT = 0.05  # m: "lifted" = the object's lowest point this far above the table
+MAX_SINK = 0.01  # m: how far the object may sink relative to the hand during the hold
+
+
+def judge_lift(
+    lowest_above_table: float, sink_during_hold: float, in_contact: bool
+) -> tuple[bool, str]:
+    """The ground-truth verdict of one grasp: lifted when the object's lowest point is at
+    least :data:`LIFT_HEIGHT` m above the table, it moved with the hand during the hold (sank
+    less than :data:`MAX_SINK` m relative to it) and the hand still touches it."""
+    if lowest_above_table < LIFT_HEIGHT:
+        return False, f"object {100 * lowest_above_table:.1f} cm above the table"
+    if sink_during_hold > MAX_SINK:
+        return False, f"object slipped {100 * sink_during_hold:.1f} cm during the hold"
+    if not in_contact:
+        return False, "no hand contact"
+    return True, f"lifted {100 * lowest_above_table:.1f} cm"
+
+
+@dataclass
+class GraspRunResult:
+    """Outcome of :meth:`StationGrasping.run`: the supervisor's final status (log, verdict,
+    chosen candidate), the candidates and scores, the estimate, the contacts, the visual cloud
+    the touches were planned from, the ground-truth judgement (``lifted``, ``outcome``),
+    simulated time and wall time (s) per mode, and the total simulated time."""
+
+    status: GraspStatus
+    candidates: list[GraspCandidate]
+    scores: np.ndarray
+    estimate: GpisEstimate | None
+    contacts: list
+    visual: tuple[np.ndarray, np.ndarray] | None
+    lifted: bool
+    outcome: str
+    sim_time: float
+    sim_s: dict[str, float] = field(default_factory=dict)
+    wall_s: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def chosen(self) -> GraspCandidate | None:
+        i = self.status.chosen
+        return None if i is None else self.candidates[i]
+
+
+class StationGrasping:
+    """The S1–S6 diagram for ``scenario`` (camera enabled): built once, run many times.
+
+    ``rater``: the grasp rating (default the ε baseline); ``key_points``: the grasp
+    trajectory (default the coordinated one; ``NAIVE_KEY_POINTS`` for the ablation);
+    ``num_candidates``: S4's candidates (500, as on the robot); ``priors``: the scene priors
+    of ``bench_fusion --priors`` in S2 and the GPIS; ``meshcat`` shows the station.
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        rater: GraspRater | None = None,
+        key_points: GraspKeyPoints = COORDINATED_KEY_POINTS,
+        num_candidates: int = 500,
+        params: GraspSupervisorParams | None = None,
+        touch_params: TouchSupervisorParams | None = None,
+        gpis: GpisParams | None = None,
+        perception: PerceptionParams | None = None,
+        priors: bool = False,
+        meshcat: Meshcat | None = None,
+    ):
+        builder = DiagramBuilder()
+        station = builder.AddSystem(MakeVhStation(scenario, meshcat))
+        station.set_name("station")
+        top = scenario.table.top_height
+        touch = AddTouchExploration(builder, station, touch_params, gpis, perception, priors=priors)
+        planner = AddGraspPlanner(
+            builder, PlannerParams(num_candidates=num_candidates), support_z=top
+        )
+        rating = AddGraspRating(builder, rater)
+        trajectory = builder.AddSystem(CoordinatedGraspTrajectory(key_points))
+        trajectory.set_name("grasp_trajectory")
+        sup = builder.AddSystem(
+            GraspSupervisor(
+                station.plant(),
+                touch.supervisor.reach,
+                params,
+                key_points,
+            )
+        )
+        sup.set_name("grasp_supervisor")
+        c = builder.Connect
+        i, o = sup.GetInputPort, sup.GetOutputPort
+        c(touch.supervisor.status_output_port(), i("touch_status"))
+        c(touch.supervisor.X_WG_desired_output_port(), i("touch_X_WG"))
+        c(touch.estimator.estimate_output_port(), i("estimate"))
+        c(touch.detector.contacts_output_port(), i("contacts"))
+        c(o("estimate_to_plan"), planner.estimate_input_port())
+        c(o("estimate_to_plan"), rating.estimate_input_port())
+        c(planner.candidates_output_port(), rating.candidates_input_port())
+        c(planner.candidates_output_port(), i("candidates"))
+        c(planner.status_output_port(), i("planner_status"))
+        c(rating.scores_output_port(), i("scores"))
+        c(o("X_WG_grasp"), trajectory.GetInputPort("X_WG_grasp"))
+        c(o("grasp_start"), trajectory.GetInputPort("start"))
+        c(o("grasp_preshape"), trajectory.GetInputPort("preshape"))
+        for name in ("X_WG", "finger", "thumb"):
+            port = "X_WG_desired" if name == "X_WG" else f"{name}_command"
+            c(trajectory.GetOutputPort(port), i(f"trajectory_{name}"))
+        c(trajectory.GetOutputPort("done"), i("trajectory_done"))
+        c(station.GetOutputPort("wrist_ft.wrench"), i("wrench"))
+        c(station.GetOutputPort("plant.body_poses"), i("body_poses"))
+        c(station.GetOutputPort("plant.state"), i("plant_state"))
+        c(o("X_WG_desired"), station.GetInputPort("arm.X_WG_desired"))
+        c(o("finger_command"), station.GetInputPort("hand.finger_command"))
+        c(o("thumb_command"), station.GetInputPort("hand.thumb_command"))
+        self.diagram = builder.Build()
+        self.diagram.set_name("station_grasp")
+        self.station, self.touch, self.planner, self.rating = station, touch, planner, rating
+        self.trajectory, self.supervisor, self.scenario = trajectory, sup, scenario
+        self.key_points = key_points
+        self.simulator = Simulator(self.diagram)
+        ApplySimulatorConfig(scenario.simulator_config, self.simulator)
+
+    def run(
+        self,
+        num_touches: int = 1,
+        max_time: float = 120.0,
+        realtime_rate: float = 0.0,
+        monitor=None,
+        seed: int | None = None,
+    ) -> GraspRunResult:
+        """Looks, touches ``num_touches`` times, fuses, plans, rates and grasps until the
+        supervisor is DONE or ``max_time`` (s, simulated) runs out. ``monitor(context,
+        status)`` is called every 0.1 s of simulated time. ``seed`` seeds the sensor noise,
+        the touch planner and the grasp planner for this run (default: the scenario's)."""
+        if not (np.isfinite(max_time) and max_time > 0):
+            raise ValueError(f"max_time: expected a positive time in s, got {max_time!r}")
+        if not (isinstance(num_touches, int | np.integer) and num_touches >= 0):
+            raise ValueError(f"num_touches: expected an integer ≥ 0, got {num_touches!r}")
+        context = self.diagram.CreateDefaultContext()
+        touch = self.touch.supervisor
+        touch.set_num_touches(touch.GetMyMutableContextFromRoot(context), int(num_touches))
+        if seed is not None:
+            self.station.set_noise_seed(self.station.GetMyMutableContextFromRoot(context), seed)
+            touch.set_seed(touch.GetMyMutableContextFromRoot(context), seed)
+            self.planner.set_seed(self.planner.GetMyMutableContextFromRoot(context), seed)
+        prime_depth_hold(self.station, context)
+        self.simulator.reset_context(context)
+        self.simulator.set_target_realtime_rate(realtime_rate)
+        self.simulator.Initialize()
+        port = self.supervisor.status_output_port()
+        sup_ctx = self.supervisor.GetMyContextFromRoot(context)
+        wall: dict[str, float] = {}
+        t, hold_start = 0.0, None
+        while t < max_time:
+            status: GraspStatus = port.Eval(sup_ctx)
+            if status.mode is GraspMode.DONE:
+                break
+            if status.mode is GraspMode.HOLD and hold_start is None:
+                hold_start = self._heights(context)
+            w0 = time.perf_counter()
+            t = min(t + 0.1, max_time)
+            self.simulator.AdvanceTo(t)
+            key = status.mode.value
+            wall[key] = wall.get(key, 0.0) + time.perf_counter() - w0
+            if monitor is not None:
+                monitor(context, port.Eval(sup_ctx))
+        status = port.Eval(sup_ctx)
+        lowest, gap = self._heights(context)
+        sink = 0.0 if hold_start is None else max(0.0, hold_start[1] - gap)
+        lifted, outcome = judge_lift(lowest, sink, self._hand_touches_object(context))
+        if status.mode is not GraspMode.DONE:
+            outcome = f"time out at {t:.1f} s in {status.mode.value}"
+            lifted = False
+        rating_ctx = self.rating.GetMyContextFromRoot(context)
+        planner_ctx = self.planner.GetMyContextFromRoot(context)
+        est_ctx = self.touch.estimator.GetMyContextFromRoot(context)
+        touch_status = touch.status_output_port().Eval(touch.GetMyContextFromRoot(context))
+        return GraspRunResult(
+            status=status,
+            candidates=list(self.planner.candidates_output_port().Eval(planner_ctx)),
+            scores=np.asarray(self.rating.scores_output_port().Eval(rating_ctx)),
+            estimate=status.estimate or self.touch.estimator.current_estimate(est_ctx),
+            contacts=list(
+                self.touch.detector.contacts_output_port().Eval(
+                    self.touch.detector.GetMyContextFromRoot(context)
+                )
+            ),
+            visual=touch_status.visual,
+            lifted=lifted,
+            outcome=outcome,
+            sim_time=t,
+            sim_s={m.value: d for m, d in status.durations(t).items()},
+            wall_s=wall,
+        )
+
+    def _heights(self, context) -> tuple[float, float]:
+        """(the object's lowest point above the table, its centre minus the TCP height), m."""
+        plant = self.station.plant()
+        pctx = plant.GetMyContextFromRoot(context)
+        X_WO = plant.EvalBodyPoseInWorld(pctx, self.station.info.object_body).GetAsMatrix4()
+        vertices = self.station.info.object_model.mesh.vertices
+        lowest = float(np.min(vertices @ X_WO[:3, :3].T[:, 2] + X_WO[2, 3]))
+        z_tcp = self.station.info.tcp_frame.CalcPoseInWorld(pctx).translation()[2]
+        return lowest - self.scenario.table.top_height, float(X_WO[2, 3] - z_tcp)
+
+    def _hand_touches_object(self, context) -> bool:
+        plant = self.station.plant()
+        results = self.station.GetOutputPort("plant.contact_results").Eval(
+            self.station.GetMyContextFromRoot(context)
+        )
+        obj = int(self.station.info.object_body.index())
+        hand = {
+            int(b)
+            for b in plant.GetBodyIndices(self.station.info.robot_instance)
+            if plant.get_body(b).name().startswith("HandR_")
+        }
+        for k in range(results.num_point_pair_contacts()):
+            info = results.point_pair_contact_info(k)
+            pair = {int(info.bodyA_index()), int(info.bodyB_index())}
+            if obj in pair and pair & hand:
+                return True
+        inspector = self.station.scene_graph().model_inspector()
+        for k in range(results.num_hydroelastic_contacts()):
+            s = results.hydroelastic_contact_info(k).contact_surface()
+            bodies = {
+                int(plant.GetBodyFromFrameId(inspector.GetFrameId(g)).index())
+                for g in (s.id_M(), s.id_N())
+            }
+            if obj in bodies and bodies & hand:
+                return True
+        return False
