@@ -18,7 +18,7 @@ test: lint
 	$(PY) -m pytest -n 2 --timeout 600 -q
 
 demo: venv
-	$(PY) apps/gpis_demo.py
+	$(PY) apps/grasp.py
 
 bench: venv
 	mkdir -p results

@@ -11,6 +11,7 @@ from pydrake.geometry import Box, Capsule, Meshcat, Rgba
 from pydrake.math import RigidTransform, RotationMatrix
 
 from vhdrake.grasping.hand import HandModel
+from vhdrake.visualization.colors import rating_colors
 from vhdrake.visualization.drawing import draw_points
 
 GOOD_GREEN = Rgba(0.1, 0.75, 0.2, 1.0)
@@ -54,6 +55,31 @@ def draw_candidate_arrows(
             ]
         )
         meshcat.SetLineSegments(f"{path}/{name}", starts.T, ends.T, 2.0, rgba)
+
+
+def draw_rated_candidates(
+    meshcat: Meshcat, path: str, X_WT: np.ndarray, scores: np.ndarray, length: float = 0.04
+) -> None:
+    """Candidates as short segments along their approach ending at their TCP, coloured by
+    their rating (Table 3.4: red low → green high, in 5 bins over the scores' range)."""
+    X = np.asarray(X_WT, dtype=float).reshape(-1, 4, 4)
+    r = np.asarray(scores, dtype=float).reshape(-1)
+    if len(r) != len(X):
+        raise ValueError(f"scores: expected {len(X)} values (one per candidate), got {len(r)}")
+    meshcat.Delete(path)
+    if not len(r):
+        return
+    tip = X[:, :3, 3]
+    tail = tip - length * X[:, :3, 2]
+    colors = rating_colors(r)
+    lo, hi = float(r.min()), float(r.max())
+    bins = (
+        np.minimum((4.999 * (r - lo) / (hi - lo)).astype(int), 4) if hi > lo else np.full(len(r), 4)
+    )
+    for b in np.unique(bins):
+        m = bins == b
+        rgb = colors[m].mean(axis=0)
+        meshcat.SetLineSegments(f"{path}/bin{b}", tail[m].T, tip[m].T, 2.0, Rgba(*rgb, 1.0))
 
 
 def draw_hand(

@@ -69,7 +69,8 @@ class GraspSupervisorParams:
     plan_timeout: float = 5.0  # s for the planner to answer
     grasp_timeout: float = 3.0  # s beyond the trajectory's duration
     hold_time: float = 2.0  # s
-    min_weight: float = 0.5  # N, weight gain that counts as holding the object
+    min_weight: float = 1.0  # N, weight gain that counts as holding the object (0.1 kg; a
+    # hand dragging on the table or pressing an object it has not lifted reads up to ~0.9 N)
 
     def __post_init__(self):
         for name in (

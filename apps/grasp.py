@@ -1,0 +1,236 @@
+#!/usr/bin/env python3
+"""The visuo-haptic grasp of an unknown object on the simulated ARMAR-6, live in Meshcat.
+
+One Drake diagram (``vhdrake.station.grasp_pipeline.StationGrasping``) runs the thesis's
+pipeline (§4.2, S1–S6): the head camera's cloud (S1, blue), touches on the unseen back
+(S2, red with normals), one GPIS fusing both (S3, grey), 500 grasp candidates on its mesh (S4)
+coloured by their rating (S5; red low → green high), the best one the right arm reaches
+(the kinematic hand in green), and ARMAR-6 executing it: approach, descent until the wrist
+F/T feels contact, the coordinated closing of fingers, thumb and wrist, lift and hold. The
+control panel shows the supervisor's mode as it runs. At the end the app prints the verdict
+(the wrist F/T's and the ground truth's) and the time spent per mode, and keeps serving
+Meshcat until Ctrl-C. ``--loop_once`` runs headless and exits; ``--record PATH.html`` saves
+the run as one HTML file that replays in any browser.
+
+``--object`` takes a robot-validation label (``vhdrake.objects.ROBOT_VALIDATION_SET``, with
+the masses of thesis Table 4.6), a library name or a mesh file (``.obj/.stl/.ply``, in m).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from vhdrake import objects
+from vhdrake.control.grasp_trajectory import COORDINATED_KEY_POINTS, NAIVE_KEY_POINTS
+from vhdrake.grasping.rating import EpsilonRater, RobustnessRater
+from vhdrake.station import SCENARIO_DIR, load_scenario
+from vhdrake.station.grasp_pipeline import StationGrasping
+from vhdrake.systems.supervisors.grasp_status import GraspMode
+
+DEFAULT_OBJECT = "multimeter"  # a 9 × 18 × 5 cm box of 0.4 kg (Table 4.6)
+RATERS = ("epsilon", "robust", "learned")
+
+
+def apply_object(scenario, name: str) -> str:
+    """Puts the object ``name`` into ``scenario`` (a robot-validation label, a library name
+    or a mesh file); returns the name used. Raises ValueError naming it."""
+    obj = scenario.object
+    if name in objects.ROBOT_VALIDATION_SET:
+        spec = objects.ROBOT_VALIDATION_SET[name]
+        obj.name, obj.mass = spec.name, float(spec.mass)
+        obj.params = {k: list(np.atleast_1d(v)) for k, v in (spec.params or {}).items()}
+    else:
+        path = Path(name).expanduser()
+        if name.lower().endswith(objects.MESH_SUFFIXES) or "/" in name:
+            if not path.is_file():
+                raise ValueError(f"--object: mesh file {name!r} not found")
+            name = str(path.resolve())
+        elif name.strip().lower() not in objects.PRIMITIVES:
+            try:
+                name = objects.resolve_ycb_name(name)
+            except ValueError as err:
+                raise ValueError(
+                    f"--object: {err}; or a robot-validation label "
+                    f"({', '.join(objects.ROBOT_VALIDATION_SET)})"
+                ) from None
+        obj.name, obj.params, obj.mass = name, {}, 0.0
+    obj.collision = "convex_hull" if obj.name not in objects.PRIMITIVES else obj.collision
+    return name
+
+
+def make_rater(name: str, table_z: float):
+    if name == "learned":
+        raise ValueError(
+            "--rater learned: no trained grasp metric is shipped yet; use epsilon or robust"
+        )
+    return EpsilonRater() if name == "epsilon" else RobustnessRater(support_z=table_z)
+
+
+class LiveView:
+    """Draws the pipeline's products into Meshcat as the supervisor reaches them."""
+
+    def __init__(self, meshcat, pipeline: StationGrasping):
+        self.meshcat, self.pipeline = meshcat, pipeline
+        self.mode: GraspMode | None = None
+        self.drawn: set[str] = set()
+
+    def __call__(self, context, status) -> None:
+        if status.mode is not self.mode:
+            self.mode = status.mode
+            note = status.log[-1].note if status.log else ""
+            print(f"  {context.get_time():6.1f} s  {status.mode.value:9s} {note}", flush=True)
+            if self.meshcat is not None:
+                self._draw(context, status, note)
+
+    def _draw(self, context, status, note: str) -> None:
+        from vhdrake.visualization import draw_contacts, draw_estimate
+        from vhdrake.visualization.grasps import draw_cloud, draw_hand, draw_rated_candidates
+
+        m, g = self.meshcat, self.pipeline
+        m.Delete("/vhdrake/status")
+        for button in getattr(self, "_buttons", []):
+            m.DeleteButton(button)
+        self._buttons = [f"mode: {status.mode.value.upper()} - {note[:60]}"]
+        m.AddButton(self._buttons[0])
+        touch = g.touch.supervisor.status_output_port().Eval(
+            g.touch.supervisor.GetMyContextFromRoot(context)
+        )
+        if "cloud" not in self.drawn and touch.visual is not None:
+            draw_cloud(m, "/vhdrake/grasp/visual_cloud", touch.visual[0], (50, 100, 255), 0.004)
+            self.drawn.add("cloud")
+        if status.estimate is not None and "estimate" not in self.drawn:
+            contacts = g.touch.detector.contacts_output_port().Eval(
+                g.touch.detector.GetMyContextFromRoot(context)
+            )
+            if contacts:
+                draw_contacts(
+                    m,
+                    "/vhdrake/grasp/contacts",
+                    np.array([c.p_W for c in contacts]),
+                    np.array([c.n_W for c in contacts]),
+                )
+            draw_estimate(m, "/vhdrake/grasp/estimate", status.estimate, color_by_variance=False)
+            self.drawn.add("estimate")
+        if status.scores and "candidates" not in self.drawn:
+            cands = g.planner.candidates_output_port().Eval(g.planner.GetMyContextFromRoot(context))
+            X = np.stack([c.X_WT for c in cands])
+            draw_rated_candidates(m, "/vhdrake/grasp/candidates", X, np.array(status.scores))
+            self.drawn.add("candidates")
+        if status.chosen is not None and status.mode is GraspMode.APPROACH:
+            cands = g.planner.candidates_output_port().Eval(g.planner.GetMyContextFromRoot(context))
+            c = cands[status.chosen]
+            from pydrake.geometry import Rgba
+
+            draw_hand(
+                m,
+                "/vhdrake/grasp/chosen",
+                g.planner.hand,
+                c.X_WT,
+                c.theta,
+                Rgba(0.1, 0.8, 0.2, 0.6),
+            )
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--scenario_file", default=str(SCENARIO_DIR / "grasp.yaml"))
+    parser.add_argument("--scenario_text", default=None, help="YAML on top of --scenario_file")
+    parser.add_argument("--object", default=DEFAULT_OBJECT, help="label, library name or mesh")
+    parser.add_argument("--touches", type=int, default=1, help="S2 touches (1 as on the robot)")
+    parser.add_argument("--rater", choices=RATERS, default="epsilon")
+    parser.add_argument("--close", choices=("coordinated", "naive"), default="coordinated")
+    parser.add_argument("--seed", type=int, default=0, help="sensor noise and planners")
+    parser.add_argument(
+        "--priors", action="store_true", help="scene priors in S2 and the GPIS (not in the thesis)"
+    )
+    parser.add_argument("--max_time", type=float, default=150.0, help="simulated s")
+    parser.add_argument("--loop_once", action="store_true", help="run headless once and exit")
+    parser.add_argument("--record", default=None, help="save the run as a replayable .html")
+    parser.add_argument("--json", default=None, help="write the verdict and timings here")
+    parser.add_argument("--meshcat_host", default="localhost", help="'*' exposes it")
+    args = parser.parse_args(argv)
+    if args.touches < 0:
+        parser.error(f"--touches: expected an integer ≥ 0, got {args.touches}")
+    if not (np.isfinite(args.max_time) and args.max_time > 0):
+        parser.error(f"--max_time: expected a positive time in s, got {args.max_time}")
+    if args.seed < 0:
+        parser.error(f"--seed: expected an integer ≥ 0, got {args.seed}")
+    for flag, path, suffix in (("--record", args.record, ".html"), ("--json", args.json, "")):
+        if path is None:
+            continue
+        if suffix and not path.endswith(suffix):
+            parser.error(f"{flag}: expected a file name ending in {suffix}, got {path!r}")
+        parent = Path(path).expanduser().resolve().parent
+        if not parent.is_dir():
+            parser.error(f"{flag}: directory {str(parent)!r} does not exist")
+    try:
+        scenario = load_scenario(args.scenario_file or None, args.scenario_text)
+        name = apply_object(scenario, args.object)
+        rater = make_rater(args.rater, scenario.table.top_height)
+    except (ValueError, FileNotFoundError) as err:
+        parser.error(str(err))
+    meshcat = None
+    if not args.loop_once or args.record:
+        from vhdrake.visualization import start_meshcat
+
+        meshcat = start_meshcat(args.meshcat_host)
+        meshcat.SetCameraPose([1.6, -0.9, 1.55], [0.6, -0.15, 0.9])
+        print(f"Meshcat: {meshcat.web_url()}  (open it to watch)", flush=True)
+    key_points = COORDINATED_KEY_POINTS if args.close == "coordinated" else NAIVE_KEY_POINTS
+    try:
+        pipeline = StationGrasping(
+            scenario, rater=rater, key_points=key_points, priors=args.priors, meshcat=meshcat
+        )
+    except ValueError as err:
+        parser.error(str(err))
+    print(f"Grasping {name} ({args.touches} touches, {args.rater} rater, {args.close} close)")
+    if args.record:
+        meshcat.StartRecording(frames_per_second=30.0)
+    t0 = time.perf_counter()
+    result = pipeline.run(
+        args.touches, max_time=args.max_time, monitor=LiveView(meshcat, pipeline), seed=args.seed
+    )
+    wall = time.perf_counter() - t0
+    s = result.status
+    report = {
+        "object": name,
+        "verdict": s.verdict,
+        "reason": s.reason,
+        "lifted": result.lifted,
+        "ground_truth": result.outcome,
+        "weight_N": None if s.weight_N is None else round(s.weight_N, 3),
+        "touches": len(result.contacts),
+        "candidates": len(result.candidates),
+        "sim_s": {k: round(v, 2) for k, v in result.sim_s.items()},
+        "wall_s": {k: round(v, 2) for k, v in result.wall_s.items()},
+        "total_wall_s": round(wall, 1),
+        "total_sim_s": round(result.sim_time, 1),
+    }
+    print(f"\nVerdict: {s.verdict} ({s.reason}); ground truth: {result.outcome}")
+    print("time per mode (simulated s / wall s):")
+    for mode in GraspMode:
+        if mode.value in result.sim_s or mode.value in result.wall_s:
+            sim, w = result.sim_s.get(mode.value, 0.0), result.wall_s.get(mode.value, 0.0)
+            print(f"  {mode.value:9s} {sim:6.1f} / {w:6.1f}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(report, indent=1) + "\n")
+    if args.record:
+        meshcat.StopRecording()
+        meshcat.PublishRecording()
+        Path(args.record).write_text(meshcat.StaticHtml())
+        print(f"Recording: {args.record}")
+    if meshcat is not None and not args.loop_once:
+        from vhdrake.visualization import serve_until_interrupted
+
+        serve_until_interrupted()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
