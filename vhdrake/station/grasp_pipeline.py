@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.geometry import Meshcat
+from pydrake.math import RigidTransform
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder
 
@@ -37,6 +38,7 @@ from vhdrake.systems.planners.grasp_planner import AddGraspPlanner
 from vhdrake.systems.planners.grasp_rating import AddGraspRating
 from vhdrake.systems.supervisors.grasp_status import GraspMode, GraspStatus
 from vhdrake.systems.supervisors.grasp_supervisor import GraspSupervisor, GraspSupervisorParams
+from vhdrake.systems.supervisors.touch_status import TouchRecord
 from vhdrake.systems.supervisors.touch_supervisor import TouchSupervisorParams
 
 LIFT_HEIGHT = 0.05  # m: "lifted" = the object's lowest point this far above the table
@@ -62,8 +64,9 @@ def judge_lift(
 class GraspRunResult:
     """Outcome of :meth:`StationGrasping.run`: the supervisor's final status (log, verdict,
     chosen candidate), the candidates and scores, the estimate, the contacts, the visual cloud
-    the touches were planned from, the ground-truth judgement (``lifted``, ``outcome``),
-    simulated time and wall time (s) per mode, and the total simulated time."""
+    the touches were planned from, the S2 approaches executed (a contact each, or None), the
+    ground-truth judgement (``lifted``, ``outcome``), simulated time and wall time (s) per
+    mode, and the total simulated time."""
 
     status: GraspStatus
     candidates: list[GraspCandidate]
@@ -71,6 +74,7 @@ class GraspRunResult:
     estimate: GpisEstimate | None
     contacts: list
     visual: tuple[np.ndarray, np.ndarray] | None
+    touches: tuple[TouchRecord, ...]
     lifted: bool
     outcome: str
     sim_time: float
@@ -165,11 +169,13 @@ class StationGrasping:
         realtime_rate: float = 0.0,
         monitor=None,
         seed: int | None = None,
+        X_WO: RigidTransform | None = None,
     ) -> GraspRunResult:
         """Looks, touches ``num_touches`` times, fuses, plans, rates and grasps until the
         supervisor is DONE or ``max_time`` (s, simulated) runs out. ``monitor(context,
         status)`` is called every 0.1 s of simulated time. ``seed`` seeds the sensor noise,
-        the touch planner and the grasp planner for this run (default: the scenario's)."""
+        the touch planner and the grasp planner for this run (default: the scenario's);
+        ``X_WO`` places the object for this run (default: the scenario's placement)."""
         if not (np.isfinite(max_time) and max_time > 0):
             raise ValueError(f"max_time: expected a positive time in s, got {max_time!r}")
         if not (isinstance(num_touches, int | np.integer) and num_touches >= 0):
@@ -181,6 +187,11 @@ class StationGrasping:
             self.station.set_noise_seed(self.station.GetMyMutableContextFromRoot(context), seed)
             touch.set_seed(touch.GetMyMutableContextFromRoot(context), seed)
             self.planner.set_seed(self.planner.GetMyMutableContextFromRoot(context), seed)
+        if X_WO is not None:
+            plant = self.station.plant()
+            plant.SetFreeBodyPose(
+                plant.GetMyMutableContextFromRoot(context), self.station.info.object_body, X_WO
+            )
         prime_depth_hold(self.station, context)
         self.simulator.reset_context(context)
         self.simulator.set_target_realtime_rate(realtime_rate)
@@ -224,6 +235,7 @@ class StationGrasping:
                 )
             ),
             visual=touch_status.visual,
+            touches=tuple(touch_status.touches),
             lifted=lifted,
             outcome=outcome,
             sim_time=t,
