@@ -96,3 +96,40 @@ class CandidateTask(Task):
             raise ValueError(
                 f"planner: expected a dict of PlannerParams fields, got {self.planner!r}"
             )
+
+
+EXECUTION_CLOSE = ("coordinated", "naive")
+EXECUTION_RATERS = ("epsilon", "robust")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ExecutionTask(Task):
+    """One placement of one object grasped by the whole station pipeline, S1–S6
+    (``experiments.execution_worker``), with up to ``attempts`` runs."""
+
+    object: str  # robot-validation label (objects.ROBOT_VALIDATION_SET) or library name
+    placement: int  # index of the random placement (xy offset, yaw; no unit)
+    seed: int  # with ``placement`` seeds the placement and each attempt's run (no unit)
+    close: str = "coordinated"  # grasp trajectory: "coordinated" or "naive" key points
+    rater: str = "epsilon"  # grasp rating: "epsilon" (ε baseline) or "robust" (P(FC) on estimate)
+    num_touches: int = 1  # S2 touches on the unseen back (count)
+    attempts: int = 2  # runs at most, a fresh one (next seed) after a failed lift (count)
+    max_time: float = 120.0  # simulated time per run (s)
+    num_candidates: int = 500  # S4 grasp candidates (count)
+
+    def __post_init__(self):
+        if self.close not in EXECUTION_CLOSE:
+            raise ValueError(f"close: expected one of {EXECUTION_CLOSE}, got {self.close!r}")
+        if self.rater not in EXECUTION_RATERS:
+            raise ValueError(f"rater: expected one of {EXECUTION_RATERS}, got {self.rater!r}")
+        for name, low in (("placement", 0), ("num_touches", 0), ("attempts", 1)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < low:
+                raise ValueError(f"{name}: expected an integer ≥ {low}, got {v!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"seed: expected an integer ≥ 0, got {self.seed!r}")
+        c = self.num_candidates
+        if isinstance(c, bool) or not isinstance(c, int) or c < 1:
+            raise ValueError(f"num_candidates: expected an integer ≥ 1, got {c!r}")
+        if not (isinstance(self.max_time, int | float) and 0 < self.max_time < float("inf")):
+            raise ValueError(f"max_time: expected a positive time in s, got {self.max_time!r}")

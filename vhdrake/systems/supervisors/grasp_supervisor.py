@@ -383,7 +383,13 @@ class GraspSupervisor(LeafSystem):
                 return self._enter(context, s, M.DESCEND, "pre-grasp reached", F_free=F0)
             return s
         if t - s.t_mode > p.move_timeout:
-            note = f"candidate {s.chosen} not reached in {p.move_timeout:g} s"
+            X, X_goal = self._tcp_pose(context), s.waypoints[0]
+            off = np.linalg.norm(X.translation() - X_goal.translation())
+            turn = ex.rotation_angle(X.rotation().matrix(), X_goal.rotation().matrix())
+            note = (
+                f"candidate {s.chosen} not reached in {p.move_timeout:g} s ({100 * off:.1f} cm, "
+                f"{np.degrees(turn):.0f}° off, {len(s.waypoints)} waypoints left)"
+            )
             return self._enter(
                 context, s, M.FILTER, note, tried=s.tried + (s.chosen,), chosen=None, t_settle=None
             )

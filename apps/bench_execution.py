@@ -1,0 +1,393 @@
+"""Benchmark: grasp execution with the whole visuo-haptic pipeline on the station (§4.5.6).
+
+Each object rests on the table of the default scenario at ``--placements`` random placements
+(xy uniform within ±3 cm of the scenario's object xy, yaw uniform; seeded by ``--seed`` and
+the placement index, so every variant sees the same placements and seeds). For each placement
+the station runs S1–S6 (head camera, ``--touches`` touches, GPIS, 500 candidates, rating,
+grasp, lift, hold; ``vhdrake.station.grasp_pipeline.StationGrasping``). The grasp is judged on
+the ground truth (``lifted``: the object ≥ 5 cm above the table, held by the hand) and by the
+supervisor from the wrist F/T alone (``verdict``: held / dropped / failed). As in Table 4.6
+("with up to 2 attempts") a placement not lifted is run once more from a fresh context with
+the next seed (the simulator puts the object back); ``--quick`` makes 1 attempt.
+
+Reported per object: lift success on the first attempt and within 2 attempts, how often the
+F/T verdict agrees with the ground truth, the real robot's row of thesis Table 4.6 beside it
+(robot-validation objects; on the robot the rating was the learned metric, here ε or P(FC) on
+the estimate) and the success of each variant; the mean of objects; simulated and wall time
+per mode (s, mean per run).
+
+Ablations (each adds variants, run on the same placements): ``--close`` the coordinated
+closing of §4.5.4 or the naive one (close, then lift), ``--rater`` the ε baseline or P(FC)
+on the estimate (``robust``; ``learned`` waits for trained weights), ``--touches_ablation``
+0 touches (vision only) beside ``--touches``.
+
+Runs on Ray actors via ``vhdrake.experiments.runner`` (``--workers``; 0 = in-process), one
+:class:`~vhdrake.experiments.tasks.ExecutionTask` per placement and variant; records go to
+``<json>.jsonl`` as they finish (``--resume`` continues an interrupted run). ``--quick``: the
+8 robot-validation objects, 1 placement, the default variant, 1 attempt.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from vhdrake import objects
+from vhdrake.experiments.runner import run_tasks, task_key
+from vhdrake.experiments.tasks import ExecutionTask
+
+# Thesis Table 4.6: validation on the real ARMAR-6 (Ottenhaus et al. 2019): mass, lifted,
+# attempts needed (of at most 2).
+THESIS_TABLE_4_6 = {
+    "aluminum_profile": dict(mass_kg=1.2, lifted=True, attempts=2),
+    "hammer": dict(mass_kg=0.8, lifted=True, attempts=2),
+    "multimeter": dict(mass_kg=0.4, lifted=True, attempts=1),
+    "screw_box": dict(mass_kg=0.4, lifted=True, attempts=2),
+    "power_drill": dict(mass_kg=0.9, lifted=True, attempts=2),
+    "cutter": dict(mass_kg=0.3, lifted=True, attempts=2),
+    "pliers": dict(mass_kg=0.3, lifted=True, attempts=1),
+    "spray_bottle": dict(mass_kg=0.2, lifted=True, attempts=1),
+}
+MODES = ("look", "touch", "fuse", "plan", "rate", "filter", "approach", "descend", "grasp")
+MODES += ("lift", "hold", "done")
+RATERS = ("epsilon", "robust")
+CLOSINGS = ("coordinated", "naive")
+DEFAULT_PLACEMENTS = 5
+
+
+def variant_name(close: str, rater: str, num_touches: int) -> str:
+    """Name of a variant, e.g. ``coordinated/epsilon/1 touch``."""
+    return f"{close}/{rater}/{num_touches} touch{'' if num_touches == 1 else 'es'}"
+
+
+def resolve_objects(names: list[str]) -> list[str]:
+    """Task objects: robot-validation labels (``objects.ROBOT_VALIDATION_SET``), the sets
+    ``validation`` and ``test`` (the 12 test objects), primitive or YCB names (library mass);
+    duplicates dropped, order kept. Raises ValueError naming an unknown entry."""
+    out: list[str] = []
+    labels = list(objects.ROBOT_VALIDATION_SET)
+    for raw in names:
+        name = raw.strip()
+        if name == "validation":
+            out += labels
+        elif name == "test":
+            out += list(objects.TEST_SET_YCB)
+        elif name in objects.ROBOT_VALIDATION_SET:
+            out.append(name)
+        elif name.lower() in objects.PRIMITIVES:
+            out.append(name.lower())
+        else:
+            try:
+                out.append(objects.resolve_ycb_name(name))
+            except ValueError:
+                raise ValueError(
+                    f"unknown object {raw!r}: expected a robot-validation label {labels}, "
+                    f"'validation', 'test', a primitive {list(objects.PRIMITIVES)} or a YCB "
+                    "name, id or short name"
+                ) from None
+    return list(dict.fromkeys(out))
+
+
+def _mean(values):
+    values = [float(v) for v in values if v is not None]
+    return float(np.mean(values)) if values else None
+
+
+def _rates(results: list[dict]) -> dict:
+    return dict(
+        placements=len(results),
+        lift_first=_mean([r["lifted"] for r in results]),
+        lift_within_2=_mean([r.get("lifted_within_2") for r in results]),
+    )
+
+
+def summarise(records: list[dict], reference: str) -> dict:
+    """Per-object and mean-of-objects figures of runner ``records`` (see the module docstring).
+
+    ``reference``: the variant (:func:`variant_name`) whose success is an object's headline;
+    every variant's success is listed under ``variants``. The F/T agreement counts every run
+    (all attempts, all variants): the verdict "held" agrees with a lift, "dropped" and
+    "failed" with no lift. Timings: mean simulated and wall seconds per mode per run."""
+    by_obj: dict[str, list[dict]] = {}
+    for r in records:
+        if "result" in r:
+            by_obj.setdefault(r["result"]["object"], []).append(r["result"])
+    per_object: dict[str, dict] = {}
+    runs_all: list[dict] = []
+    for name, results in by_obj.items():
+        variants: dict[str, list[dict]] = {}
+        for r in results:
+            key = variant_name(r["close"], r["rater"], r["num_touches"])
+            variants.setdefault(key, []).append(r)
+        runs = [a for r in results for a in r.get("attempts") or [r]]
+        runs_all += runs
+        agree = [(a["verdict"] == "held") == bool(a["lifted"]) for a in runs]
+        head = variants.get(reference, [])
+        per_object[name] = dict(
+            mass_kg=results[0].get("mass_kg"),
+            **_rates(head),
+            ft_agreement=_mean(agree),
+            ft_held_not_lifted=sum(a["verdict"] == "held" and not a["lifted"] for a in runs),
+            ft_lifted_not_held=sum(a["verdict"] != "held" and a["lifted"] for a in runs),
+            runs=len(runs),
+            thesis_table_4_6=THESIS_TABLE_4_6.get(name),
+            variants={k: _rates(v) for k, v in sorted(variants.items())},
+        )
+    names = sorted({v for o in per_object.values() for v in o["variants"]})
+    overall = dict(
+        objects=len(per_object),
+        lift_first=_mean([o["lift_first"] for o in per_object.values()]),
+        lift_within_2=_mean([o["lift_within_2"] for o in per_object.values()]),
+        ft_agreement=_mean([o["ft_agreement"] for o in per_object.values()]),
+        ft_agreement_pooled=_mean(
+            [(a["verdict"] == "held") == bool(a["lifted"]) for a in runs_all]
+        ),
+        variants={
+            v: dict(
+                lift_first=_mean(
+                    [
+                        o["variants"][v]["lift_first"]
+                        for o in per_object.values()
+                        if v in o["variants"]
+                    ]
+                ),
+                lift_within_2=_mean(
+                    [
+                        o["variants"][v]["lift_within_2"]
+                        for o in per_object.values()
+                        if v in o["variants"]
+                    ]
+                ),
+                objects=sum(v in o["variants"] for o in per_object.values()),
+            )
+            for v in names
+        },
+        runs=len(runs_all),
+    )
+    thesis = [THESIS_TABLE_4_6[n] for n in per_object if n in THESIS_TABLE_4_6]
+    if thesis:  # the robot's rates on the same objects
+        overall["thesis_lift_first"] = _mean([t["attempts"] == 1 for t in thesis])
+        overall["thesis_lift_within_2"] = _mean([t["lifted"] for t in thesis])
+    return dict(per_object=per_object, overall=overall, timings=timings(runs_all))
+
+
+def timings(runs: list[dict]) -> dict:
+    """Mean simulated and wall time (s) per mode over ``runs`` (a mode not entered counts 0),
+    and the mean total per run."""
+    seen = {m for a in runs for m in (*a["sim_s"], *a["wall_s"])}
+    modes = [m for m in MODES if m in seen] + sorted(seen - set(MODES))
+    n = max(len(runs), 1)
+    per_mode = {
+        m: dict(
+            sim_s=sum(a["sim_s"].get(m, 0.0) for a in runs) / n,
+            wall_s=sum(a["wall_s"].get(m, 0.0) for a in runs) / n,
+        )
+        for m in modes
+    }
+    return dict(
+        per_mode=per_mode,
+        runs=len(runs),
+        sim_s_per_run=_mean([a["sim_time"] for a in runs]),
+        wall_s_per_run=_mean([a.get("run_wall_s") for a in runs]),
+    )
+
+
+def _pct(v) -> str:
+    return "—" if v is None else f"{100 * v:.0f} %"
+
+
+def _thesis_cell(row) -> str:
+    if row is None:
+        return "—"
+    return f"{'yes' if row['lifted'] else 'no'}, {row['attempts']} att., {row['mass_kg']} kg"
+
+
+def print_tables(summary: dict, reference: str) -> None:
+    print(f"Lift success ({reference}); F/T = wrist verdict agrees with the ground truth")
+    print(
+        "| object | mass | placements | lifted 1st | lifted ≤ 2 | F/T agrees | robot (Table 4.6) |"
+    )
+    print("|---|---|---|---|---|---|---|")
+    for name, o in summary["per_object"].items():
+        mass = "—" if o["mass_kg"] is None else f"{o['mass_kg']:.2f} kg"
+        print(
+            f"| {name} | {mass} | {o['placements']} | {_pct(o['lift_first'])} | "
+            f"{_pct(o['lift_within_2'])} | {_pct(o['ft_agreement'])} "
+            f"({o['runs']} run{'' if o['runs'] == 1 else 's'}) | "
+            f"{_thesis_cell(o['thesis_table_4_6'])} |"
+        )
+    a = summary["overall"]
+    robot = ""
+    if "thesis_lift_first" in a:
+        robot = f"{_pct(a['thesis_lift_first'])} 1st, {_pct(a['thesis_lift_within_2'])} ≤ 2"
+    print(
+        f"| **mean of objects** | | {a['objects']} obj. | {_pct(a['lift_first'])} | "
+        f"{_pct(a['lift_within_2'])} | {_pct(a['ft_agreement'])} | {robot} |"
+    )
+    if len(a["variants"]) > 1:
+        print("\n| variant | objects | lifted 1st (mean of objects) | lifted ≤ 2 |")
+        print("|---|---|---|---|")
+        for v, r in a["variants"].items():
+            print(
+                f"| {v} | {r['objects']} | {_pct(r['lift_first'])} | {_pct(r['lift_within_2'])} |"
+            )
+    t = summary["timings"]
+    print(f"\nTime per mode, mean of {t['runs']} runs")
+    print("| mode | simulated s | wall s |")
+    print("|---|---|---|")
+    for m, r in t["per_mode"].items():
+        print(f"| {m} | {r['sim_s']:.2f} | {r['wall_s']:.1f} |")
+    if t["runs"]:
+        print(f"| **per run** | {t['sim_s_per_run']:.1f} | {t['wall_s_per_run']:.1f} |")
+
+
+def _check_writable(parser, path: Path) -> None:
+    """Fails (naming ``--json``) unless ``path`` and ``<path>.jsonl`` can be written."""
+    for p in (path, path.with_suffix(".jsonl")):
+        if p.is_dir():
+            parser.error(f"--json: {p} is a directory, expected a file path")
+        try:
+            p.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            parser.error(f"--json: cannot create the folder {p.parent}: {err.strerror}")
+        if not os.access(p.parent, os.W_OK) or (p.exists() and not os.access(p, os.W_OK)):
+            parser.error(f"--json: {p} is not writable")
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--json", type=Path, required=True, help="where to write the summary")
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="the 8 robot-validation objects, 1 placement, default variant, 1 attempt",
+    )
+    parser.add_argument(
+        "--objects",
+        nargs="*",
+        default=None,
+        help="robot-validation labels, 'validation' (default), 'test' or library names",
+    )
+    parser.add_argument(
+        "--placements", type=int, default=None, help=f"per object (default {DEFAULT_PLACEMENTS})"
+    )
+    parser.add_argument("--attempts", type=int, default=None, help="runs at most (2; quick: 1)")
+    parser.add_argument("--touches", type=int, default=1, help="S2 touches per run (count)")
+    parser.add_argument(
+        "--touches_ablation", action="store_true", help="also run every placement with 0 touches"
+    )
+    parser.add_argument("--close", default="coordinated", help="coordinated, naive or both")
+    parser.add_argument("--rater", default="epsilon", help="epsilon, robust or both")
+    parser.add_argument("--max_time", type=float, default=120.0, help="simulated s per run")
+    parser.add_argument("--num_candidates", type=int, default=500, help="S4 grasp candidates")
+    parser.add_argument("--workers", type=int, default=1, help="Ray actors (0: in-process)")
+    parser.add_argument("--seed", type=int, default=0, help="seeds placements and runs")
+    parser.add_argument("--resume", action="store_true", help="continue <json>.jsonl")
+    args = parser.parse_args(argv)
+
+    if args.rater == "learned":
+        parser.error(
+            "--rater learned: the learned grasp metric has no trained weights yet; "
+            "use epsilon, robust or both"
+        )
+    choices = {"close": CLOSINGS, "rater": RATERS}
+    for flag, values in choices.items():
+        value = getattr(args, flag)
+        if value not in (*values, "both"):
+            parser.error(f"--{flag}: expected one of {', '.join(values)}, both; got {value!r}")
+    for flag, low in (("placements", 1), ("touches", 0), ("num_candidates", 1), ("seed", 0)):
+        value = getattr(args, flag)
+        if value is not None and value < low:
+            parser.error(f"--{flag}: expected an integer ≥ {low}, got {value}")
+    if args.attempts is not None and args.attempts not in (1, 2):
+        parser.error(f"--attempts: expected 1 or 2, got {args.attempts}")
+    if args.workers < 0:
+        parser.error(f"--workers: expected an integer ≥ 0 (0: in-process), got {args.workers}")
+    if not (math.isfinite(args.max_time) and args.max_time > 0):
+        parser.error(f"--max_time: expected a positive simulated time in s, got {args.max_time}")
+    try:
+        names = resolve_objects(args.objects or ["validation"])
+    except ValueError as err:
+        parser.error(f"--objects: {err}")
+    if not names:
+        parser.error("--objects: expected at least one object")
+    _check_writable(parser, args.json)
+
+    placements = args.placements or (1 if args.quick else DEFAULT_PLACEMENTS)
+    attempts = args.attempts or (1 if args.quick else 2)
+    closings = CLOSINGS if args.close == "both" else (args.close,)
+    raters = RATERS if args.rater == "both" else (args.rater,)
+    touches = list(dict.fromkeys([args.touches, 0] if args.touches_ablation else [args.touches]))
+    reference = variant_name(closings[0], raters[0], touches[0])
+    tasks = [  # by object, then variant: an actor reuses the diagram of (object, rater, close)
+        ExecutionTask(
+            object=name,
+            placement=k,
+            seed=args.seed,
+            close=close,
+            rater=rater,
+            num_touches=n,
+            attempts=attempts,
+            max_time=float(args.max_time),
+            num_candidates=args.num_candidates,
+        )
+        for name in names
+        for rater in raters
+        for close in closings
+        for n in touches
+        for k in range(placements)
+    ]
+    jsonl = args.json.with_suffix(".jsonl")
+    t = time.perf_counter()
+    records = run_tasks(
+        tasks,
+        "vhdrake.experiments.execution_worker:ExecutionWorker",
+        jsonl,
+        num_workers=args.workers,
+        resume=args.resume,
+        desc="grasps",
+    )
+    wall = time.perf_counter() - t
+    keys = {task_key(t) for t in tasks}
+    records = [r for r in records if r["key"] in keys]
+    errors = [dict(task=r["task"], error=r["error"]) for r in records if "error" in r]
+    summary = summarise(records, reference)
+    out = dict(
+        config=dict(
+            objects=names,
+            placements=placements,
+            attempts=attempts,
+            touches=touches,
+            close=list(closings),
+            rater=list(raters),
+            reference_variant=reference,
+            max_time_s=args.max_time,
+            num_candidates=args.num_candidates,
+            workers=args.workers,
+            seed=args.seed,
+            quick=args.quick,
+            resumed=args.resume,
+            wall_s=wall,
+        ),
+        errors=errors,
+        **summary,
+        records=[r["result"] for r in records if "result" in r],
+    )
+    args.json.write_text(json.dumps(out, indent=1))
+    print_tables(summary, reference)
+    if errors:
+        print(f"{len(errors)} of {len(tasks)} tasks failed; see {args.json}", file=sys.stderr)
+    print(f"wrote {args.json} ({wall:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()
