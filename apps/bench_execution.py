@@ -292,6 +292,11 @@ def main(argv=None):
     parser.add_argument("--workers", type=int, default=1, help="Ray actors (0: in-process)")
     parser.add_argument("--seed", type=int, default=0, help="seeds placements and runs")
     parser.add_argument("--resume", action="store_true", help="continue <json>.jsonl")
+    parser.add_argument(
+        "--any_approach",
+        action="store_true",
+        help="offer every candidate to the arm (default: top grasps only, as on the robot)",
+    )
     args = parser.parse_args(argv)
 
     if args.rater == "learned":
@@ -339,6 +344,7 @@ def main(argv=None):
             attempts=attempts,
             max_time=float(args.max_time),
             num_candidates=args.num_candidates,
+            top_only=not args.any_approach,
         )
         for name in names
         for rater in raters

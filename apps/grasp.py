@@ -32,6 +32,7 @@ from vhdrake.grasping.rating import EpsilonRater, RobustnessRater
 from vhdrake.station import SCENARIO_DIR, load_scenario
 from vhdrake.station.grasp_pipeline import StationGrasping
 from vhdrake.systems.supervisors.grasp_status import GraspMode
+from vhdrake.systems.supervisors.grasp_supervisor import GraspSupervisorParams
 
 DEFAULT_OBJECT = "multimeter"  # a 9 × 18 × 5 cm box of 0.4 kg (Table 4.6)
 RATERS = ("epsilon", "robust", "learned")
@@ -147,6 +148,11 @@ def main(argv=None) -> int:
     parser.add_argument("--close", choices=("coordinated", "naive"), default="coordinated")
     parser.add_argument("--seed", type=int, default=0, help="sensor noise and planners")
     parser.add_argument(
+        "--any_approach",
+        action="store_true",
+        help="offer every candidate to the arm (default: top grasps only, as on the robot)",
+    )
+    parser.add_argument(
         "--priors", action="store_true", help="scene priors in S2 and the GPIS (not in the thesis)"
     )
     parser.add_argument("--max_time", type=float, default=150.0, help="simulated s")
@@ -185,7 +191,12 @@ def main(argv=None) -> int:
     key_points = COORDINATED_KEY_POINTS if args.close == "coordinated" else NAIVE_KEY_POINTS
     try:
         pipeline = StationGrasping(
-            scenario, rater=rater, key_points=key_points, priors=args.priors, meshcat=meshcat
+            scenario,
+            rater=rater,
+            key_points=key_points,
+            params=GraspSupervisorParams(top_only=not args.any_approach),
+            priors=args.priors,
+            meshcat=meshcat,
         )
     except ValueError as err:
         parser.error(str(err))

@@ -13,6 +13,7 @@ from vhdrake.grasping.support import SupportPlane
 from vhdrake.station import SCENARIO_DIR, load_scenario
 from vhdrake.station.grasp_pipeline import StationGrasping
 from vhdrake.systems.supervisors.grasp_status import GraspMode
+from vhdrake.systems.supervisors.grasp_supervisor import GraspSupervisorParams
 
 
 class TrueMeshRater:
@@ -46,7 +47,12 @@ def test_pipeline_picks_up_the_cylinder():
     ).GetAsMatrix4()
     mesh = probe.station.info.object_model.mesh.copy()
     mesh.apply_transform(X_WO)
-    dut = StationGrasping(s, rater=TrueMeshRater(mesh, s.table.top_height))
+    # Every approach (the robot's top-grasp filter off): the best true grasp is a side grasp.
+    dut = StationGrasping(
+        s,
+        rater=TrueMeshRater(mesh, s.table.top_height),
+        params=GraspSupervisorParams(top_only=False),
+    )
     seen = []
     result = dut.run(num_touches=0, max_time=40.0, monitor=lambda ctx, st: seen.append(st.mode))
     status = result.status

@@ -236,6 +236,26 @@ def test_supervisor_sequences_s1_to_the_approach(robot, ball):
     assert sum(durations.values()) == pytest.approx(ctx.get_time())
 
 
+def test_supervisor_keeps_only_top_grasps_by_default(robot, ball):
+    plant, reach = robot
+    est, cands = ball
+    side = RigidTransform(RotationMatrix.MakeYRotation(np.pi / 2), CENTRE + [-0.1, 0, 0])
+    top = RigidTransform(reach.pose(reach.q_nominal).rotation(), CENTRE + [0, 0, 0.1])
+    cands = [
+        replace(cands[0], X_WT=side.GetAsMatrix4()),
+        replace(cands[1], X_WT=top.GetAsMatrix4()),
+    ]
+    dut, sim, ctx = _supervisor(plant, reach, est, cands, [0.9, 0.1])
+    dut.GetInputPort("touch_status").FixValue(
+        ctx, AbstractValue.Make(SupervisorStatus(mode="done"))
+    )
+    dut.GetInputPort("planner_status").FixValue(ctx, AbstractValue.Make("ok"))
+    sim.AdvanceTo(0.3)
+    s = dut.status_output_port().Eval(ctx)
+    assert s.order == (1,) and s.chosen == 1  # the better side grasp is not offered
+    assert "1 top grasps" in next(c.note for c in s.log if c.entered is GraspMode.FILTER)
+
+
 def test_supervisor_fails_clearly_without_candidates(robot, ball):
     plant, reach = robot
     est, _ = ball

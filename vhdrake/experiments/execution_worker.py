@@ -33,6 +33,7 @@ from vhdrake.experiments.tasks import ExecutionTask
 from vhdrake.grasping.rating import EpsilonRater, RobustnessRater
 from vhdrake.station.grasp_pipeline import GraspRunResult, StationGrasping
 from vhdrake.station.scenario import SCENARIO_DIR, Scenario, load_scenario, validate_scenario
+from vhdrake.systems.supervisors.grasp_supervisor import GraspSupervisorParams
 
 PLACEMENT_XY = 0.03  # m: half-width of the square of random object positions
 CACHE_SIZE = 4  # diagrams kept per worker (one object's 2 raters × 2 closing trajectories)
@@ -137,7 +138,7 @@ class ExecutionWorker:
     def pipeline(self, task: ExecutionTask) -> tuple[StationGrasping, float]:
         """The cached diagram for the task's (object, rater, close, candidates) and its build
         time (s; 0 when cached)."""
-        key = (task.object, task.rater, task.close, task.num_candidates)
+        key = (task.object, task.rater, task.close, task.num_candidates, task.top_only)
         if key in self._cache:
             self._cache.move_to_end(key)
             return self._cache[key], 0.0
@@ -150,6 +151,7 @@ class ExecutionWorker:
             rater=rater,
             key_points=KEY_POINTS[task.close],
             num_candidates=task.num_candidates,
+            params=GraspSupervisorParams(top_only=task.top_only),
         )
         self._cache[key] = grasping
         while len(self._cache) > CACHE_SIZE:
@@ -189,6 +191,7 @@ class ExecutionWorker:
             yaw_deg=place.yaw_deg,
             close=task.close,
             rater=task.rater,
+            top_only=task.top_only,
             num_touches=task.num_touches,
             build_s=build_s,
             lifted_within_2=any(r["lifted"] for r in runs[:2]) if task.attempts >= 2 else None,

@@ -116,8 +116,11 @@ class ExecutionTask(Task):
     attempts: int = 2  # runs at most, a fresh one (next seed) after a failed lift (count)
     max_time: float = 120.0  # simulated time per run (s)
     num_candidates: int = 500  # S4 grasp candidates (count)
+    top_only: bool = True  # only top grasps are offered to the arm, as on the robot (§4.5.6)
 
     def __post_init__(self):
+        if not isinstance(self.top_only, bool):
+            raise ValueError(f"top_only: expected a bool, got {self.top_only!r}")
         if self.close not in EXECUTION_CLOSE:
             raise ValueError(f"close: expected one of {EXECUTION_CLOSE}, got {self.close!r}")
         if self.rater not in EXECUTION_RATERS:

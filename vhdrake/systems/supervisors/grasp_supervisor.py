@@ -6,9 +6,9 @@ Modes (:class:`~vhdrake.systems.supervisors.grasp_status.GraspMode`), in order:
   S1 cloud and S2 touches; this system waits for it and forwards its arm command.
 * FUSE — latch the GPIS once it includes every contact; offer it to the ``GraspPlanner``.
 * PLAN (S4), RATE (S5) — the planner's candidates, the ``GraspRating`` scores.
-* FILTER — by decreasing score, the first candidate whose pre-grasp, trajectory start and
-  grasp poses the right arm reaches (IK within joint limits; IK only until one passes, so
-  500 candidates do not cost 500 IK solves).
+* FILTER — the top grasps (``top_only``, as on the robot, §4.5.6) by decreasing score: the
+  first whose pre-grasp, trajectory start and grasp poses the right arm reaches (IK within
+  joint limits; IK only until one passes, so 500 candidates do not cost 500 IK solves).
 * APPROACH — up, across and down to the pre-grasp pose (``pregrasp_distance`` behind the
   trajectory's start pose), holding the candidate's pre-shape.
 * DESCEND — along the approach until the wrist F/T feels contact (‖F − F0‖ > ΔF, eq 4.8, F0
@@ -65,6 +65,10 @@ class GraspSupervisorParams:
     settle_time: float = 0.4  # s, at the pre-grasp before F0 is taken
     move_timeout: float = 8.0  # s per waypoint: the candidate is given up
     max_ik_candidates: int = 40  # candidates tried by IK in one FILTER round
+    # Top grasps only, as on the robot (§4.5.6: "filtered to leave only top grasps"): the
+    # approach within top_angle of straight down. False: every candidate.
+    top_only: bool = True
+    top_angle: float = 60.0  # deg
     fuse_timeout: float = 5.0  # s for the GPIS to include every contact
     plan_timeout: float = 5.0  # s for the planner to answer
     grasp_timeout: float = 3.0  # s beyond the trajectory's duration
@@ -87,6 +91,7 @@ class GraspSupervisorParams:
             "grasp_timeout",
             "hold_time",
             "min_weight",
+            "top_angle",
         ):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
@@ -310,11 +315,17 @@ class GraspSupervisor(LeafSystem):
     def _on_rate(self, context, s):
         scores = np.asarray(self._scores.Eval(context), dtype=float)
         order = best_candidates(scores)
+        p, note = self._params, ""
+        if p.top_only:
+            down = np.cos(np.radians(p.top_angle))
+            cands = self._candidates.Eval(context)
+            order = [i for i in order if -float(cands[i].X_WT[2, 2]) >= down]  # TCP z: approach
+            note = f"{len(order)} top grasps, "
         return self._enter(
             context,
             s,
             M.FILTER,
-            f"best score {scores[order[0]]:.3g}" if len(order) else "no scores",
+            note + (f"best score {scores[order[0]]:.3g}" if len(order) else "no scores"),
             order=tuple(int(i) for i in order),
             scores=tuple(float(x) for x in scores),
         )
