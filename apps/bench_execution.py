@@ -108,6 +108,17 @@ def _rates(results: list[dict]) -> dict:
     )
 
 
+def _failures(runs: list[dict]) -> dict[str, int]:
+    """How many ``runs`` ended in each failure mode (``grasp_pipeline.failure_mode``; runs
+    recorded before it existed count as "unknown")."""
+    out: dict[str, int] = {}
+    for a in runs:
+        mode = a.get("failure", "unknown")
+        if mode != "none":
+            out[mode] = out.get(mode, 0) + 1
+    return dict(sorted(out.items()))
+
+
 def summarise(records: list[dict], reference: str) -> dict:
     """Per-object and mean-of-objects figures of runner ``records`` (see the module docstring).
 
@@ -137,6 +148,7 @@ def summarise(records: list[dict], reference: str) -> dict:
             ft_held_not_lifted=sum(a["verdict"] == "held" and not a["lifted"] for a in runs),
             ft_lifted_not_held=sum(a["verdict"] != "held" and a["lifted"] for a in runs),
             runs=len(runs),
+            failures=_failures(runs),
             thesis_table_4_6=THESIS_TABLE_4_6.get(name),
             variants={k: _rates(v) for k, v in sorted(variants.items())},
         )
@@ -170,6 +182,7 @@ def summarise(records: list[dict], reference: str) -> dict:
             for v in names
         },
         runs=len(runs_all),
+        failures=_failures(runs_all),
     )
     thesis = [THESIS_TABLE_4_6[n] for n in per_object if n in THESIS_TABLE_4_6]
     if thesis:  # the robot's rates on the same objects
@@ -238,6 +251,9 @@ def print_tables(summary: dict, reference: str) -> None:
             print(
                 f"| {v} | {r['objects']} | {_pct(r['lift_first'])} | {_pct(r['lift_within_2'])} |"
             )
+    if a.get("failures"):
+        fails = ", ".join(f"{k} {v}" for k, v in a["failures"].items())
+        print(f"\nFailure modes over {a['runs']} runs: {fails}")
     t = summary["timings"]
     print(f"\nTime per mode, mean of {t['runs']} runs")
     print("| mode | simulated s | wall s |")

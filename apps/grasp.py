@@ -160,6 +160,7 @@ def main(argv=None) -> int:
     parser.add_argument("--record", default=None, help="save the run as a replayable .html")
     parser.add_argument("--json", default=None, help="write the verdict and timings here")
     parser.add_argument("--meshcat_host", default="localhost", help="'*' exposes it")
+    parser.add_argument("--graphviz", default=None, help="write the diagram as a .dot file")
     args = parser.parse_args(argv)
     if args.touches < 0:
         parser.error(f"--touches: expected an integer ≥ 0, got {args.touches}")
@@ -167,7 +168,8 @@ def main(argv=None) -> int:
         parser.error(f"--max_time: expected a positive time in s, got {args.max_time}")
     if args.seed < 0:
         parser.error(f"--seed: expected an integer ≥ 0, got {args.seed}")
-    for flag, path, suffix in (("--record", args.record, ".html"), ("--json", args.json, "")):
+    outputs = (("--record", args.record, ".html"), ("--json", args.json, ""))
+    for flag, path, suffix in outputs + (("--graphviz", args.graphviz, ".dot"),):
         if path is None:
             continue
         if suffix and not path.endswith(suffix):
@@ -200,6 +202,9 @@ def main(argv=None) -> int:
         )
     except ValueError as err:
         parser.error(str(err))
+    if args.graphviz:
+        Path(args.graphviz).write_text(pipeline.diagram.GetGraphvizString(max_depth=1))
+        print(f"Diagram: {args.graphviz} (render with `dot -Tsvg`)")
     print(f"Grasping {name} ({args.touches} touches, {args.rater} rater, {args.close} close)")
     if args.record:
         meshcat.StartRecording(frames_per_second=30.0)
@@ -215,6 +220,7 @@ def main(argv=None) -> int:
         "reason": s.reason,
         "lifted": result.lifted,
         "ground_truth": result.outcome,
+        "failure": result.failure,
         "weight_N": None if s.weight_N is None else round(s.weight_N, 3),
         "touches": len(result.contacts),
         "candidates": len(result.candidates),
@@ -224,6 +230,8 @@ def main(argv=None) -> int:
         "total_sim_s": round(result.sim_time, 1),
     }
     print(f"\nVerdict: {s.verdict} ({s.reason}); ground truth: {result.outcome}")
+    if not result.lifted:
+        print(f"failure mode: {result.failure}")
     print("time per mode (simulated s / wall s):")
     for mode in GraspMode:
         if mode.value in result.sim_s or mode.value in result.wall_s:

@@ -26,6 +26,8 @@ def test_grasp_app_runs_the_pipeline_once(tmp_path, run_app):
         str(out),
         "--record",
         str(rec),
+        "--graphviz",
+        str(tmp_path / "grasp.dot"),
     )
     report = json.loads(out.read_text())
     assert report["verdict"] in ("held", "dropped", "failed")
@@ -35,6 +37,11 @@ def test_grasp_app_runs_the_pipeline_once(tmp_path, run_app):
     # The F/T verdict and the ground truth agree on whether the object came along.
     assert (report["verdict"] == "held") == report["lifted"], report
     assert "Verdict:" in stdout and "time per mode" in stdout and "Meshcat: http" in stdout
+    dot = (tmp_path / "grasp.dot").read_text()
+    for system in ("grasp_supervisor", "grasp_trajectory", "grasp_rating", "grasp_planner"):
+        assert system in dot
+    if not report["lifted"]:
+        assert report["failure"] in ("no grasp", "pushed", "slipped", "not grasped", "time out")
     html = rec.read_text()
     assert html.startswith("<!DOCTYPE html>") or "<html" in html[:200]
     assert "animation" in html.lower() and len(html) > 10_000
@@ -50,6 +57,7 @@ def test_grasp_app_runs_the_pipeline_once(tmp_path, run_app):
         (["--max_time", "nan"], "--max_time"),
         (["--record", "out.txt"], "--record: expected a file name ending in .html"),
         (["--json", "/no/such/dir/x.json"], "--json: directory"),
+        (["--graphviz", "d.png"], "--graphviz: expected a file name ending in .dot"),
         (["--scenario_text", "object: {nope: 1}"], "scenario text is malformed"),
     ],
 )

@@ -60,13 +60,42 @@ def judge_lift(
     return True, f"lifted {100 * lowest_above_table:.1f} cm"
 
 
+FAILURE_MODES = (
+    "none",  # lifted
+    "no grasp",  # the supervisor failed before grasping (no estimate, candidates or reach)
+    "time out",  # max_time ran out
+    "pushed",  # the object moved > PUSHED m before the closing started (approach collision)
+    "slipped",  # it rose ≥ SLIP_RISE m with the hand but was not lifted in the end
+    "not grasped",  # the hand closed and lifted without the object
+)
+PUSHED = 0.02  # m
+SLIP_RISE = 0.02  # m
+
+
+def failure_mode(status: GraspStatus, lifted: bool, shift: float | None, rise: float) -> str:
+    """Why a run did not lift its object (one of :data:`FAILURE_MODES`), from the supervisor's
+    final status and the object's ground-truth motion: ``shift`` (m moved before the closing
+    started, None when it never started) and ``rise`` (m, its highest rise)."""
+    if lifted:
+        return "none"
+    if status.mode is not GraspMode.DONE:
+        return "time out"
+    if shift is None:
+        return "no grasp"
+    if shift > PUSHED:
+        return "pushed"
+    return "slipped" if rise >= SLIP_RISE else "not grasped"
+
+
 @dataclass
 class GraspRunResult:
     """Outcome of :meth:`StationGrasping.run`: the supervisor's final status (log, verdict,
     chosen candidate), the candidates and scores, the estimate, the contacts, the visual cloud
     the touches were planned from, the S2 approaches executed (a contact each, or None), the
-    ground-truth judgement (``lifted``, ``outcome``), simulated time and wall time (s) per
-    mode, and the total simulated time."""
+    ground-truth judgement (``lifted``, ``outcome``, ``failure``: :func:`failure_mode`; how far
+    the object was pushed before the closing started, m, None when no grasp started, and its
+    highest rise, m), simulated time and wall time (s) per mode, and the total simulated
+    time."""
 
     status: GraspStatus
     candidates: list[GraspCandidate]
@@ -77,6 +106,9 @@ class GraspRunResult:
     touches: tuple[TouchRecord, ...]
     lifted: bool
     outcome: str
+    failure: str
+    object_shift_m: float | None
+    object_rise_m: float
     sim_time: float
     sim_s: dict[str, float] = field(default_factory=dict)
     wall_s: dict[str, float] = field(default_factory=dict)
@@ -200,12 +232,16 @@ class StationGrasping:
         sup_ctx = self.supervisor.GetMyContextFromRoot(context)
         wall: dict[str, float] = {}
         t, hold_start = 0.0, None
+        xy0, shift, rise = self._object_xyz(context), None, 0.0
         while t < max_time:
             status: GraspStatus = port.Eval(sup_ctx)
             if status.mode is GraspMode.DONE:
                 break
             if status.mode is GraspMode.HOLD and hold_start is None:
                 hold_start = self._heights(context)
+            if status.mode is GraspMode.GRASP and shift is None:  # pushed before the closing?
+                shift = float(np.linalg.norm(self._object_xyz(context) - xy0))
+            rise = max(rise, float(self._object_xyz(context)[2] - xy0[2]))
             w0 = time.perf_counter()
             t = min(t + 0.1, max_time)
             self.simulator.AdvanceTo(t)
@@ -220,6 +256,7 @@ class StationGrasping:
         if status.mode is not GraspMode.DONE:
             outcome = f"time out at {t:.1f} s in {status.mode.value}"
             lifted = False
+        failure = failure_mode(status, lifted, shift, rise)
         rating_ctx = self.rating.GetMyContextFromRoot(context)
         planner_ctx = self.planner.GetMyContextFromRoot(context)
         est_ctx = self.touch.estimator.GetMyContextFromRoot(context)
@@ -238,10 +275,18 @@ class StationGrasping:
             touches=tuple(touch_status.touches),
             lifted=lifted,
             outcome=outcome,
+            failure=failure,
+            object_shift_m=shift,
+            object_rise_m=rise,
             sim_time=t,
             sim_s={m.value: d for m, d in status.durations(t).items()},
             wall_s=wall,
         )
+
+    def _object_xyz(self, context) -> np.ndarray:
+        plant = self.station.plant()
+        pctx = plant.GetMyContextFromRoot(context)
+        return plant.EvalBodyPoseInWorld(pctx, self.station.info.object_body).translation().copy()
 
     def _heights(self, context) -> tuple[float, float]:
         """(the object's lowest point above the table, its centre minus the TCP height), m."""
