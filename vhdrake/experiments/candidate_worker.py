@@ -48,7 +48,7 @@ from vhdrake.station.grasp_scene import (
 from vhdrake.surface.estimate import GpisParams, estimate_surface
 
 
-def _single_thread_blas() -> None:
+def single_thread_blas() -> None:
     try:
         from threadpoolctl import threadpool_limits
 
@@ -75,7 +75,7 @@ class CandidateBenchWorker:
     """Builds the hand once and caches one ground-truth SDF per object."""
 
     def __init__(self):
-        _single_thread_blas()
+        single_thread_blas()
         self.hand = HandModel()
         self._sdf: dict[str, tuple[MeshSdf, float]] = {}
 

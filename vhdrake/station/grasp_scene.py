@@ -227,10 +227,14 @@ def look_at(
     yaw_deg: float = 0.0,
     perception=None,
     joint_positions=None,
+    scale: float = 1.0,
+    params: dict | None = None,
 ):
-    """S1 on the station: the object ``name`` rests on the table at ``xy`` (W, m) turned by
-    ``yaw_deg``; the head camera renders it and the extractor segments it (``perception``: a
-    :class:`~vhdrake.perception.object_cloud.PerceptionParams`, default ~100 points). Returns
+    """S1 on the station: the object ``name`` (scaled by ``scale``; ``params``: a
+    primitive's dimensions, name → value or list, m) rests on the table at ``xy`` (W, m)
+    turned by ``yaw_deg``; the head camera renders it and the extractor segments it
+    (``perception``: a :class:`~vhdrake.perception.object_cloud.PerceptionParams`, default ~100
+    points). Returns
     ``(ObjectCloud, X_WO, table top z)``; the cloud's ``status`` says whether anything was
     seen, its ``view`` is the depth image (:class:`~vhdrake.perception.free_space.DepthView`:
     intrinsics and the camera's pose X_WC, the sensor frame). ``joint_positions``: joint name →
@@ -243,6 +247,8 @@ def look_at(
         object=replace(
             base.object,
             name=name,
+            scale=float(scale),
+            params={k: list(np.atleast_1d(v)) for k, v in (params or {}).items()},
             collision="convex_hull",
             resting=True,
             xy=[float(xy[0]), float(xy[1])],
