@@ -27,7 +27,7 @@ LeafSystem only sequences. All in W, m, s, N.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -77,25 +77,10 @@ class GraspSupervisorParams:
     # hand dragging on the table or pressing an object it has not lifted reads up to ~0.9 N)
 
     def __post_init__(self):
-        for name in (
-            "pregrasp_distance",
-            "descend_speed",
-            "contact_threshold",
-            "clearance",
-            "waypoint_tolerance",
-            "pregrasp_tolerance",
-            "settle_time",
-            "move_timeout",
-            "fuse_timeout",
-            "plan_timeout",
-            "grasp_timeout",
-            "hold_time",
-            "min_weight",
-            "top_angle",
-        ):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v > 0):
-                raise ValueError(f"GraspSupervisorParams.{name}: expected > 0, got {v!r}")
+        for f in fields(self):  # every float is a positive length, time, force or angle
+            v = getattr(self, f.name)
+            if f.type == "float" and not (np.isfinite(v) and v > 0):
+                raise ValueError(f"GraspSupervisorParams.{f.name}: expected > 0, got {v!r}")
         if self.max_ik_candidates < 1:
             raise ValueError(
                 f"GraspSupervisorParams.max_ik_candidates: expected ≥ 1, "
