@@ -26,43 +26,15 @@ from pathlib import Path
 
 import numpy as np
 
-from vhdrake import objects
 from vhdrake.control.grasp_trajectory import COORDINATED_KEY_POINTS, NAIVE_KEY_POINTS
 from vhdrake.grasping.rating import EpsilonRater, RobustnessRater
 from vhdrake.station import SCENARIO_DIR, load_scenario
-from vhdrake.station.grasp_pipeline import StationGrasping
+from vhdrake.station.grasp_pipeline import StationGrasping, set_grasp_object
 from vhdrake.systems.supervisors.grasp_status import GraspMode
 from vhdrake.systems.supervisors.grasp_supervisor import GraspSupervisorParams
 
 DEFAULT_OBJECT = "multimeter"  # a 9 × 18 × 5 cm box of 0.4 kg (Table 4.6)
 RATERS = ("epsilon", "robust", "learned")
-
-
-def apply_object(scenario, name: str) -> str:
-    """Puts the object ``name`` into ``scenario`` (a robot-validation label, a library name
-    or a mesh file); returns the name used. Raises ValueError naming it."""
-    obj = scenario.object
-    if name in objects.ROBOT_VALIDATION_SET:
-        spec = objects.ROBOT_VALIDATION_SET[name]
-        obj.name, obj.mass = spec.name, float(spec.mass)
-        obj.params = {k: list(np.atleast_1d(v)) for k, v in (spec.params or {}).items()}
-    else:
-        path = Path(name).expanduser()
-        if name.lower().endswith(objects.MESH_SUFFIXES) or "/" in name:
-            if not path.is_file():
-                raise ValueError(f"--object: mesh file {name!r} not found")
-            name = str(path.resolve())
-        elif name.strip().lower() not in objects.PRIMITIVES:
-            try:
-                name = objects.resolve_ycb_name(name)
-            except ValueError as err:
-                raise ValueError(
-                    f"--object: {err}; or a robot-validation label "
-                    f"({', '.join(objects.ROBOT_VALIDATION_SET)})"
-                ) from None
-        obj.name, obj.params, obj.mass = name, {}, 0.0
-    obj.collision = "convex_hull" if obj.name not in objects.PRIMITIVES else obj.collision
-    return name
 
 
 def make_rater(name: str, table_z: float):
@@ -80,6 +52,7 @@ class LiveView:
         self.meshcat, self.pipeline = meshcat, pipeline
         self.mode: GraspMode | None = None
         self.drawn: set[str] = set()
+        self.button: str | None = None  # the control panel's mode line
 
     def __call__(self, context, status) -> None:
         if status.mode is not self.mode:
@@ -90,15 +63,16 @@ class LiveView:
                 self._draw(context, status, note)
 
     def _draw(self, context, status, note: str) -> None:
+        from pydrake.geometry import Rgba
+
         from vhdrake.visualization import draw_contacts, draw_estimate
         from vhdrake.visualization.grasps import draw_cloud, draw_hand, draw_rated_candidates
 
         m, g = self.meshcat, self.pipeline
-        m.Delete("/vhdrake/status")
-        for button in getattr(self, "_buttons", []):
-            m.DeleteButton(button)
-        self._buttons = [f"mode: {status.mode.value.upper()} - {note[:60]}"]
-        m.AddButton(self._buttons[0])
+        if self.button is not None:
+            m.DeleteButton(self.button)
+        self.button = f"mode: {status.mode.value.upper()} - {note[:60]}"
+        m.AddButton(self.button)
         touch = g.touch.supervisor.status_output_port().Eval(
             g.touch.supervisor.GetMyContextFromRoot(context)
         )
@@ -126,8 +100,6 @@ class LiveView:
         if status.chosen is not None and status.mode is GraspMode.APPROACH:
             cands = g.planner.candidates_output_port().Eval(g.planner.GetMyContextFromRoot(context))
             c = cands[status.chosen]
-            from pydrake.geometry import Rgba
-
             draw_hand(
                 m,
                 "/vhdrake/grasp/chosen",
@@ -179,10 +151,13 @@ def main(argv=None) -> int:
             parser.error(f"{flag}: directory {str(parent)!r} does not exist")
     try:
         scenario = load_scenario(args.scenario_file or None, args.scenario_text)
-        name = apply_object(scenario, args.object)
         rater = make_rater(args.rater, scenario.table.top_height)
     except (ValueError, FileNotFoundError) as err:
         parser.error(str(err))
+    try:
+        name = set_grasp_object(scenario, args.object)
+    except ValueError as err:
+        parser.error(f"--object: {err}")
     meshcat = None
     if not args.loop_once or args.record:
         from vhdrake.visualization import start_meshcat

@@ -24,6 +24,7 @@ from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.solvers import Solve
 
+from vhdrake.core.rotations import rotation_angle
 from vhdrake.robot import armar6 as A
 from vhdrake.robot.fingertips import TouchingPart
 
@@ -289,6 +290,19 @@ class RightArmReach:
             if result.is_success():
                 return result.GetSolution(q)[self._arm]
         return None
+
+
+def pose_reached(X_WG: RigidTransform, X_target: RigidTransform, tolerance: float) -> bool:
+    """Whether the TCP pose ``X_WG`` is within ``tolerance`` m of ``X_target`` and within
+    10 × ``tolerance`` rad of its orientation (the supervisors' "waypoint reached")."""
+    distance, angle = pose_error(X_WG, X_target)
+    return distance < tolerance and angle < 10 * tolerance
+
+
+def pose_error(X_WG: RigidTransform, X_target: RigidTransform) -> tuple[float, float]:
+    """(distance m, rotation angle rad) between two poses."""
+    distance = float(np.linalg.norm(X_WG.translation() - X_target.translation()))
+    return distance, rotation_angle(X_WG.rotation().matrix(), X_target.rotation().matrix())
 
 
 def safe_waypoints(

@@ -31,7 +31,7 @@ from vhdrake import objects
 from vhdrake.control.grasp_trajectory import COORDINATED_KEY_POINTS, NAIVE_KEY_POINTS
 from vhdrake.experiments.tasks import ExecutionTask
 from vhdrake.grasping.rating import EpsilonRater, RobustnessRater
-from vhdrake.station.grasp_pipeline import GraspRunResult, StationGrasping
+from vhdrake.station.grasp_pipeline import GraspRunResult, StationGrasping, set_grasp_object
 from vhdrake.station.scenario import SCENARIO_DIR, Scenario, load_scenario, validate_scenario
 from vhdrake.systems.supervisors.grasp_supervisor import GraspSupervisorParams
 
@@ -64,24 +64,12 @@ def placement(seed: int, index: int, base_xy) -> Placement:
     )
 
 
-def object_spec(name: str) -> objects.ObjectSpec:
-    """The object of a task: a robot-validation label (its name, mass and dimensions, thesis
-    Table 4.6) or a library name with the library's mass and dimensions."""
-    if name in objects.ROBOT_VALIDATION_SET:
-        return objects.ROBOT_VALIDATION_SET[name]
-    return objects.ObjectSpec(name=name)
-
-
 def task_scenario(name: str, base: Scenario | None = None) -> Scenario:
-    """The main app's scenario (``grasp.yaml``) with the object ``name`` (see
-    :func:`object_spec`) resting on the table at the scenario's xy and yaw."""
+    """The main app's scenario (``grasp.yaml``) with the object ``name`` (a robot-validation
+    label or a library name, :func:`~vhdrake.station.grasp_pipeline.set_grasp_object`)
+    resting on the table at the scenario's xy and yaw."""
     s = base if base is not None else load_scenario(SCENARIO_DIR / "grasp.yaml")
-    spec = object_spec(name)
-    s.object.name = spec.name
-    s.object.params = {k: list(v) for k, v in spec.params.items()}
-    s.object.mass = float(spec.mass or 0.0)
-    s.object.scale = float(spec.scale)
-    s.object.resting = True
+    set_grasp_object(s, name)
     validate_scenario(s)
     return s
 

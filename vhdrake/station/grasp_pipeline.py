@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 from pydrake.geometry import Meshcat
@@ -25,6 +26,7 @@ from pydrake.math import RigidTransform
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder
 
+from vhdrake import objects
 from vhdrake.control.grasp_trajectory import COORDINATED_KEY_POINTS, GraspKeyPoints
 from vhdrake.grasping.candidates import GraspCandidate, PlannerParams
 from vhdrake.grasping.rating import GraspRater
@@ -43,6 +45,38 @@ from vhdrake.systems.supervisors.touch_supervisor import TouchSupervisorParams
 
 LIFT_HEIGHT = 0.05  # m: "lifted" = the object's lowest point this far above the table
 MAX_SINK = 0.01  # m: how far the object may sink relative to the hand during the hold
+
+
+def set_grasp_object(scenario: Scenario, name: str) -> str:
+    """Puts the object ``name`` into ``scenario`` (in place), resting: a robot-validation label
+    (its library object, mass and dimensions, thesis Table 4.6), a primitive or YCB name (the
+    library's mass and dimensions) or a mesh file (``.obj/.stl/.ply``, m). Collision geometry
+    and, except for a label, the scale stay the scenario's. Returns the object's name; raises
+    ValueError naming ``name``."""
+    obj = scenario.object
+    if name in objects.ROBOT_VALIDATION_SET:
+        spec = objects.ROBOT_VALIDATION_SET[name]
+        obj.name, obj.mass, obj.scale = spec.name, float(spec.mass or 0.0), float(spec.scale)
+        obj.params = {k: list(np.atleast_1d(v)) for k, v in (spec.params or {}).items()}
+        obj.resting = True
+        return name
+    if name.lower().endswith(objects.MESH_SUFFIXES) or "/" in name:
+        path = Path(name).expanduser()
+        if not path.is_file():
+            raise ValueError(f"object {name!r}: mesh file not found")
+        resolved = str(path.resolve())
+    elif name.strip().lower() in objects.PRIMITIVES:
+        resolved = name.strip().lower()
+    else:
+        try:
+            resolved = objects.resolve_ycb_name(name)
+        except ValueError as err:
+            raise ValueError(
+                f"object {name!r}: {err}; or a robot-validation label "
+                f"({', '.join(objects.ROBOT_VALIDATION_SET)})"
+            ) from None
+    obj.name, obj.params, obj.mass, obj.resting = resolved, {}, 0.0, True
+    return resolved
 
 
 def judge_lift(
@@ -232,16 +266,17 @@ class StationGrasping:
         sup_ctx = self.supervisor.GetMyContextFromRoot(context)
         wall: dict[str, float] = {}
         t, hold_start = 0.0, None
-        xy0, shift, rise = self._object_xyz(context), None, 0.0
+        p0, shift, rise = self._object_xyz(context), None, 0.0
         while t < max_time:
             status: GraspStatus = port.Eval(sup_ctx)
             if status.mode is GraspMode.DONE:
                 break
             if status.mode is GraspMode.HOLD and hold_start is None:
                 hold_start = self._heights(context)
+            p = self._object_xyz(context)
             if status.mode is GraspMode.GRASP and shift is None:  # pushed before the closing?
-                shift = float(np.linalg.norm(self._object_xyz(context) - xy0))
-            rise = max(rise, float(self._object_xyz(context)[2] - xy0[2]))
+                shift = float(np.linalg.norm(p - p0))
+            rise = max(rise, float(p[2] - p0[2]))
             w0 = time.perf_counter()
             t = min(t + 0.1, max_time)
             self.simulator.AdvanceTo(t)

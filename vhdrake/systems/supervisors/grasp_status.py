@@ -67,12 +67,11 @@ class GraspStatus:
     verdict: str = ""
     reason: str = ""
 
-    # Sequencing (internal): mode start time, waypoints to go, arm solution at the pre-grasp,
+    # Sequencing (internal): mode start time, waypoints to go,
     # when the pre-grasp was reached, the force with the open hand in free space there (N,
     # sensor frame), the descent's end (the trajectory's start pose).
     t_mode: float = 0.0
     waypoints: tuple[RigidTransform, ...] = ()
-    q_pre: np.ndarray | None = None
     t_settle: float | None = None  # s, when the pre-grasp was reached
     F_free: np.ndarray | None = None
     X_descent: RigidTransform | None = None

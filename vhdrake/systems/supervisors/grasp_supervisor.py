@@ -35,13 +35,12 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Context, EventStatus, LeafSystem, State
 
-from vhdrake import exploration as ex
 from vhdrake.control.grasp_trajectory import (
     COORDINATED_KEY_POINTS,
     GraspKeyPoints,
     grasp_trajectory_at,
 )
-from vhdrake.control.reach import RightArmReach, safe_waypoints
+from vhdrake.control.reach import RightArmReach, pose_error, pose_reached, safe_waypoints
 from vhdrake.grasping.candidates import GraspCandidate
 from vhdrake.grasping.rating import best_candidates
 from vhdrake.robot import armar6 as A
@@ -350,7 +349,6 @@ class GraspSupervisor(LeafSystem):
                 X_grasp=X_grasp,
                 X_pre=X_pre,
                 X_descent=X_start,
-                q_pre=q_pre,
                 waypoints=tuple(waypoints),
                 tried=tried,
             )
@@ -359,10 +357,7 @@ class GraspSupervisor(LeafSystem):
         )
 
     def _reached(self, context, X_target: RigidTransform, tolerance: float) -> bool:
-        X = self._tcp_pose(context)
-        angle = ex.rotation_angle(X.rotation().matrix(), X_target.rotation().matrix())
-        dp = np.linalg.norm(X.translation() - X_target.translation())
-        return dp < tolerance and angle < 10 * tolerance
+        return pose_reached(self._tcp_pose(context), X_target, tolerance)
 
     def _on_approach(self, context, s):
         p, t = self._params, context.get_time()
@@ -379,9 +374,7 @@ class GraspSupervisor(LeafSystem):
                 return self._enter(context, s, M.DESCEND, "pre-grasp reached", F_free=F0)
             return s
         if t - s.t_mode > p.move_timeout:
-            X, X_goal = self._tcp_pose(context), s.waypoints[0]
-            off = np.linalg.norm(X.translation() - X_goal.translation())
-            turn = ex.rotation_angle(X.rotation().matrix(), X_goal.rotation().matrix())
+            off, turn = pose_error(self._tcp_pose(context), s.waypoints[0])
             note = (
                 f"candidate {s.chosen} not reached in {p.move_timeout:g} s ({100 * off:.1f} cm, "
                 f"{np.degrees(turn):.0f}° off, {len(s.waypoints)} waypoints left)"

@@ -34,8 +34,7 @@ from pydrake.perception import PointCloud
 from pydrake.systems.framework import BasicVector, Context, EventStatus, LeafSystem, State
 from pydrake.systems.sensors import ImageDepth32F
 
-from vhdrake import exploration as ex
-from vhdrake.control.reach import RightArmReach, safe_waypoints
+from vhdrake.control.reach import RightArmReach, pose_reached, safe_waypoints
 from vhdrake.core.contact import contacts_to_arrays
 from vhdrake.exploration.reachable_touch import plan_reachable_touch
 from vhdrake.exploration.visuo_haptic import TouchPlanParams
@@ -380,10 +379,7 @@ class TouchSupervisor(LeafSystem):
         )
 
     def _reached(self, context, X_target: RigidTransform, tolerance: float) -> bool:
-        X = self._tcp_pose(context)
-        angle = ex.rotation_angle(X.rotation().matrix(), X_target.rotation().matrix())
-        dp = np.linalg.norm(X.translation() - X_target.translation())
-        return dp < tolerance and angle < 10 * tolerance
+        return pose_reached(self._tcp_pose(context), X_target, tolerance)
 
     def _on_move(self, context, s):
         p, t = self._params, context.get_time()
