@@ -168,7 +168,8 @@ def main(argv=None):
     parser.add_argument(
         "--priors",
         action="store_true",
-        help="the chosen fusion: --support_plane --support_contacts --free_space --symmetry, R ≥ 0.3 m",
+        help="the chosen fusion: --support_plane --support_contacts --free_space --symmetry, "
+        "R ≥ 0.3 m",
     )
     parser.add_argument(
         "--support_free", action="store_true", help="outside evidence below the table plane"
