@@ -60,7 +60,7 @@ def test_plane_in_another_frame_gives_the_same_heights():
 
 
 def test_settling_keeps_the_open_hand_out_of_the_table(hand, sdf):
-    # From above, the open thumb (45° out of the palm) reaches the table before the palm
+    # From above, the open thumb (9 cm out of the palm) reaches the table before the palm
     # reaches the 5 cm cube: with the table the hand stops higher.
     X = pose(TOP, [0.0, 0.0, 0.25])
     X[:3, 3] -= TOP @ hand.X_TG[:3, 3]
@@ -141,13 +141,14 @@ def test_candidate_task_planner_overrides():
 
 
 # A grasp of a racquetball-sized sphere (r = 2.85 cm) resting on the table (TCP pose in the
-# sphere's frame, m), planned with the table: in Drake (pre-grasp, grasp, close, lift 10 cm
-# at a reachable yaw) the ring and pinky tips rest on the table and the ball is lifted.
+# sphere's frame, m), planned with the table (``plan_candidates``, seed 0): the ring finger's
+# distal segment meets the table first; stopped there it misses the ball, sliding on it
+# reaches the ball.
 _X_BALL = np.array(
     [
-        [0.6771, 0.3315, 0.657, 0.0284],
-        [0.7265, -0.4432, -0.5251, 0.0054],
-        [0.1171, 0.8329, -0.5409, 0.0158],
+        [0.853, -0.0557, -0.5189, 0.0311],
+        [-0.4885, -0.4352, -0.7563, -0.0033],
+        [-0.1837, 0.8986, -0.3984, 0.0185],
         [0.0, 0.0, 0.0, 1.0],
     ]
 )

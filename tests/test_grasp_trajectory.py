@@ -266,23 +266,20 @@ def test_system_applies_the_preshape_input_as_a_lower_bound():
 
 
 # A side grasp of the grasp_cylinder.yaml cylinder planned by the kinematic hand with the
-# table (skeleton planner, "thumb_in" pre-shape (0, 0.4)), the one of tests/test_station.py:
+# table (``plan_candidates``, seed 0, "open" pre-shape), the one of tests/test_station.py:
 # TCP pose in the object frame, m.
 _X_OT_SIDE = [
-    [-0.3503, 0.0062, 0.9366, 0.0005],
-    [0.9366, -0.0076, 0.3503, 0.0267],
-    [0.0093, 1.0, -0.0031, 0.0455],
+    [0.7064, 0.0062, 0.7078, 0.0248],
+    [0.7078, -0.0076, -0.7064, 0.0106],
+    [0.0011, 1.0, -0.0098, 0.0526],
     [0.0, 0.0, 0.0, 1.0],
 ]
-_PRESHAPE = (0.0, 0.4)
+_PRESHAPE = (0.0, 0.0)
 
 
 def test_coordinated_grasp_lifts_cylinder_on_station():
     """The coordinated trajectory (thesis key points, the candidate's pre-shape as the lower
-    bound of the commands) lifts the cylinder 10 cm. The candidate is turned −30° about the
-    cylinder's vertical axis (cylinder and table are symmetric about it; its P(FC) is checked
-    again): as planned, its grasp pose leaves the wrist (ArmR8_Wri2, −79°) only 8° of range
-    for the 25° pitch, and the pitched start pose is out of reach."""
+    bound of the commands) lifts the cylinder 10 cm; its P(FC) is checked again."""
     from vhdrake.grasping.hand import HandModel
     from vhdrake.grasping.quality import force_closure_probabilities
     from vhdrake.grasping.sdf import MeshSdf
@@ -298,9 +295,7 @@ def test_coordinated_grasp_lifts_cylinder_on_station():
     X_OT = np.array(_X_OT_SIDE)
     U, _, Vt = np.linalg.svd(X_OT[:3, :3])  # re-orthonormalise the rounded rotation
     X_OT[:3, :3] = U @ Vt
-    turn = np.eye(4)
-    turn[:3, :3] = RotationMatrix.MakeZRotation(np.radians(-30)).matrix()
-    X_WT = X_WO @ turn @ X_OT
+    X_WT = X_WO @ X_OT
     mesh_W = station.info.object_model.mesh.copy()
     mesh_W.apply_transform(X_WO)
     p_fc = force_closure_probabilities(

@@ -223,8 +223,8 @@ def test_mask_depth_by_label():
 
 
 def test_on_the_station_the_robot_hand_is_filtered_out():
-    """At xy (0.55, -0.25) the right hand (nominal posture) hangs above the object; without
-    the self-filter S1 segmented the hand (12 cm above the object)."""
+    """At xy (0.55, -0.25) the right hand (nominal posture) hangs in the camera's view above
+    the object: S1 removes its pixels, and the cloud lies on the ball."""
     from vhdrake.station import load_scenario
 
     scenario = load_scenario(
@@ -236,10 +236,15 @@ def test_on_the_station_the_robot_hand_is_filtered_out():
     p_O = X_WO.inverse().multiply(cloud.points.T).T
     obj = objects.load("057_racquetball", collision="convex_hull")
     assert np.max(np.abs(objects.signed_distance(obj, p_O))) < 0.005
-    # The scene does exercise the filter: without it, S1 sees the hand (alone, or merged with
-    # the ball when split clusters merge: PerceptionParams.merge_distance).
-    for merge in (None, 0.08):
-        params = PerceptionParams(self_filter=False, merge_distance=merge)
-        cloud, _, _ = LookAtObject(scenario, params)
-        p_O = X_WO.inverse().multiply(cloud.points.T).T
-        assert np.mean(np.abs(objects.signed_distance(obj, p_O)) > 0.05) > 0.25
+    # The scene does exercise the filter: the robot's pixels it removed saw something (the
+    # hand) more than 5 cm from the ball.
+    raw, _, _ = LookAtObject(scenario, PerceptionParams(self_filter=False))
+    removed = np.isnan(cloud.view.depth) & np.isfinite(raw.view.depth) & (raw.view.depth > 0)
+    assert removed.sum() > 500
+    v, u = np.nonzero(removed)
+    z = raw.view.depth[v, u]
+    K, X_WC = raw.view.K, raw.view.X_WC
+    p_C = np.stack([(u + 0.5 - K[0, 2]) * z / K[0, 0], (v + 0.5 - K[1, 2]) * z / K[1, 1], z], 1)
+    p_W = p_C @ X_WC[:3, :3].T + X_WC[:3, 3]
+    p_O = X_WO.inverse().multiply(p_W.T).T
+    assert np.mean(np.abs(objects.signed_distance(obj, p_O)) > 0.05) > 0.9

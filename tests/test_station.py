@@ -366,11 +366,12 @@ def test_arm_controller_reaches_pose_in_closed_loop(include_torso):
 
 
 def test_top_grasp_lifts_cylinder():
-    """Approach from above, close fingers and thumb, lift 10 cm: the object comes along and
-    the wrist F/T reads hand + object weight. (The commanded pose puts the palm box 4.6 cm
-    into the cylinder: the arm stops ~3 cm short with the palm ~2 cm deep in the point
-    contact, whose edge then pushes the cylinder's side. The kinematic hand, which does not
-    enter the object, gives P(FC) = 0 there; see test_planned_grasp_executes_as_planned.)"""
+    """Approach from above (thumb pre-shaped), close fingers and thumb, lift 10 cm: the object
+    comes along and the wrist F/T reads hand + object weight. (The commanded pose puts the
+    palm box 4.6 cm into the cylinder: the arm stops ~3 cm short with the palm ~2 cm deep in
+    the point contact, whose edge then pushes the cylinder's side. The kinematic hand, which
+    does not enter the object, gives P(FC) = 0 there; see
+    test_planned_grasp_executes_as_planned.)"""
     s = load_scenario(SCENARIO_DIR / "grasp_cylinder.yaml")
     s.camera.enabled = False
     s.object.params = {"radius": [0.025], "length": [0.12]}
@@ -382,7 +383,8 @@ def test_top_grasp_lifts_cylinder():
     R = plant.GetFrameByName("right_tcp").CalcPoseInWorld(pctx).rotation()
     p_obj = np.array([0.551, -0.249, 0.85 + 0.06])
     grasp = RigidTransform(R, p_obj + R.matrix() @ np.array([0.02, 0.0, 0.03]))
-    fix_station_inputs(station, ctx, X_WG_desired=grasp)
+    # The "thumb_in" pre-shape: the open thumb (9 cm out of the palm) would ram the table.
+    fix_station_inputs(station, ctx, X_WG_desired=grasp, thumb_command=0.4)
     sim.AdvanceTo(1.0)
     fix_station_inputs(station, ctx, X_WG_desired=grasp, finger_command=1.0, thumb_command=1.0)
     sim.AdvanceTo(2.5)
@@ -402,11 +404,12 @@ def test_top_grasp_lifts_cylinder():
 
 
 # A side grasp of the grasp_cylinder.yaml cylinder planned by the kinematic hand with the
-# table (skeleton planner, "thumb_in" pre-shape): TCP pose in the object frame, m.
+# table (``plan_candidates``, seed 0, "open" pre-shape, P(FC) = 1): TCP pose in the object
+# frame, m.
 _X_OT_SIDE = [
-    [-0.3503, 0.0062, 0.9366, 0.0005],
-    [0.9366, -0.0076, 0.3503, 0.0267],
-    [0.0093, 1.0, -0.0031, 0.0455],
+    [0.7064, 0.0062, 0.7078, 0.0248],
+    [0.7078, -0.0076, -0.7064, 0.0106],
+    [0.0011, 1.0, -0.0098, 0.0526],
     [0.0, 0.0, 0.0, 1.0],
 ]
 
@@ -454,7 +457,7 @@ def test_planned_grasp_executes_as_planned():
     sdf = MeshSdf.from_mesh(mesh_W)
     hand = HandModel()
     table = SupportPlane.table(s.table.top_height)
-    pre = (0.0, 0.4)
+    pre = (0.0, 0.0)
     X_OT = np.array(_X_OT_SIDE)
     U, _, Vt = np.linalg.svd(X_OT[:3, :3])  # re-orthonormalise the rounded rotation
     X_OT[:3, :3] = U @ Vt

@@ -153,9 +153,10 @@ def test_bad_inputs(default_s2):
 
 
 def test_targets_rejected_by_ik_are_replanned_around():
-    # The default box's best-rated target fails IK; with one plan per round, the supervisor
-    # stops at once without replanning and goes on to another target with it.
-    scenario = load_scenario(filename=DEFAULT)
+    # The default box moved 3 cm closer and 10 cm to the robot's left: its best-rated target
+    # fails IK; with one plan per round, the supervisor stops at once without replanning and
+    # goes on to another target with it.
+    scenario = load_scenario(filename=DEFAULT, text="object:\n  xy: [0.62, -0.05]\n")
     plan = dataclasses.replace(TouchSupervisorParams().plan, max_plans=1)
     for replans, reason in ((0, "no target"), (5, "time out")):
         params = TouchSupervisorParams(plan=plan, ik_replans=replans)

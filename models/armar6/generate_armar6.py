@@ -40,10 +40,17 @@ FINGERS = {  # name: (base in palm frame [m], segment lengths [m])
     "Ring": ((0.147, 0.0, -0.026), (0.055, 0.037, 0.030)),
     "Pinky": ((0.130, 0.0, -0.055), (0.046, 0.027, 0.026)),
 }
-THUMB = ((0.081, -0.047, 0.040), (0.044, 0.045))
+# The thumb opposes the fingers: its base sits at the heel of the palm, 1.2 cm in front of the
+# palm face, between the middle and ring fingers' planes; open, it points straight out of the
+# palm (-y, 9 cm); closing rotates it about +z towards the fingertips (+x), across the palm, so
+# an object in front of the palm is held between the thumb and the fingers' proximal segments.
+# (Chosen over the earlier base at (0.081, -0.047, 0.040) opened 45°, which closed into the
+# index finger's plane: on the true meshes of 12 training objects with the table, the truly
+# good candidates (P(FC) > 0.8) went from 2 % to 18 %; README, "Hand model".)
+THUMB = ((0.030, -0.030, -0.012), (0.044, 0.045))
 # Open thumb direction in the palm frame: rotated from the fingers (+x) by this angle towards
 # the palm normal (-y); closing rotates it back about +z towards the fingertips (opposition).
-THUMB_OPEN_ANGLE = math.pi / 4
+THUMB_OPEN_ANGLE = math.pi / 2
 FINGER_RADIUS = 0.009  # m
 THUMB_RADIUS = 0.010  # m
 FLANGE_OFFSET = 0.14  # m, along z of the Wri2 link
