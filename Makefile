@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: venv test demo bench lint clean
+.PHONY: venv test demo bench lint clean chromium browser-test
 
 venv: $(STAMP)
 
@@ -16,6 +16,16 @@ $(STAMP): pyproject.toml setup.py
 
 test: lint
 	$(PY) -m pytest -n 2 --timeout 600 -q
+
+# The browser tests (tests/test_browser.py, marker `browser`): Debian's headless Chromium loads
+# every Meshcat app's page; `make test` runs them too when Chromium is there, skips them if not.
+chromium:
+	@command -v chromium >/dev/null 2>&1 || command -v chromium-browser >/dev/null 2>&1 || \
+	  { echo "installing Debian's chromium for the browser tests"; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; }
+
+browser-test: venv chromium
+	$(PY) -m pytest -m browser --timeout 600 -q
 
 demo: venv
 	$(PY) apps/grasp.py

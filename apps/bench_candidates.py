@@ -28,12 +28,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 from vhdrake import objects
+from vhdrake.core import cli
 from vhdrake.experiments.runner import run_tasks, task_key
 from vhdrake.experiments.tasks import CandidateTask
 
@@ -172,7 +174,12 @@ def _fmt(v, pct=True):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--json", type=Path, required=True, help="where to write the summary")
+    parser.add_argument(
+        "--json",
+        type=cli.output_file(make_parents=True),
+        required=True,
+        help="where to write the summary",
+    )
     parser.add_argument("--quick", action="store_true", help="1 orientation, 200 candidates")
     parser.add_argument(
         "--objects",
@@ -182,10 +189,16 @@ def main(argv=None):
     )
     parser.add_argument("--orientations", type=int, default=None, help="default 5 (quick: 1)")
     parser.add_argument("--num_candidates", type=int, default=None, help="default 800 (200)")
-    parser.add_argument("--n_samples", type=int, default=16, help="perturbations per label")
-    parser.add_argument("--eps_threshold", type=float, default=0.0, help="baseline ε threshold")
-    parser.add_argument("--workers", type=int, default=2, help="Ray actors (0: in-process)")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--n_samples", type=cli.positive_int, default=16, help="perturbations per label"
+    )
+    parser.add_argument(
+        "--eps_threshold", type=cli.finite_float, default=0.0, help="baseline ε threshold"
+    )
+    parser.add_argument(
+        "--workers", type=cli.nonnegative_int, default=2, help="Ray actors (0: in-process)"
+    )
+    parser.add_argument("--seed", type=cli.nonnegative_int, default=0)
     parser.add_argument("--resume", action="store_true", help="continue <json>.jsonl")
     parser.add_argument(
         "--inputs",
@@ -289,7 +302,7 @@ def main(argv=None):
         **summary,
     )
     args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(out, indent=1))
+    cli.write_text_atomic(args.json, json.dumps(out, indent=1))
     print(
         "| object | scenes | success (ε>thr, P(FC)>0.8) | top-1 | truly good "
         "| labels/s/core (wall; per CPU-s) |"
@@ -316,4 +329,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(cli.run_app(main))

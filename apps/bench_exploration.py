@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 import time
 from pathlib import Path
 
@@ -23,6 +24,7 @@ import numpy as np
 
 from vhdrake import exploration as ex
 from vhdrake import objects
+from vhdrake.core import cli
 from vhdrake.experiments.exploration_worker import exploration_gpis
 from vhdrake.experiments.runner import run_tasks
 from vhdrake.experiments.tasks import ExplorationTask
@@ -247,16 +249,27 @@ def sweep_tasks(objects_, runs) -> list[ExplorationTask]:
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--json", required=True, help="summary output path (.json)")
+    parser.add_argument(
+        "--json",
+        type=cli.output_file(make_parents=True),
+        required=True,
+        help="summary output path (.json)",
+    )
     parser.add_argument("--quick", action="store_true", help=f"objects {QUICK_OBJECTS}, 2 runs")
     parser.add_argument("--objects", nargs="*", help="object names (default: EXPLORATION_SET)")
-    parser.add_argument("--runs", type=int, default=None, help="runs per object and strategy")
+    parser.add_argument(
+        "--runs", type=cli.positive_int, default=None, help="runs per object and strategy"
+    )
     parser.add_argument("--strategies", nargs="*", default=list(ex.STRATEGIES))
-    parser.add_argument("--workers", type=int, default=None, help="Ray actors (0: in-process)")
+    parser.add_argument(
+        "--workers", type=cli.nonnegative_int, default=None, help="Ray actors (0: in-process)"
+    )
     parser.add_argument("--address", default=None, help="Ray cluster address to join")
     parser.add_argument("--resume", action="store_true", help="continue <json>.runs.jsonl")
     parser.add_argument("--sweep", action="store_true", help="add the IGEF sensitivity sweep")
-    parser.add_argument("--sweep_runs", type=int, default=3, help="sweep runs per object")
+    parser.add_argument(
+        "--sweep_runs", type=cli.positive_int, default=3, help="sweep runs per object"
+    )
     parser.add_argument(
         "--sweep_objects",
         nargs="*",
@@ -356,10 +369,10 @@ def main(argv=None):
         "plots": [str(progress_png), str(area_png)],
     }
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(report, indent=1, default=float))
+    cli.write_text_atomic(out, json.dumps(report, indent=1, default=float))
     print(report["table_3_5_markdown"])
     print(f"{len(main_runs)} runs, {len(errors)} failed; summary in {out}")
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(cli.run_app(main))

@@ -29,13 +29,14 @@ import argparse
 import dataclasses
 import json
 import math
+import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import trimesh
 
 from vhdrake import objects
+from vhdrake.core import cli
 from vhdrake.core.contact import contacts_to_arrays
 from vhdrake.experiments.metrics import surface_error
 from vhdrake.exploration import STRATEGIES
@@ -156,7 +157,12 @@ def run_object(
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--json", type=Path, required=True, help="where to write results")
+    parser.add_argument(
+        "--json",
+        type=cli.output_file(make_parents=True),
+        required=True,
+        help="where to write results",
+    )
     parser.add_argument("--quick", action="store_true", help="3 objects")
     parser.add_argument("--objects", nargs="*", help="object names (default: the test set)")
     parser.add_argument(
@@ -203,10 +209,18 @@ def main(argv=None):
         default=None,
         help="GpisParams.support_footprint_height, m",
     )
-    parser.add_argument("--sym_penalty", type=float, default=2.0, help="free-space penalty")
-    parser.add_argument("--sym_angle", type=float, default=50.0, help="plane normal vs view, deg")
-    parser.add_argument("--free_stride", type=int, default=2, help="every n-th depth pixel")
-    parser.add_argument("--free_voxel", type=float, default=0.015, help="one free point per m")
+    parser.add_argument(
+        "--sym_penalty", type=cli.nonnegative_float, default=2.0, help="free-space penalty"
+    )
+    parser.add_argument(
+        "--sym_angle", type=cli.finite_float, default=50.0, help="plane normal vs view, deg"
+    )
+    parser.add_argument(
+        "--free_stride", type=cli.positive_int, default=2, help="every n-th depth pixel"
+    )
+    parser.add_argument(
+        "--free_voxel", type=cli.positive_float, default=0.015, help="one free point per m"
+    )
     parser.add_argument(
         "--free_scale", type=float, default=1.0, help="free distance = scale × ray offset"
     )
@@ -221,10 +235,16 @@ def main(argv=None):
         default=PerceptionParams().merge_distance,
         help="PerceptionParams.merge_distance, m (negative: off)",
     )
-    parser.add_argument("--target_points", type=int, default=100, help="S1 visual points")
+    parser.add_argument(
+        "--target_points", type=cli.positive_int, default=100, help="S1 visual points"
+    )
     parser.add_argument("--method", default="exact", choices=GPIS_METHODS, help="GPIS method")
-    parser.add_argument("--max_visual", type=int, default=400, help="points for --method voxel")
-    parser.add_argument("--max_touches", type=int, default=max(TOUCH_COUNTS), help="S2 touches")
+    parser.add_argument(
+        "--max_visual", type=cli.positive_int, default=400, help="points for --method voxel"
+    )
+    parser.add_argument(
+        "--max_touches", type=cli.nonnegative_int, default=max(TOUCH_COUNTS), help="S2 touches"
+    )
     parser.add_argument(
         "--radius_min", type=float, default=None, help="GpisParams.radius_min (thin-plate R), m"
     )
@@ -314,9 +334,9 @@ def main(argv=None):
         mean_rmse_mm=mean,
     )
     args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(result, indent=2))
+    cli.write_text_atomic(args.json, json.dumps(result, indent=2))
     print(f"wrote {args.json}")
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(cli.run_app(main))

@@ -14,13 +14,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import trimesh
 
 from vhdrake import objects
+from vhdrake.core import cli
 from vhdrake.experiments.metrics import surface_error
 from vhdrake.perception.object_cloud import PerceptionParams
 from vhdrake.station.grasp_scene import SENSING_XY, look_at
@@ -55,11 +56,13 @@ def _no_mesh(params: GpisParams) -> GpisParams:
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--json", type=Path, required=True)
+    parser.add_argument("--json", type=cli.output_file(make_parents=True), required=True)
     parser.add_argument("--quick", action="store_true", help="one object, fewer counts")
     parser.add_argument("--objects", nargs="*", default=list(DEFAULT_OBJECTS))
-    parser.add_argument("--points", nargs="*", type=int, default=[100, 200, 400, 800, 1600])
-    parser.add_argument("--max_visual", type=int, default=400)
+    parser.add_argument(
+        "--points", nargs="*", type=cli.positive_int, default=[100, 200, 400, 800, 1600]
+    )
+    parser.add_argument("--max_visual", type=cli.positive_int, default=400)
     parser.add_argument("--no_priors", action="store_true")
     args = parser.parse_args(argv)
     names, counts = args.objects, args.points
@@ -94,7 +97,8 @@ def main(argv=None):
             }
     print(json.dumps(summary, indent=1))
     args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(
+    cli.write_text_atomic(
+        args.json,
         json.dumps(
             dict(
                 benchmark="bench_fusion_scaling",
@@ -103,10 +107,10 @@ def main(argv=None):
                 summary=summary,
             ),
             indent=2,
-        )
+        ),
     )
     print(f"wrote {args.json}")
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(cli.run_app(main))

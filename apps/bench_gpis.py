@@ -13,11 +13,12 @@ import argparse
 import json
 import os
 import platform
+import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
+from vhdrake.core import cli
 from vhdrake.surface import Gpis
 from vhdrake.surface.posterior import chunk_rows
 
@@ -170,10 +171,15 @@ def gpytorch_times(p, nrm, q, chunk: int) -> dict:
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--json", type=Path, required=True, help="where to write results")
+    parser.add_argument(
+        "--json",
+        type=cli.output_file(make_parents=True),
+        required=True,
+        help="where to write results",
+    )
     parser.add_argument("--quick", action="store_true", help="N ∈ {100, 250}, M = 16³")
     parser.add_argument("--no_gpytorch", action="store_true", help="skip the peer")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=cli.nonnegative_int, default=0)
     args = parser.parse_args(argv)
 
     sizes = [100, 250] if args.quick else [100, 250, 500, 1000]
@@ -232,9 +238,9 @@ def main(argv=None):
         incremental_add=adds,
     )
     args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(result, indent=2))
+    cli.write_text_atomic(args.json, json.dumps(result, indent=2))
     print(f"wrote {args.json}")
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(cli.run_app(main))

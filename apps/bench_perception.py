@@ -26,12 +26,13 @@ import argparse
 import json
 import os
 import platform
+import sys
 import time
-from pathlib import Path
 
 import numpy as np
 from scipy.spatial import cKDTree
 
+from vhdrake.core import cli
 from vhdrake.perception import object_cloud as s1
 
 OBJECTS = (
@@ -352,7 +353,12 @@ def summarise(rows: list[dict]) -> dict:
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--json", type=Path, required=True, help="where to write results")
+    parser.add_argument(
+        "--json",
+        type=cli.output_file(make_parents=True),
+        required=True,
+        help="where to write results",
+    )
     parser.add_argument("--quick", action="store_true", help=f"objects {OBJECTS_QUICK}, 2 runs")
     args = parser.parse_args(argv)
 
@@ -390,7 +396,7 @@ def main(argv=None):
     )
     print(json.dumps(result["summary"], indent=1))
     args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(result, indent=2, default=lambda x: x.item()))
+    cli.write_text_atomic(args.json, json.dumps(result, indent=2, default=lambda x: x.item()))
     print(f"wrote {args.json}")
 
 
@@ -404,4 +410,4 @@ def _drake_version() -> str | None:
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(cli.run_app(main))

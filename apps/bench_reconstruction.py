@@ -12,12 +12,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
 from vhdrake import objects
+from vhdrake.core import cli
 from vhdrake.experiments.metrics import surface_error
 from vhdrake.perception.tactile_noise import (
     THESIS_NORMAL_ERROR_DEG,
@@ -60,11 +61,18 @@ def reconstruct(obj, points, normals, variant: dict, resolution: int) -> dict:
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--json", type=Path, required=True, help="where to write results")
+    parser.add_argument(
+        "--json",
+        type=cli.output_file(make_parents=True),
+        required=True,
+        help="where to write results",
+    )
     parser.add_argument("--quick", action="store_true", help="coarser meshes (32 samples)")
-    parser.add_argument("--contacts", type=int, default=30)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--resolution", type=int, default=64, help="marching-cubes samples")
+    parser.add_argument("--contacts", type=cli.positive_int, default=30)
+    parser.add_argument("--seed", type=cli.nonnegative_int, default=0)
+    parser.add_argument(
+        "--resolution", type=cli.int_in_range(4, 256), default=64, help="marching-cubes samples"
+    )
     args = parser.parse_args(argv)
     resolution = 32 if args.quick else args.resolution
 
@@ -114,9 +122,9 @@ def main(argv=None):
         summary=summary,
     )
     args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(result, indent=2))
+    cli.write_text_atomic(args.json, json.dumps(result, indent=2))
     print(f"wrote {args.json}")
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(cli.run_app(main))

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
+from vhdrake.core import cli
 from vhdrake.station import (
     SCENARIO_DIR,
     MakeVhStation,
@@ -72,7 +73,9 @@ def camera_cost(scenario, frames):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--json", required=False, default=None, help="output JSON path")
+    parser.add_argument(
+        "--json", type=cli.output_file(make_parents=True), default=None, help="output JSON path"
+    )
     parser.add_argument("--scenario_file", default=str(SCENARIO_DIR / "grasp_cylinder.yaml"))
     parser.add_argument(
         "--scenario_text", default=None, help="scenario YAML applied on top of --scenario_file"
@@ -129,9 +132,9 @@ def main(argv=None):
     if args.json:
         path = Path(args.json)
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(result, indent=2))
+        cli.write_text_atomic(path, json.dumps(result, indent=2))
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(cli.run_app(main))

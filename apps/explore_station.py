@@ -10,30 +10,44 @@ the scene priors of ``apps/bench_fusion.py --priors`` (support plane and contact
 the camera's free space; not in the thesis). Printed (JSON): each touch's contact next to its
 geometric version (the same fingertips swept along the same line against the ground truth),
 the fingertip that leads there and their distance, and the estimate's surface RMSE against
-the ground truth (mm). ``--loop_once`` runs one touch headless and exits.
+the ground truth (mm). ``--loop_once`` runs one touch as fast as possible and exits
+(``--touches 0``: none; headless unless ``--record`` or ``--hold``); otherwise Meshcat is
+served until Ctrl-C.
 """
 
 import argparse
 import json
+import sys
 
 import numpy as np
 import trimesh
 
+from vhdrake.core import cli
 from vhdrake.core.contact import contacts_to_arrays
 from vhdrake.experiments.metrics import surface_error
 from vhdrake.station import SCENARIO_DIR, load_scenario
 from vhdrake.station.touch_exploration import StationExploration
+from vhdrake.visualization import (
+    add_meshcat_arguments,
+    finish_meshcat,
+    meshcat_from_args,
+    start_recording,
+)
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--scenario_file", default=str(SCENARIO_DIR / "default.yaml"))
     parser.add_argument(
         "--scenario_text", default=None, help="scenario YAML applied on top of --scenario_file"
     )
     parser.add_argument("--object", default=None, help="object library name (overrides)")
-    parser.add_argument("--touches", type=int, default=3)
-    parser.add_argument("--max_time", type=float, default=60.0, help="simulated s")
+    parser.add_argument("--touches", type=cli.nonnegative_int, default=3, help="(%(default)s)")
+    parser.add_argument(
+        "--max_time", type=cli.positive_float, default=60.0, help="simulated s (%(default)s)"
+    )
     parser.add_argument("--loop_once", action="store_true", help="1 touch headless, then exit")
     parser.add_argument(
         "--priors", action="store_true", help="scene priors in the GPIS (bench_fusion --priors)"
@@ -41,6 +55,11 @@ def main(argv=None):
     parser.add_argument(
         "--show_free", action="store_true", help="draw the free-space evidence (with --priors)"
     )
+    parser.add_argument(
+        "--json", type=cli.output_file(".json"), default=None, help="write the report here"
+    )
+    add_meshcat_arguments(parser)
+    cli.add_debug_argument(parser)
     args = parser.parse_args(argv)
     try:
         scenario = load_scenario(args.scenario_file or None, args.scenario_text)
@@ -51,19 +70,15 @@ def main(argv=None):
         scenario.object.collision = "convex_hull"
     if args.show_free and not args.priors:
         parser.error("--show_free: the free-space evidence is used only with --priors")
-    if args.touches < 0:
-        parser.error(f"--touches: expected ≥ 0, got {args.touches}")
-    meshcat = None
-    if not args.loop_once:
-        from vhdrake.visualization import start_meshcat
-
-        meshcat = start_meshcat()
+    meshcat = meshcat_from_args(args)
     try:
         s2 = StationExploration(scenario, meshcat=meshcat, priors=args.priors)
     except ValueError as err:
         parser.error(str(err))
-    touches = 1 if args.loop_once else args.touches
-    result = s2.run(touches, max_time=args.max_time, realtime_rate=0.0 if meshcat is None else 1.0)
+    touches = min(1, args.touches) if args.loop_once else args.touches
+    start_recording(meshcat, args)
+    realtime_rate = 0.0 if meshcat is None or args.loop_once else 1.0
+    result = s2.run(touches, max_time=args.max_time, realtime_rate=realtime_rate)
     fingertips = [t.body for t in s2.supervisor.fingertips]
     compared = []
     for record, geo in zip(result.touches, s2.geometric_touches(result), strict=True):
@@ -83,30 +98,26 @@ def main(argv=None):
         truth_W = trimesh.Trimesh(result.X_WO.multiply(obj.mesh.vertices.T).T, obj.mesh.faces)
         rmse_mm = round(1e3 * surface_error(result.estimate.mesh, truth_W).rmse, 2)
     free = result.free_space
-    print(
-        json.dumps(
-            {
-                "reason": result.reason,
-                "contacts": [c.p_W.round(4).tolist() for c in result.contacts],
-                "touches": compared,
-                "plans": len(result.plans),
-                "misses": result.misses,
-                "unreachable": len(result.unreachable),
-                "sim_time": round(result.sim_time, 2),
-                "priors": args.priors,
-                "free_points": None if free is None else len(free[0]),
-                "rmse_mm": rmse_mm,
-            },
-            indent=1,
-        )
-    )
+    report = {
+        "reason": result.reason,
+        "contacts": [c.p_W.round(4).tolist() for c in result.contacts],
+        "touches": compared,
+        "plans": len(result.plans),
+        "misses": result.misses,
+        "unreachable": len(result.unreachable),
+        "sim_time": round(result.sim_time, 2),
+        "priors": args.priors,
+        "free_points": None if free is None else len(free[0]),
+        "rmse_mm": rmse_mm,
+    }
+    print(json.dumps(report, indent=1))
+    if args.json is not None:
+        cli.write_text_atomic(args.json, json.dumps(report, indent=1) + "\n")
     if meshcat is not None:
-        from vhdrake.visualization import (
-            draw_contacts,
-            draw_estimate,
-            draw_points,
-            serve_until_interrupted,
-        )
+        from vhdrake.visualization import draw_contacts, draw_estimate, draw_points
+
+        c = result.X_WO.translation()
+        meshcat.SetCameraPose(c + np.array([0.45, -0.55, 0.45]), c)  # frames the object
         from vhdrake.visualization.grasps import draw_cloud
 
         if result.visual is not None:
@@ -123,8 +134,9 @@ def main(argv=None):
             draw_contacts(meshcat, "/vhdrake/s2/contacts", cp, cn)
         if result.estimate.mesh is not None:
             draw_estimate(meshcat, "/vhdrake/s2/estimate", result.estimate, color_by_variance=False)
-        serve_until_interrupted()
+    finish_meshcat(meshcat, args)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(cli.run_app(main))

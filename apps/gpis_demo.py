@@ -3,12 +3,14 @@
 Contacts sampled on a ground-truth object (yellow) arrive one by one; two GpisEstimator
 systems fuse them — with normals (left, thesis §3.2.2) and without (right, Williams &
 Fitzgibbon) — and their meshes are drawn coloured by posterior variance (green certain, red
-uncertain). Contacts are blue boxes with normal lines (Table 3.4).
+uncertain). Contacts are blue boxes with normal lines (Table 3.4). ``--loop_once`` runs once
+as fast as possible and exits; ``--record PATH.html`` saves the run as one HTML file.
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 
 import numpy as np
 from pydrake.math import RigidTransform
@@ -16,13 +18,21 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from vhdrake import objects
+from vhdrake.core import cli
 from vhdrake.core.contact import Contact
 from vhdrake.perception.tactile_noise import perturb_normals, perturb_positions
 from vhdrake.surface.estimate import GpisParams
 from vhdrake.systems.estimators.gpis_estimator import AddGpisEstimator
 from vhdrake.systems.sensors.contact_replay import ContactReplay
 from vhdrake.systems.visualizers.gpis_meshcat_visualizer import GpisMeshcatVisualizer
-from vhdrake.visualization import OBJECT_YELLOW, draw_mesh, serve_until_interrupted, start_meshcat
+from vhdrake.visualization import (
+    OBJECT_YELLOW,
+    add_meshcat_arguments,
+    draw_mesh,
+    finish_meshcat,
+    meshcat_from_args,
+    start_recording,
+)
 
 
 def make_contacts(obj, n, seed, position_noise, normal_noise_deg, period):
@@ -37,18 +47,31 @@ def make_contacts(obj, n, seed, position_noise, normal_noise_deg, period):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--object", default="011_banana", help="object library name or mesh path")
-    parser.add_argument("--contacts", type=int, default=30, help="number of contacts")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--position_noise", type=float, default=0.0, help="RMS, m")
-    parser.add_argument("--normal_noise_deg", type=float, default=0.0, help="RMS, degrees")
-    parser.add_argument("--touch_period", type=float, default=0.25, help="s between contacts")
-    parser.add_argument("--resolution", type=int, default=40, help="marching-cubes samples")
+    parser.add_argument(
+        "--contacts", type=cli.positive_int, default=30, help="number of contacts (%(default)s)"
+    )
+    parser.add_argument("--seed", type=cli.nonnegative_int, default=0)
+    parser.add_argument("--position_noise", type=cli.nonnegative_float, default=0.0, help="RMS, m")
+    parser.add_argument(
+        "--normal_noise_deg", type=cli.nonnegative_float, default=0.0, help="RMS, degrees"
+    )
+    parser.add_argument(
+        "--touch_period", type=cli.positive_float, default=0.25, help="s between contacts"
+    )
+    parser.add_argument(
+        "--resolution",
+        type=cli.int_in_range(4, 256),
+        default=40,
+        help="marching-cubes samples (%(default)s)",
+    )
     parser.add_argument("--loop_once", action="store_true", help="run once headless and exit")
+    add_meshcat_arguments(parser)
+    cli.add_debug_argument(parser)
     args = parser.parse_args(argv)
-    if args.contacts < 1:
-        parser.error("--contacts: expected at least 1")
 
     try:
         obj = objects.load(args.object, collision="convex_hull")
@@ -57,7 +80,7 @@ def main(argv=None):
     contacts = make_contacts(
         obj, args.contacts, args.seed, args.position_noise, args.normal_noise_deg, args.touch_period
     )
-    meshcat = start_meshcat()
+    meshcat = meshcat_from_args(args, always=True)  # the estimators draw into it
     offset = 0.6 * float(np.max(obj.mesh.extents)) + 0.05
     lift = 0.01 - float(obj.mesh.bounds[0, 2])  # rest both copies just above the grid
     X_left, X_right = RigidTransform([0, -offset, lift]), RigidTransform([0, offset, lift])
@@ -82,9 +105,10 @@ def main(argv=None):
     diagram = builder.Build()
     diagram.set_name("gpis_demo")
 
-    print(f"Meshcat: open {meshcat.web_url()}  (left: with normals, right: without)", flush=True)
+    print("Left: with normals, right: without.", flush=True)
     simulator = Simulator(diagram)
     simulator.set_target_realtime_rate(0.0 if args.loop_once else 1.0)
+    start_recording(meshcat, args)
     simulator.Initialize()
     simulator.AdvanceTo(args.contacts * args.touch_period)
     context = simulator.get_context()
@@ -96,10 +120,9 @@ def main(argv=None):
         )
         n_tri = 0 if est.mesh is None else len(est.mesh.faces)
         print(f"{label}: {est.num_contacts} contacts, mesh {n_tri} triangles, {est.status}")
-    if args.loop_once:
-        return
-    serve_until_interrupted()
+    finish_meshcat(meshcat, args)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(cli.run_app(main))

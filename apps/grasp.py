@@ -27,11 +27,18 @@ from pathlib import Path
 import numpy as np
 
 from vhdrake.control.grasp_trajectory import COORDINATED_KEY_POINTS, NAIVE_KEY_POINTS
+from vhdrake.core import cli
 from vhdrake.grasping.rating import EpsilonRater, RobustnessRater
 from vhdrake.station import SCENARIO_DIR, load_scenario
 from vhdrake.station.grasp_pipeline import StationGrasping, set_grasp_object
 from vhdrake.systems.supervisors.grasp_status import GraspMode
 from vhdrake.systems.supervisors.grasp_supervisor import GraspSupervisorParams
+from vhdrake.visualization import (
+    add_meshcat_arguments,
+    finish_meshcat,
+    meshcat_from_args,
+    start_recording,
+)
 
 DEFAULT_OBJECT = "multimeter"  # a 9 × 18 × 5 cm box of 0.4 kg (Table 4.6)
 RATERS = ("epsilon", "robust", "learned")
@@ -111,14 +118,20 @@ class LiveView:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--scenario_file", default=str(SCENARIO_DIR / "grasp.yaml"))
     parser.add_argument("--scenario_text", default=None, help="YAML on top of --scenario_file")
     parser.add_argument("--object", default=DEFAULT_OBJECT, help="label, library name or mesh")
-    parser.add_argument("--touches", type=int, default=1, help="S2 touches (1 as on the robot)")
+    parser.add_argument(
+        "--touches", type=cli.nonnegative_int, default=1, help="S2 touches (1 as on the robot)"
+    )
     parser.add_argument("--rater", choices=RATERS, default="epsilon")
     parser.add_argument("--close", choices=("coordinated", "naive"), default="coordinated")
-    parser.add_argument("--seed", type=int, default=0, help="sensor noise and planners")
+    parser.add_argument(
+        "--seed", type=cli.nonnegative_int, default=0, help="sensor noise and planners"
+    )
     parser.add_argument(
         "--any_approach",
         action="store_true",
@@ -127,28 +140,19 @@ def main(argv=None) -> int:
     parser.add_argument(
         "--priors", action="store_true", help="scene priors in S2 and the GPIS (not in the thesis)"
     )
-    parser.add_argument("--max_time", type=float, default=150.0, help="simulated s")
+    parser.add_argument(
+        "--max_time", type=cli.positive_float, default=150.0, help="simulated s (%(default)s)"
+    )
     parser.add_argument("--loop_once", action="store_true", help="run headless once and exit")
-    parser.add_argument("--record", default=None, help="save the run as a replayable .html")
-    parser.add_argument("--json", default=None, help="write the verdict and timings here")
-    parser.add_argument("--meshcat_host", default="localhost", help="'*' exposes it")
-    parser.add_argument("--graphviz", default=None, help="write the diagram as a .dot file")
+    parser.add_argument(
+        "--json", type=cli.output_file(), default=None, help="write the verdict and timings here"
+    )
+    parser.add_argument(
+        "--graphviz", type=cli.output_file(".dot"), default=None, help="write the diagram here"
+    )
+    add_meshcat_arguments(parser)  # --meshcat_host, --meshcat_port, --record, --hold
+    cli.add_debug_argument(parser)
     args = parser.parse_args(argv)
-    if args.touches < 0:
-        parser.error(f"--touches: expected an integer ≥ 0, got {args.touches}")
-    if not (np.isfinite(args.max_time) and args.max_time > 0):
-        parser.error(f"--max_time: expected a positive time in s, got {args.max_time}")
-    if args.seed < 0:
-        parser.error(f"--seed: expected an integer ≥ 0, got {args.seed}")
-    outputs = (("--record", args.record, ".html"), ("--json", args.json, ""))
-    for flag, path, suffix in outputs + (("--graphviz", args.graphviz, ".dot"),):
-        if path is None:
-            continue
-        if suffix and not path.endswith(suffix):
-            parser.error(f"{flag}: expected a file name ending in {suffix}, got {path!r}")
-        parent = Path(path).expanduser().resolve().parent
-        if not parent.is_dir():
-            parser.error(f"{flag}: directory {str(parent)!r} does not exist")
     try:
         scenario = load_scenario(args.scenario_file or None, args.scenario_text)
         rater = make_rater(args.rater, scenario.table.top_height)
@@ -158,13 +162,9 @@ def main(argv=None) -> int:
         name = set_grasp_object(scenario, args.object)
     except ValueError as err:
         parser.error(f"--object: {err}")
-    meshcat = None
-    if not args.loop_once or args.record:
-        from vhdrake.visualization import start_meshcat
-
-        meshcat = start_meshcat(args.meshcat_host)
+    meshcat = meshcat_from_args(args)  # fails here, before the run, if the port is taken
+    if meshcat is not None:
         meshcat.SetCameraPose([1.6, -0.9, 1.55], [0.6, -0.15, 0.9])
-        print(f"Meshcat: {meshcat.web_url()}  (open it to watch)", flush=True)
     key_points = COORDINATED_KEY_POINTS if args.close == "coordinated" else NAIVE_KEY_POINTS
     try:
         pipeline = StationGrasping(
@@ -181,8 +181,7 @@ def main(argv=None) -> int:
         Path(args.graphviz).write_text(pipeline.diagram.GetGraphvizString(max_depth=1))
         print(f"Diagram: {args.graphviz} (render with `dot -Tsvg`)")
     print(f"Grasping {name} ({args.touches} touches, {args.rater} rater, {args.close} close)")
-    if args.record:
-        meshcat.StartRecording(frames_per_second=30.0)
+    start_recording(meshcat, args)
     t0 = time.perf_counter()
     result = pipeline.run(
         args.touches, max_time=args.max_time, monitor=LiveView(meshcat, pipeline), seed=args.seed
@@ -213,18 +212,10 @@ def main(argv=None) -> int:
             sim, w = result.sim_s.get(mode.value, 0.0), result.wall_s.get(mode.value, 0.0)
             print(f"  {mode.value:9s} {sim:6.1f} / {w:6.1f}")
     if args.json:
-        Path(args.json).write_text(json.dumps(report, indent=1) + "\n")
-    if args.record:
-        meshcat.StopRecording()
-        meshcat.PublishRecording()
-        Path(args.record).write_text(meshcat.StaticHtml())
-        print(f"Recording: {args.record}")
-    if meshcat is not None and not args.loop_once:
-        from vhdrake.visualization import serve_until_interrupted
-
-        serve_until_interrupted()
+        cli.write_text_atomic(args.json, json.dumps(report, indent=1) + "\n")
+    finish_meshcat(meshcat, args)  # saves --record, then serves (Ctrl-C) or holds --hold s
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(cli.run_app(main))

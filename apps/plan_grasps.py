@@ -11,21 +11,25 @@ P(FC) > 0.8, red otherwise. The kinematic hand is shown at the best candidate, c
 ground truth. ``--priors`` fuses with the scene priors (the table plane and the camera's free
 space, as ``bench_fusion --priors``); Meshcat then also
 shows the depth image's points around the object (full resolution, grey) and, with
-``--show_free``, the free-space evidence (cyan). ``--loop_once`` runs once headless and exits.
+``--show_free``, the free-space evidence (cyan). ``--loop_once`` runs once and exits;
+``--record PATH.html`` saves the scene as one HTML file.
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 
 import numpy as np
 from pydrake.common.value import AbstractValue
+from pydrake.geometry import Rgba
 from pydrake.perception import PointCloud
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantValueSource
 
+from vhdrake.core import cli
 from vhdrake.core.contact import Contact
 from vhdrake.grasping.candidates import PlannerParams, candidate_poses, candidate_preshapes
 from vhdrake.grasping.hand import HandModel
@@ -40,11 +44,13 @@ from vhdrake.systems.estimators.gpis_estimator import AddGpisEstimator
 from vhdrake.systems.planners.grasp_planner import AddGraspPlanner
 from vhdrake.visualization import (
     OBJECT_YELLOW,
+    add_meshcat_arguments,
     draw_contacts,
     draw_estimate,
     draw_mesh,
-    serve_until_interrupted,
-    start_meshcat,
+    finish_meshcat,
+    meshcat_from_args,
+    start_recording,
 )
 from vhdrake.visualization.grasps import draw_candidate_arrows, draw_cloud, draw_hand
 
@@ -79,12 +85,20 @@ def build(
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--object", default="005_tomato_soup_can", help="object library name")
-    parser.add_argument("--yaw", type=float, default=30.0, help="object yaw on the table, deg")
-    parser.add_argument("--num_candidates", type=int, default=300, help="candidates to plan")
-    parser.add_argument("--n_samples", type=int, default=16, help="perturbations per P(FC)")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--yaw", type=cli.finite_float, default=30.0, help="object yaw on the table, deg"
+    )
+    parser.add_argument(
+        "--num_candidates", type=cli.positive_int, default=300, help="candidates to plan"
+    )
+    parser.add_argument(
+        "--n_samples", type=cli.positive_int, default=16, help="perturbations per P(FC)"
+    )
+    parser.add_argument("--seed", type=cli.nonnegative_int, default=0)
     parser.add_argument("--loop_once", action="store_true", help="run once headless and exit")
     parser.add_argument(
         "--standin", action="store_true", help="geometric stand-ins for the camera and touch"
@@ -93,9 +107,11 @@ def main(argv=None):
         "--priors", action="store_true", help="fuse with the table plane and the free space"
     )
     parser.add_argument("--show_free", action="store_true", help="draw the free-space evidence")
+    add_meshcat_arguments(parser)
+    cli.add_debug_argument(parser)
     args = parser.parse_args(argv)
-    if args.num_candidates < 1:
-        parser.error("--num_candidates: expected at least 1")
+    meshcat = meshcat_from_args(args, always=True)  # fails now if the port is taken
+    start_recording(meshcat, args)
     try:
         make = make_scene if args.standin else sense_scene
         scene = make(args.object, np.radians(args.yaw), rng=args.seed)
@@ -142,7 +158,8 @@ def main(argv=None):
         f"({t_plan:.1f} s)"
     )
     if not cands:
-        return
+        finish_meshcat(meshcat, args)
+        return 0
 
     gt = MeshSdf.from_mesh(scene.object_model.mesh)
     t = time.perf_counter()
@@ -161,7 +178,6 @@ def main(argv=None):
         f" of {sel.sum()}; baseline pick (max ε) P(FC) = {pfc[np.argmax(eps)]:.2f}"
     )
 
-    meshcat = start_meshcat()
     X_WO = scene.X_WO
     draw_mesh(meshcat, "/vhdrake/grasps/ground_truth", scene.mesh_W, OBJECT_YELLOW)
     draw_estimate(meshcat, "/vhdrake/grasps/gpis", estimate, color_by_variance=False)
@@ -181,17 +197,23 @@ def main(argv=None):
     closed = hand.close(
         gt, X_OT[best], advance=True, max_travel=0.02, preshape=pre[best], support=table_O
     )
-    draw_hand(meshcat, "/vhdrake/grasps/hand", hand, X_WO @ closed.X_OT[0], closed.theta[0])
+    draw_hand(  # green and translucent, as in apps/grasp.py: the object shows through
+        meshcat,
+        "/vhdrake/grasps/hand",
+        hand,
+        X_WO @ closed.X_OT[0],
+        closed.theta[0],
+        Rgba(0.1, 0.8, 0.2, 0.6),
+    )
     c = scene.mesh_W.centroid
     meshcat.SetCameraPose(c + np.array([-0.35, -0.3, 0.3]), c)
     print(
         f"best candidate #{best}: {cands[best].planner}, {cands[best].preshape}, "
         f"P(FC) = {pfc[best]:.2f}, ε = {eps[best]:.3f}; Meshcat at {meshcat.web_url()}"
     )
-    if args.loop_once:
-        return
-    serve_until_interrupted()
+    finish_meshcat(meshcat, args)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(cli.run_app(main))

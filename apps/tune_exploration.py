@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +23,7 @@ from bench_exploration import add_gpis_arguments, check_objects, gpis_report, gp
 
 from vhdrake import exploration as ex
 from vhdrake import objects
+from vhdrake.core import cli
 from vhdrake.experiments.runner import run_tasks
 from vhdrake.experiments.tasks import ExplorationTask
 
@@ -67,13 +69,22 @@ def summarize(records: list[dict]) -> list[dict]:
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--json", required=True, help="summary output path (.json)")
+    parser.add_argument(
+        "--json",
+        type=cli.output_file(make_parents=True),
+        required=True,
+        help="summary output path (.json)",
+    )
     parser.add_argument("--variants", default="[{}]", help="JSON list of IgefParams overrides")
-    parser.add_argument("--seeds", type=int, default=3, help="seeds 0 .. N-1 per object")
+    parser.add_argument(
+        "--seeds", type=cli.positive_int, default=3, help="seeds 0 .. N-1 per object"
+    )
     parser.add_argument("--objects", nargs="*", help="object names (default: EXPLORATION_SET)")
     parser.add_argument("--quick", action="store_true", help=f"objects {QUICK_OBJECTS}, 1 seed")
     add_gpis_arguments(parser)
-    parser.add_argument("--workers", type=int, default=None, help="Ray actors (0: in-process)")
+    parser.add_argument(
+        "--workers", type=cli.nonnegative_int, default=None, help="Ray actors (0: in-process)"
+    )
     parser.add_argument("--address", default=None, help="Ray cluster address to join")
     parser.add_argument("--resume", action="store_true", help="continue <json>.runs.jsonl")
     args = parser.parse_args(argv)
@@ -114,7 +125,7 @@ def main(argv=None):
         "failed_runs": [{"task": e["task"], "error": e["error"]} for e in errors],
     }
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(report, indent=1))
+    cli.write_text_atomic(out, json.dumps(report, indent=1))
     print("| IGEF overrides | surface RMSE | distance | contacts | explored |")
     print("|---|---|---|---|---|")
     for r in rows:
@@ -127,4 +138,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(cli.run_app(main))

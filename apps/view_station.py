@@ -4,7 +4,8 @@
 Meshcat controls: one slider per right-arm joint (the joint targets are turned into a hand pose
 by forward kinematics and tracked by the Cartesian/null-space controller, so the null-space
 term stays active), finger and thumb tendon sliders (0 open – 1 closed) and "Close hand" /
-"Open hand" buttons. ``--loop_once`` simulates a short closing headless and exits.
+"Open hand" buttons; Ctrl-C (or the "Stop" button) quits. ``--loop_once`` simulates a short
+closing and exits (headless unless ``--record`` or ``--hold``).
 """
 
 import argparse
@@ -14,6 +15,7 @@ import time
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
+from vhdrake.core import cli
 from vhdrake.robot import armar6 as A
 from vhdrake.station import (
     SCENARIO_DIR,
@@ -22,11 +24,21 @@ from vhdrake.station import (
     load_scenario,
 )
 from vhdrake.systems.controllers.cartesian_nullspace_controller import ArmKinematics
-from vhdrake.visualization import start_meshcat
+from vhdrake.visualization import (
+    add_meshcat_arguments,
+    finish_meshcat,
+    meshcat_from_args,
+    save_recording,
+    start_recording,
+)
+
+CAMERA = ([1.6, -0.9, 1.55], [0.6, -0.15, 0.9])  # eye and target in W, m: the table and robot
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument(
         "--scenario_file", default=str(SCENARIO_DIR / "default.yaml"), help="scenario YAML"
     )
@@ -34,15 +46,28 @@ def main(argv=None):
         "--scenario_text", default=None, help="scenario YAML applied on top of --scenario_file"
     )
     parser.add_argument("--loop_once", action="store_true", help="run once headless and exit")
-    parser.add_argument("--duration", type=float, default=float("inf"), help="sim seconds")
+    parser.add_argument(
+        "--duration",
+        type=cli.positive_duration,
+        default=float("inf"),
+        help="simulated s (default: until stopped)",
+    )
+    add_meshcat_arguments(parser)
+    cli.add_debug_argument(parser)
     args = parser.parse_args(argv)
 
     try:
         scenario = load_scenario(args.scenario_file or None, args.scenario_text)
     except (ValueError, FileNotFoundError) as err:
-        parser.error(str(err))
-    meshcat = start_meshcat()
-    station = MakeVhStation(scenario, meshcat=meshcat)
+        parser.error(cli.one_line(err))
+    meshcat = meshcat_from_args(args)
+    try:
+        station = MakeVhStation(scenario, meshcat=meshcat)
+    except (ValueError, FileNotFoundError) as err:
+        parser.error(cli.one_line(err))
+    if meshcat is not None:
+        meshcat.SetCameraPose(*CAMERA)
+    start_recording(meshcat, args)
     plant = station.plant()
     sim = Simulator(station)
     ApplySimulatorConfig(scenario.simulator_config, sim)
@@ -58,6 +83,7 @@ def main(argv=None):
         sim.AdvanceTo(0.2)
         state = station.GetOutputPort("hand.tendon_state").Eval(ctx)
         print(f"view_station: simulated 0.2 s; tendon state {np.round(state, 3)}")
+        finish_meshcat(meshcat, args)
         return 0
 
     for name in arm:
@@ -71,11 +97,24 @@ def main(argv=None):
     meshcat.AddButton("Close hand")
     meshcat.AddButton("Open hand")
     meshcat.AddButton("Stop")
-    print(f"Open {meshcat.web_url()} in a browser. Press 'Stop' to quit.")
-    clicks = {"Close hand": 0, "Open hand": 0}
+    print("Press 'Stop' in Meshcat or Ctrl-C to quit.", flush=True)
     sim.set_target_realtime_rate(scenario.simulator_config.target_realtime_rate or 1.0)
+    try:
+        _interact(meshcat, sim, station, kin, q0, arm, args.duration)
+    except KeyboardInterrupt:
+        pass
+    meshcat.DeleteAddedControls()
+    if args.record is not None:  # "Stop" ends the app: save, but serve no longer
+        save_recording(meshcat, args.record)
+    return 0
+
+
+def _interact(meshcat, sim, station, kin, q0, arm, duration) -> None:
+    """Track the sliders and buttons until ``duration`` simulated s or "Stop"."""
+    ctx = sim.get_mutable_context()
+    clicks = {"Close hand": 0, "Open hand": 0}
     step = 0.05
-    while ctx.get_time() < args.duration and meshcat.GetButtonClicks("Stop") < 1:
+    while ctx.get_time() < duration and meshcat.GetButtonClicks("Stop") < 1:
         for b in clicks:
             n = meshcat.GetButtonClicks(b)
             if n > clicks[b]:
@@ -95,9 +134,7 @@ def main(argv=None):
         )
         sim.AdvanceTo(ctx.get_time() + step)
         time.sleep(0.0)
-    meshcat.DeleteAddedControls()
-    return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(cli.run_app(main))

@@ -36,7 +36,7 @@ def test_grasp_app_runs_the_pipeline_once(tmp_path, run_app):
         assert mode in report["sim_s"], report["sim_s"]
     # The F/T verdict and the ground truth agree on whether the object came along.
     assert (report["verdict"] == "held") == report["lifted"], report
-    assert "Verdict:" in stdout and "time per mode" in stdout and "Meshcat: http" in stdout
+    assert "Verdict:" in stdout and "time per mode" in stdout and "Meshcat: open http" in stdout
     dot = (tmp_path / "grasp.dot").read_text()
     for system in ("grasp_supervisor", "grasp_trajectory", "grasp_rating", "grasp_planner"):
         assert system in dot

@@ -13,7 +13,8 @@ that has rendered (a forked VTK/GL context is unusable), and a MultibodyPlant ca
 pickled. Tasks are handed out in the given order, so sort them to let actors reuse what they
 built (e.g. by object).
 
-Ray: ``address=None`` starts a local instance with ``num_workers`` CPUs; ``address="auto"`` or
+Ray: ``address=None`` starts a local instance with ``num_workers`` CPUs that listens on
+127.0.0.1 only and has no dashboard (nothing reachable from the network); ``address="auto"`` or
 ``"ray://host:10001"`` joins an existing cluster, so the same command scales past one machine.
 ``num_workers=0`` runs in-process without Ray (tests, debugging).
 
@@ -23,6 +24,7 @@ JSONL line: ``{"key": str, "task": {...}, "result": {...}}`` or ``{"key", "task"
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import json
 import os
@@ -153,20 +155,54 @@ def run_tasks(
     return read_results(out_path)
 
 
+LOCAL_RAY_ENV = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"  # "0": Ray's node IP is the loopback
+
+
+def ray_init_kwargs(num_workers: int, address: str | None) -> dict[str, Any]:
+    """``ray.init`` arguments: without ``address`` a local Ray of ``num_workers`` CPUs (0: all)
+    on 127.0.0.1 without the dashboard; with ``address`` (e.g. ``"auto"`` or ``"host:6379"``),
+    join that cluster. Start a local one inside :func:`loopback_only_ray`."""
+    init: dict[str, Any] = dict(
+        include_dashboard=False, log_to_driver=True, configure_logging=False
+    )
+    if address is None:
+        init["num_cpus"] = num_workers or os.cpu_count() or 1
+        init["_node_ip_address"] = "127.0.0.1"
+    else:
+        init["address"] = address
+    return init
+
+
+@contextlib.contextmanager
+def loopback_only_ray():
+    """While ``ray.init`` starts a local Ray: make its node IP the loopback, so its GCS,
+    raylet, workers and agents listen on 127.0.0.1 only. (Ray 2.61 replaces a
+    ``_node_ip_address`` of 127.0.0.1 by the machine's network address and its servers then
+    listen on every interface; its local-only mode, meant for laptops, keeps the loopback.)"""
+    import ray._private.ray_constants as constants
+
+    saved_env, saved_flag = os.environ.get(LOCAL_RAY_ENV), constants.ENABLE_RAY_CLUSTER
+    os.environ[LOCAL_RAY_ENV] = "0"  # read by Ray's child processes
+    constants.ENABLE_RAY_CLUSTER = False  # read by this process (imported already)
+    try:
+        yield
+    finally:
+        constants.ENABLE_RAY_CLUSTER = saved_flag
+        if saved_env is None:
+            os.environ.pop(LOCAL_RAY_ENV, None)
+        else:
+            os.environ[LOCAL_RAY_ENV] = saved_env
+
+
 def _run_ray(pending, worker, worker_kwargs, num_workers, address, write) -> None:
     import ray
     from ray.util import ActorPool
 
     started = False
     if not ray.is_initialized():
-        init: dict[str, Any] = dict(
-            include_dashboard=False, log_to_driver=True, configure_logging=False
-        )
-        if address is None:
-            init["num_cpus"] = num_workers or os.cpu_count() or 1
-        else:
-            init["address"] = address
-        ray.init(**init)
+        local = loopback_only_ray() if address is None else contextlib.nullcontext()
+        with local:
+            ray.init(**ray_init_kwargs(num_workers, address))
         started = True
     try:
         n = num_workers or int(ray.cluster_resources().get("CPU", 1))

@@ -22,6 +22,7 @@ from vhdrake.objects.model import ObjectModel, Shape, frozen
 from vhdrake.objects.validation import sanitize
 
 MESH_SUFFIXES = (".obj", ".stl", ".ply")
+SIZE_RANGE = (0.005, 2.0)  # m: the longest side of a graspable object (after scaling)
 COACD_SETTINGS = dict(  # fast CoACD settings: 2–6 s per YCB object on one core
     threshold=0.1,
     max_convex_hull=16,
@@ -64,10 +65,22 @@ def mass_frame(mesh: trimesh.Trimesh):
 
 def _convert(path: Path, scale: float, recenter: bool, visual_path: Path, meta_path: Path):
     """Repair, scale and (optionally) re-centre the mesh file; write meta.json and visual.obj."""
-    raw = trimesh.load(path, force="mesh")
-    if not isinstance(raw, trimesh.Trimesh) or len(raw.faces) == 0:
-        raise ValueError(f"name_or_path: {str(path)!r} holds no triangle mesh")
+    raw = read_mesh_file(path)
+    check_size(path, np.ptp(raw.vertices, axis=0) * scale)
     mesh = repair(raw)
+    with np.errstate(invalid="ignore", divide="ignore"):  # trimesh divides by a zero volume
+        if mesh.is_watertight:
+            volume = abs(float(mesh.volume))
+        else:
+            try:
+                volume = float(mesh.convex_hull.volume)
+            except Exception:  # qhull fails on flat or degenerate point sets
+                volume = 0.0
+    if not volume > 1e-12:
+        raise ValueError(
+            f"name_or_path: {str(path)!r} encloses no volume (a flat or open surface); "
+            "expected a closed (watertight) triangle mesh"
+        )
     T = np.eye(4)
     T[:3, :3] *= scale
     mesh.apply_transform(T)
@@ -80,6 +93,37 @@ def _convert(path: Path, scale: float, recenter: bool, visual_path: Path, meta_p
     meta = {"source": str(path), "scale": scale, "T_object_source": T.tolist()}
     cache.atomic_write(meta_path, json.dumps(meta, indent=1).encode())
     cache.atomic_write(visual_path, cache.obj_bytes(mesh))
+
+
+def read_mesh_file(path: Path) -> trimesh.Trimesh:
+    """The triangle mesh in ``path``; ValueError naming the file if it is unreadable, empty or
+    holds non-finite vertices."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            raw = trimesh.load(path, force="mesh")
+    except Exception as err:  # trimesh raises IndexError, KeyError, ... on junk
+        raise ValueError(
+            f"name_or_path: cannot read {str(path)!r} as a {path.suffix} mesh "
+            f"({type(err).__name__}: {err})"
+        ) from None
+    if not isinstance(raw, trimesh.Trimesh) or len(raw.faces) == 0:
+        raise ValueError(f"name_or_path: {str(path)!r} holds no triangle mesh")
+    if not np.all(np.isfinite(raw.vertices)):
+        raise ValueError(f"name_or_path: {str(path)!r} has non-finite vertex coordinates")
+    return raw
+
+
+def check_size(path: Path, extents) -> None:
+    """ValueError unless the longest side ``max(extents)`` (m) lies in :data:`SIZE_RANGE`
+    (a mesh in millimetres reads 1000 × too large)."""
+    size, (lo, hi) = float(np.max(extents)), SIZE_RANGE
+    if not lo <= size <= hi:
+        hint = "; is it in millimetres? scale it to metres" if size > hi else ""
+        raise ValueError(
+            f"name_or_path: {str(path)!r} is {size:.4g} m across (longest side, after scale); "
+            f"expected an object between {lo} and {hi} m{hint}"
+        )
 
 
 def load_mesh_object(source, name, path, scale, density, mass, collision, recenter):

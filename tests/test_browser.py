@@ -1,0 +1,205 @@
+"""What a user sees: every Meshcat app's page, loaded by headless Chromium (Debian's
+``chromium``, WebGL through SwiftShader), shows the app's objects, and the scene tree holds the
+paths the app draws; a ``--record`` file replays in the browser without Python.
+
+Marked ``browser``: ``make browser-test`` installs Chromium when missing and runs them;
+``make test`` runs them when Chromium is present and skips them, saying why, when it is not.
+Screenshots are kept under pytest's tmp dir (``--basetemp``) and, when
+``VHDRAKE_BROWSER_SHOTS`` names a folder, copied there as ``<app>.png``.
+"""
+
+from __future__ import annotations
+
+import base64
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_meshcat_binding import MESHCAT_APPS, ROOT, ServedApp
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+pytestmark = [
+    pytest.mark.browser,
+    pytest.mark.skipif(
+        CHROMIUM is None,
+        reason="headless Chromium not found: `make browser-test` installs Debian's chromium",
+    ),
+]
+WINDOW = (800, 600)  # px
+CHROMIUM_FLAGS = (
+    "--headless=new",
+    "--no-sandbox",  # as root
+    "--use-angle=swiftshader",  # WebGL on the CPU
+    "--enable-unsafe-swiftshader",
+    "--disable-gpu-sandbox",
+    "--no-first-run",
+    "--disable-background-networking",  # the sandbox has no network: no connection attempts
+    "--disable-component-update",
+    "--disable-sync",
+    "--disable-quic",
+    "--hide-scrollbars",
+    f"--window-size={WINDOW[0]},{WINDOW[1]}",
+    "--virtual-time-budget=8000",  # ms of page time to load the scene and render
+)
+COLOURED = 0.15  # max − min channel of an object's pixel (Meshcat's background: < 0.05)
+MIN_FOREGROUND = 0.005  # of the central region: "not blank"
+
+
+def screenshot(url: str, path: Path) -> np.ndarray:
+    """Headless Chromium's screenshot of ``url`` saved to ``path``; (H, W, 3) floats in [0, 1]."""
+    import matplotlib.image
+
+    profile = path.with_suffix(".profile")
+    done = subprocess.run(
+        [CHROMIUM, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", f"--screenshot={path}", url],
+        capture_output=True,
+        text=True,
+        timeout=50,
+    )
+    shutil.rmtree(profile, ignore_errors=True)
+    assert path.is_file(), f"no screenshot of {url}: {done.stderr[-2000:]}"
+    image = matplotlib.image.imread(path)[..., :3].astype(float)
+    assert image.shape[:2] == (WINDOW[1], WINDOW[0]), image.shape
+    return image
+
+
+def keep(path: Path, name: str) -> None:
+    """Copy a screenshot to ``$VHDRAKE_BROWSER_SHOTS/<name>.png`` when that is set."""
+    folder = os.environ.get("VHDRAKE_BROWSER_SHOTS")
+    if folder:
+        Path(folder).mkdir(parents=True, exist_ok=True)
+        shutil.copy(path, Path(folder) / f"{name}.png")
+
+
+def foreground_fraction(image: np.ndarray) -> float:
+    """Share of the central region (middle 60 % × 60 %) covered by the scene's objects: coloured
+    pixels (Meshcat's sky, grid and shadow are grey) in solid patches (a 5 × 5 erosion drops
+    the thin axes and grid lines)."""
+    from scipy import ndimage
+
+    h, w = image.shape[:2]
+    centre = image[int(0.2 * h) : int(0.8 * h), int(0.2 * w) : int(0.8 * w)]
+    coloured = centre.max(axis=-1) - centre.min(axis=-1) > COLOURED
+    return float(np.mean(ndimage.binary_erosion(coloured, structure=np.ones((5, 5)))))
+
+
+def is_meshcat_sky(image: np.ndarray) -> bool:
+    """Whether the top right (below "Open Controls") shows Meshcat's grey sky, rendered by
+    WebGL: an error page or a blank canvas is white, black or coloured there."""
+    h, w = image.shape[:2]
+    sky = image[int(0.06 * h) : int(0.16 * h), int(0.88 * w) :]
+    saturation = float(np.mean(sky.max(axis=-1) - sky.min(axis=-1)))
+    return saturation < 0.08 and 0.5 < float(sky.mean()) < 0.95
+
+
+def assert_shows_a_scene(image: np.ndarray, what: str) -> None:
+    assert is_meshcat_sky(image), f"{what}: not a rendered Meshcat page"
+    share = foreground_fraction(image)
+    assert share > MIN_FOREGROUND, f"{what}: blank ({share:.1%} of the centre drawn)"
+
+
+def recorded_paths(html: str) -> set[str]:
+    """Scene-tree paths set in a Meshcat static HTML (its base64 msgpack commands)."""
+    msgpack = pytest.importorskip("msgpack")
+    paths = set()
+    for blob in re.findall(r'data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"', html):
+        command = msgpack.unpackb(base64.b64decode(blob), raw=False, strict_map_key=False)
+        if isinstance(command, dict) and isinstance(command.get("path"), str):
+            paths.add(command["path"])
+    return paths
+
+
+def assert_has_paths(paths: set[str], expected: list[str], what: str) -> None:
+    for path in expected:
+        assert any(
+            p == q or p.startswith(q + "/") for p in paths for q in (path, "/drake" + path)
+        ), f"{what}: no {path} in the scene tree; has {sorted(paths)[:30]}"
+
+
+def test_an_empty_or_missing_page_fails_the_checks(tmp_path):
+    """The checks can fail: Meshcat with only its grid is blank, and a page that is not
+    there (a browser's error page) is not Meshcat's."""
+    from vhdrake.visualization import start_meshcat
+
+    meshcat = start_meshcat()
+    for i, camera in enumerate((None, ([0.5, -0.4, 0.4], [0.0, 0.0, 0.05]))):
+        if camera is not None:
+            meshcat.SetCameraPose(*camera)
+        image = screenshot(meshcat.web_url(), tmp_path / f"grid_only_{i}.png")
+        assert is_meshcat_sky(image)
+        assert foreground_fraction(image) < MIN_FOREGROUND
+    error_page = "data:text/html,<h1>This site can't be reached</h1>"
+    assert not is_meshcat_sky(screenshot(error_page, tmp_path / "error_page.png"))
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("app", sorted(MESHCAT_APPS))
+def test_app_page_shows_its_scene(app, tmp_path):
+    args, expected = MESHCAT_APPS[app]
+    record = tmp_path / f"{app}.html"
+    with ServedApp(args, hold=60.0, extra=("--record", str(record))) as served:
+        url = served.wait_until_serving()
+        shot = tmp_path / f"{app}.png"
+        image = screenshot(url, shot)
+        keep(shot, app)
+    assert_shows_a_scene(image, app)
+    assert_has_paths(recorded_paths(record.read_text()), expected, app)
+
+
+@pytest.mark.timeout(120)
+def test_a_recording_replays_in_the_browser(tmp_path):
+    """``--record`` writes one HTML file that shows the scene with no server running."""
+    args, expected = MESHCAT_APPS["plan_grasps"]
+    record = tmp_path / "plan_grasps.html"
+    done = subprocess.run(
+        [sys.executable, *args, "--loop_once", "--record", str(record)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=90,
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert not list(tmp_path.glob(".plan_grasps.html.*")), "a temporary file was left behind"
+    shot = tmp_path / "recording.png"
+    image = screenshot(record.as_uri(), shot)
+    keep(shot, "plan_grasps_recording")
+    assert_shows_a_scene(image, "the recording")
+    assert_has_paths(recorded_paths(record.read_text()), expected, "the recording")
+
+
+@pytest.mark.timeout(150)
+def test_grasp_app_recording_shows_the_station(tmp_path):
+    """apps/grasp.py (the demo), checked through its recording: robot, object, candidates."""
+    record = tmp_path / "grasp.html"
+    done = subprocess.run(
+        [
+            sys.executable,
+            "apps/grasp.py",
+            "--loop_once",
+            "--object",
+            "cylinder",
+            "--touches",
+            "0",
+            "--max_time",
+            "6",  # simulated s: to the approach, with the candidates and the chosen hand
+            "--record",
+            str(record),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    shot = tmp_path / "grasp.png"
+    image = screenshot(record.as_uri(), shot)
+    keep(shot, "grasp")
+    assert_shows_a_scene(image, "grasp.py's recording")
+    paths = recorded_paths(record.read_text())
+    expected = ["/vhdrake/station", "/vhdrake/grasp/candidates", "/vhdrake/grasp/chosen"]
+    assert_has_paths(paths, expected, "grasp.py")
