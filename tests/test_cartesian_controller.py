@@ -153,6 +153,27 @@ def test_joint_velocity_respects_limits_and_validates():
         joint_velocity_command(J[:5], np.zeros(6), np.zeros(8), -np.ones(8), np.ones(8), 1.0)
 
 
+def test_a_joint_at_its_limit_hands_the_motion_to_the_others():
+    rng = np.random.default_rng(3)
+    J = rng.normal(size=(6, 8))
+    V = rng.normal(size=6) * 0.1
+    lower, upper = -np.ones(8), np.ones(8)
+    task = CartesianGains(p_N=0.0, damping=1e-4)
+    free = joint_velocity_command(J, V, np.zeros(8), lower, upper, 10.0, task)
+    k = int(np.argmax(np.abs(free)))  # put the joint that moves most at the limit it moves to
+    q = np.zeros(8)
+    q[k] = lower[k] if free[k] < 0 else upper[k]
+    qd = joint_velocity_command(J, V, q, lower, upper, 10.0, task)
+    assert qd[k] == pytest.approx(0.0, abs=1e-12)  # it no longer pushes into its limit
+    np.testing.assert_allclose(J @ qd, V, atol=1e-4)  # the other 7 joints still do the task
+    # Moving away from the limit is allowed: the reversed twist keeps the joint active.
+    back = joint_velocity_command(J, -V, q, lower, upper, 10.0, task)
+    assert abs(back[k]) > 1e-3 and np.sign(back[k]) == -np.sign(free[k])
+    # With the null-space term the joint is pulled off its limit, never into it.
+    both = joint_velocity_command(J, V, q, lower, upper, 10.0, CartesianGains(damping=1e-4))
+    assert np.sign(both[k]) == -np.sign(free[k])
+
+
 def test_leaf_system_unit(arm):
     plant, kin, q0 = arm
     dut = CartesianNullspaceController(

@@ -138,17 +138,33 @@ def joint_velocity_command(
     upper: np.ndarray,
     velocity_limit: np.ndarray | float,
     gains: CartesianGains = CartesianGains(),
+    limit_margin: float = 0.01,
 ) -> np.ndarray:
-    """Eqs 4.2 + 4.7: ``θ̇' = J⁺ V + p_N θ̇ᴺ``, uniformly scaled into the velocity limits."""
+    """Eqs 4.2 + 4.7: ``θ̇' = J⁺ V + p_N θ̇ᴺ``, uniformly scaled into the velocity limits.
+
+    A joint within ``limit_margin`` rad (or m) of a position limit that the solution would
+    drive further into it is taken out of the Jacobian (its column zeroed) and the solution
+    recomputed, until no active joint pushes into its limit: the other joints then carry the
+    motion instead of the command stalling against the limit (the clipped integration would
+    otherwise hold the arm short of a pose that is reachable within the limits)."""
     J = np.asarray(J, dtype=float)
     V = np.asarray(V, dtype=float)
     if J.ndim != 2 or J.shape[0] != 6 or V.shape != (6,):
         raise ValueError(f"J must be 6×n and V a 6-vector, got {J.shape} and {V.shape}")
-    qdot = damped_pseudo_inverse(J, gains.damping) @ V
-    if gains.p_N > 0:
-        qdot = qdot + gains.p_N * nullspace_velocity(
-            J, joint_limit_avoidance_velocity(q, lower, upper)
+    q, lower, upper, _ = _check_limits(q, lower, upper)
+    avoid = joint_limit_avoidance_velocity(q, lower, upper) if gains.p_N > 0 else None
+    active = np.ones(J.shape[1], dtype=bool)
+    for _ in range(J.shape[1]):
+        Ja = J * active
+        qdot = damped_pseudo_inverse(Ja, gains.damping) @ V
+        if avoid is not None:
+            qdot = qdot + gains.p_N * nullspace_velocity(Ja, avoid * active)
+        into = active & (
+            ((q <= lower + limit_margin) & (qdot < 0)) | ((q >= upper - limit_margin) & (qdot > 0))
         )
+        if not into.any():
+            break
+        active &= ~into
     vmax = np.broadcast_to(np.asarray(velocity_limit, dtype=float), qdot.shape)
     ratio = np.max(np.abs(qdot) / vmax)
     if ratio > 1.0:
