@@ -165,6 +165,10 @@ def test_a_joint_at_its_limit_hands_the_motion_to_the_others():
     q[k] = lower[k] if free[k] < 0 else upper[k]
     qd = joint_velocity_command(J, V, q, lower, upper, 10.0, task)
     assert qd[k] == pytest.approx(0.0, abs=1e-12)  # it no longer pushes into its limit
+    stall = CartesianGains(p_N=0.0, damping=1e-4, limit_margin=None)  # the old rule
+    assert np.sign(joint_velocity_command(J, V, q, lower, upper, 10.0, stall)[k]) == np.sign(
+        free[k]
+    )
     np.testing.assert_allclose(J @ qd, V, atol=1e-4)  # the other 7 joints still do the task
     # Moving away from the limit is allowed: the reversed twist keeps the joint active.
     back = joint_velocity_command(J, -V, q, lower, upper, 10.0, task)

@@ -36,6 +36,9 @@ class CartesianGains:
     max_angular_speed: float = 1.0  # rad/s, bound on |ω|
     damping: float = 0.01  # λ of the damped pseudo-inverse (m or rad)
     p_N: float = 1.5  # null-space joint-limit avoidance gain (eq 4.7), thesis: 1..2
+    # rad (m): a joint this close to a position limit that the solution drives into it leaves
+    # the Jacobian (see joint_velocity_command); None: never (the arm stalls at the limit)
+    limit_margin: float | None = 0.01
 
     def __post_init__(self):
         for name in ("kp_position", "kp_rotation", "max_linear_speed", "max_angular_speed"):
@@ -44,6 +47,11 @@ class CartesianGains:
         for name in ("damping", "p_N"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"CartesianGains.{name} must be >= 0, got {getattr(self, name)}")
+        if self.limit_margin is not None and not (0 <= self.limit_margin < 1):
+            raise ValueError(
+                f"CartesianGains.limit_margin: expected None or 0 ≤ margin < 1, "
+                f"got {self.limit_margin}"
+            )
 
 
 def pose_error(X_WE: RigidTransform, X_WD: RigidTransform) -> np.ndarray:
@@ -138,11 +146,10 @@ def joint_velocity_command(
     upper: np.ndarray,
     velocity_limit: np.ndarray | float,
     gains: CartesianGains = CartesianGains(),
-    limit_margin: float = 0.01,
 ) -> np.ndarray:
     """Eqs 4.2 + 4.7: ``θ̇' = J⁺ V + p_N θ̇ᴺ``, uniformly scaled into the velocity limits.
 
-    A joint within ``limit_margin`` rad (or m) of a position limit that the solution would
+    A joint within ``gains.limit_margin`` rad (or m) of a position limit that the solution would
     drive further into it is taken out of the Jacobian (its column zeroed) and the solution
     recomputed, until no active joint pushes into its limit: the other joints then carry the
     motion instead of the command stalling against the limit (the clipped integration would
@@ -154,13 +161,14 @@ def joint_velocity_command(
     q, lower, upper, _ = _check_limits(q, lower, upper)
     avoid = joint_limit_avoidance_velocity(q, lower, upper) if gains.p_N > 0 else None
     active = np.ones(J.shape[1], dtype=bool)
+    margin = -np.inf if gains.limit_margin is None else gains.limit_margin
     for _ in range(J.shape[1]):
         Ja = J * active
         qdot = damped_pseudo_inverse(Ja, gains.damping) @ V
         if avoid is not None:
             qdot = qdot + gains.p_N * nullspace_velocity(Ja, avoid * active)
         into = active & (
-            ((q <= lower + limit_margin) & (qdot < 0)) | ((q >= upper - limit_margin) & (qdot > 0))
+            ((q <= lower + margin) & (qdot < 0)) | ((q >= upper - margin) & (qdot > 0))
         )
         if not into.any():
             break

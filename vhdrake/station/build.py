@@ -326,6 +326,7 @@ def _add_arm_controller(builder: DiagramBuilder, plant: MultibodyPlant, robot, s
         max_angular_speed=s.controller.max_angular_speed,
         damping=s.controller.damping,
         p_N=s.controller.p_N,
+        limit_margin=s.controller.limit_margin,
     )
     controller = builder.AddSystem(
         CartesianNullspaceController(plant, arm_names, tcp, gains, period=s.controller.period)

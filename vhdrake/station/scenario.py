@@ -111,6 +111,8 @@ class ControllerConfig:
     max_angular_speed: float = 1.0  # rad/s
     damping: float = 0.01  # damped pseudo-inverse λ (dimensionless)
     p_N: float = 1.5  # null-space joint-limit avoidance gain (thesis eq 4.7, dimensionless)
+    # rad: a joint this close to its limit and driven into it leaves the Jacobian; None: never
+    limit_margin: float | None = 0.01
     include_torso: bool = False  # also drive the prismatic torso (9 joints, 3-D null space)
 
 
