@@ -22,7 +22,16 @@ import numpy as np
 import pytest
 from test_meshcat_binding import MESHCAT_APPS, ROOT, ServedApp
 
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+from vhdrake.visualization.screenshot import (
+    CHROMIUM,
+    MIN_FOREGROUND,
+    WINDOW,
+    foreground_fraction,
+    is_meshcat_sky,
+    shows_a_scene,
+)
+from vhdrake.visualization.screenshot import screenshot as _screenshot
+
 pytestmark = [
     pytest.mark.browser,
     pytest.mark.skipif(
@@ -30,40 +39,11 @@ pytestmark = [
         reason="headless Chromium not found: `make browser-test` installs Debian's chromium",
     ),
 ]
-WINDOW = (800, 600)  # px
-CHROMIUM_FLAGS = (
-    "--headless=new",
-    "--no-sandbox",  # as root
-    "--use-angle=swiftshader",  # WebGL on the CPU
-    "--enable-unsafe-swiftshader",
-    "--disable-gpu-sandbox",
-    "--no-first-run",
-    "--disable-background-networking",  # the sandbox has no network: no connection attempts
-    "--disable-component-update",
-    "--disable-sync",
-    "--disable-quic",
-    "--hide-scrollbars",
-    f"--window-size={WINDOW[0]},{WINDOW[1]}",
-    "--virtual-time-budget=8000",  # ms of page time to load the scene and render
-)
-COLOURED = 0.15  # max − min channel of an object's pixel (Meshcat's background: < 0.05)
-MIN_FOREGROUND = 0.005  # of the central region: "not blank"
 
 
 def screenshot(url: str, path: Path) -> np.ndarray:
     """Headless Chromium's screenshot of ``url`` saved to ``path``; (H, W, 3) floats in [0, 1]."""
-    import matplotlib.image
-
-    profile = path.with_suffix(".profile")
-    done = subprocess.run(
-        [CHROMIUM, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", f"--screenshot={path}", url],
-        capture_output=True,
-        text=True,
-        timeout=50,
-    )
-    shutil.rmtree(profile, ignore_errors=True)
-    assert path.is_file(), f"no screenshot of {url}: {done.stderr[-2000:]}"
-    image = matplotlib.image.imread(path)[..., :3].astype(float)
+    image = _screenshot(url, path)
     assert image.shape[:2] == (WINDOW[1], WINDOW[0]), image.shape
     return image
 
@@ -76,31 +56,9 @@ def keep(path: Path, name: str) -> None:
         shutil.copy(path, Path(folder) / f"{name}.png")
 
 
-def foreground_fraction(image: np.ndarray) -> float:
-    """Share of the central region (middle 60 % × 60 %) covered by the scene's objects: coloured
-    pixels (Meshcat's sky, grid and shadow are grey) in solid patches (a 5 × 5 erosion drops
-    the thin axes and grid lines)."""
-    from scipy import ndimage
-
-    h, w = image.shape[:2]
-    centre = image[int(0.2 * h) : int(0.8 * h), int(0.2 * w) : int(0.8 * w)]
-    coloured = centre.max(axis=-1) - centre.min(axis=-1) > COLOURED
-    return float(np.mean(ndimage.binary_erosion(coloured, structure=np.ones((5, 5)))))
-
-
-def is_meshcat_sky(image: np.ndarray) -> bool:
-    """Whether the top right (below "Open Controls") shows Meshcat's grey sky, rendered by
-    WebGL: an error page or a blank canvas is white, black or coloured there."""
-    h, w = image.shape[:2]
-    sky = image[int(0.06 * h) : int(0.16 * h), int(0.88 * w) :]
-    saturation = float(np.mean(sky.max(axis=-1) - sky.min(axis=-1)))
-    return saturation < 0.08 and 0.5 < float(sky.mean()) < 0.95
-
-
 def assert_shows_a_scene(image: np.ndarray, what: str) -> None:
-    assert is_meshcat_sky(image), f"{what}: not a rendered Meshcat page"
-    share = foreground_fraction(image)
-    assert share > MIN_FOREGROUND, f"{what}: blank ({share:.1%} of the centre drawn)"
+    why_not = shows_a_scene(image)
+    assert why_not is None, f"{what}: {why_not}"
 
 
 def recorded_paths(html: str) -> set[str]:
