@@ -57,7 +57,7 @@ THESIS_TABLE_4_6 = {
 }
 MODES = ("look", "touch", "fuse", "plan", "rate", "filter", "approach", "descend", "grasp")
 MODES += ("lift", "hold", "done")
-RATERS = ("epsilon", "robust")
+RATERS = ("epsilon", "robust", "learned")  # "both": the first two, "all": all three
 CLOSINGS = ("coordinated", "naive")
 DEFAULT_PLACEMENTS = 5
 
@@ -302,7 +302,9 @@ def main(argv=None):
         "--touches_ablation", action="store_true", help="also run every placement with 0 touches"
     )
     parser.add_argument("--close", default="coordinated", help="coordinated, naive or both")
-    parser.add_argument("--rater", default="epsilon", help="epsilon, robust or both")
+    parser.add_argument(
+        "--rater", default="epsilon", help="epsilon, robust, learned, both (ε and robust) or all"
+    )
     parser.add_argument("--max_time", type=float, default=120.0, help="simulated s per run")
     parser.add_argument("--num_candidates", type=int, default=500, help="S4 grasp candidates")
     parser.add_argument("--workers", type=int, default=1, help="Ray actors (0: in-process)")
@@ -315,16 +317,11 @@ def main(argv=None):
     )
     args = parser.parse_args(argv)
 
-    if args.rater == "learned":
-        parser.error(
-            "--rater learned: the learned grasp metric has no trained weights yet; "
-            "use epsilon, robust or both"
-        )
-    choices = {"close": CLOSINGS, "rater": RATERS}
+    choices = {"close": (*CLOSINGS, "both"), "rater": (*RATERS, "both", "all")}
     for flag, values in choices.items():
         value = getattr(args, flag)
-        if value not in (*values, "both"):
-            parser.error(f"--{flag}: expected one of {', '.join(values)}, both; got {value!r}")
+        if value not in values:
+            parser.error(f"--{flag}: expected one of {', '.join(values)}; got {value!r}")
     for flag, low in (("placements", 1), ("touches", 0), ("num_candidates", 1), ("seed", 0)):
         value = getattr(args, flag)
         if value is not None and value < low:
@@ -346,7 +343,7 @@ def main(argv=None):
     placements = args.placements or (1 if args.quick else DEFAULT_PLACEMENTS)
     attempts = args.attempts or (1 if args.quick else 2)
     closings = CLOSINGS if args.close == "both" else (args.close,)
-    raters = RATERS if args.rater == "both" else (args.rater,)
+    raters = {"both": RATERS[:2], "all": RATERS}.get(args.rater, (args.rater,))
     touches = list(dict.fromkeys([args.touches, 0] if args.touches_ablation else [args.touches]))
     reference = variant_name(closings[0], raters[0], touches[0])
     tasks = [  # by object, then variant: an actor reuses the diagram of (object, rater, close)

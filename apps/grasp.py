@@ -28,7 +28,7 @@ import numpy as np
 
 from vhdrake.control.grasp_trajectory import COORDINATED_KEY_POINTS, NAIVE_KEY_POINTS
 from vhdrake.core import cli
-from vhdrake.grasping.rating import EpsilonRater, RobustnessRater
+from vhdrake.learning.rater import RATER_NAMES, rater_by_name
 from vhdrake.station import SCENARIO_DIR, load_scenario
 from vhdrake.station.grasp_pipeline import StationGrasping, set_grasp_object
 from vhdrake.systems.supervisors.grasp_status import GraspMode
@@ -41,15 +41,6 @@ from vhdrake.visualization import (
 )
 
 DEFAULT_OBJECT = "multimeter"  # a 9 × 18 × 5 cm box of 0.4 kg (Table 4.6)
-RATERS = ("epsilon", "robust", "learned")
-
-
-def make_rater(name: str, table_z: float):
-    if name == "learned":
-        raise ValueError(
-            "--rater learned: no trained grasp metric is shipped yet; use epsilon or robust"
-        )
-    return EpsilonRater() if name == "epsilon" else RobustnessRater(support_z=table_z)
 
 
 class LiveView:
@@ -127,7 +118,7 @@ def main(argv=None) -> int:
     parser.add_argument(
         "--touches", type=cli.nonnegative_int, default=1, help="S2 touches (1 as on the robot)"
     )
-    parser.add_argument("--rater", choices=RATERS, default="epsilon")
+    parser.add_argument("--rater", choices=RATER_NAMES, default="epsilon")
     parser.add_argument("--close", choices=("coordinated", "naive"), default="coordinated")
     parser.add_argument(
         "--seed", type=cli.nonnegative_int, default=0, help="sensor noise and planners"
@@ -155,7 +146,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         scenario = load_scenario(args.scenario_file or None, args.scenario_text)
-        rater = make_rater(args.rater, scenario.table.top_height)
+        rater = rater_by_name(args.rater, scenario.table.top_height)
     except (ValueError, FileNotFoundError) as err:
         parser.error(str(err))
     try:

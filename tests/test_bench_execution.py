@@ -131,7 +131,7 @@ def test_execution_task_round_trip_and_checks():
     assert ExecutionTask.from_dict(t.to_dict()) == t
     for bad, match in (
         (dict(close="slow"), "close"),
-        (dict(rater="learned"), "rater"),
+        (dict(rater="best"), "rater"),
         (dict(attempts=0), "attempts"),
         (dict(num_touches=-1), "num_touches"),
         (dict(max_time=0.0), "max_time"),
@@ -161,8 +161,7 @@ def test_placements_are_seeded_and_within_3_cm():
     [
         (["--placements", "0"], "--placements: expected an integer ≥ 1"),
         (["--objects", "spanner"], "--objects: unknown object 'spanner'"),
-        (["--rater", "learned"], "--rater learned: the learned grasp metric has no trained"),
-        (["--rater", "best"], "--rater: expected one of epsilon, robust, both"),
+        (["--rater", "best"], "--rater: expected one of epsilon, robust, learned, both, all"),
         (["--close", "fast"], "--close: expected one of coordinated, naive, both"),
         (["--touches", "-1"], "--touches: expected an integer ≥ 0"),
         (["--max_time", "nan"], "--max_time: expected a positive simulated time"),

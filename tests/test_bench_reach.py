@@ -1,4 +1,4 @@
-"""bench_reach: the pre-grasp reach benchmark runs and reports both controllers on the same poses."""
+"""bench_reach: the pre-grasp reach benchmark reports both controllers on the same poses."""
 
 import json
 import subprocess

@@ -50,7 +50,7 @@ def test_grasp_app_runs_the_pipeline_once(tmp_path, run_app):
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["--rater", "learned"], "--rater learned: no trained grasp metric"),
+        (["--rater", "best"], "argument --rater: invalid choice"),
         (["--object", "no_such_object"], "--object"),
         (["--object", "/no/such/mesh.obj"], "mesh file"),
         (["--touches", "-1"], "--touches"),

@@ -30,6 +30,7 @@ ALGORITHM_PACKAGES = (
     "control",
     "exploration",
     "grasping",
+    "learning",
     "visualization",
 )
 MAX_MODULE_LINES = 500

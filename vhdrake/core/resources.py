@@ -14,6 +14,7 @@ directory, so the same code works
   an installed vhdrake.
 """
 
+import hashlib
 from importlib import resources
 from pathlib import Path
 
@@ -60,6 +61,11 @@ def package_xml() -> Path:
 def armar6_sdf() -> Path:
     """Our ARMAR-6 model, ``package://vhdrake/armar6/armar6.sdf``."""
     return _existing(models_dir() / "armar6" / "armar6.sdf")
+
+
+def armar6_digest() -> str:
+    """First 12 hex digits of the SHA-256 of ``armar6.sdf``: changes with the robot or hand."""
+    return hashlib.sha256(armar6_sdf().read_bytes()).hexdigest()[:12]
 
 
 def armar6_generator() -> Path:

@@ -30,7 +30,7 @@ import numpy as np
 from vhdrake import objects
 from vhdrake.control.grasp_trajectory import COORDINATED_KEY_POINTS, NAIVE_KEY_POINTS
 from vhdrake.experiments.tasks import ExecutionTask
-from vhdrake.grasping.rating import EpsilonRater, RobustnessRater
+from vhdrake.learning.rater import rater_by_name
 from vhdrake.station.grasp_pipeline import GraspRunResult, StationGrasping, set_grasp_object
 from vhdrake.station.scenario import SCENARIO_DIR, Scenario, load_scenario, validate_scenario
 from vhdrake.systems.supervisors.grasp_supervisor import GraspSupervisorParams
@@ -136,7 +136,7 @@ class ExecutionWorker:
         t = time.perf_counter()
         scenario = task_scenario(task.object, copy.deepcopy(self._base))
         top = scenario.table.top_height
-        rater = RobustnessRater(support_z=top) if task.rater == "robust" else EpsilonRater()
+        rater = rater_by_name(task.rater, top)
         grasping = StationGrasping(
             scenario,
             rater=rater,

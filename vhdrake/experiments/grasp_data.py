@@ -26,12 +26,12 @@ import json
 import math
 import time
 from collections import OrderedDict
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from vhdrake import objects
+from vhdrake.core import resources
 from vhdrake.core.contact import contacts_to_arrays
 from vhdrake.experiments import grasp_data_store as store
 from vhdrake.experiments.candidate_worker import planner_params, single_thread_blas
@@ -42,6 +42,7 @@ from vhdrake.grasping.hand import HandModel
 from vhdrake.grasping.quality import force_closure_probabilities
 from vhdrake.grasping.sdf import MeshSdf, mesh_centre
 from vhdrake.grasping.support import SupportPlane
+from vhdrake.learning.features import feature_lattice
 from vhdrake.objects.primitives import PRIMITIVE_DEFAULTS, primitive_dims
 from vhdrake.station.grasp_scene import SENSING_XY, free_space_evidence, look_at, prior_gpis
 from vhdrake.surface.estimate import GpisParams, estimate_surface
@@ -120,6 +121,9 @@ class GraspDataConfig:
     priors: bool = True  # scene priors in S2 and the GPIS (see the module docstring)
     objects: tuple[str, ...] | None = None  # training objects; None: the full training split
     planner: dict | None = None  # PlannerParams overrides (their units); None: defaults
+    # the robot model the labels close the hand of (armar6.sdf's digest): a changed hand is a
+    # new dataset, never resumed into an old one
+    robot_model: str = field(default_factory=resources.armar6_digest)
 
     def __post_init__(self):
         for name, low in (("num_candidates", 1), ("n_samples", 1), ("max_touches", 0)):
@@ -215,28 +219,6 @@ def scene_task(config: GraspDataConfig, index: int, out) -> SceneTask:
         margin=config.margin,
         priors=config.priors,
         planner=config.planner,
-    )
-
-
-def feature_lattice(est, fused_points, n: int, margin: float, chunk: int = 32768) -> dict:
-    """Dense features on an n³ cube (W) around the bounding box of ``fused_points`` (N, 3; the
-    visual and tactile points) grown by ``margin`` m on every side: ``lattice_potential``
-    (the GPIS mean, > 0 inside) and ``lattice_distance`` (m, to the nearest fused point), both
-    float16 ``[i, j, k]`` at ``lattice_origin + lattice_spacing · (i, j, k)``."""
-    p = np.asarray(fused_points, float).reshape(-1, 3)
-    lo, hi = p.min(axis=0), p.max(axis=0)
-    side = float(np.max(hi - lo)) + 2 * margin
-    spacing = side / (n - 1)
-    origin = 0.5 * (lo + hi) - 0.5 * side
-    axis = np.arange(n) * spacing
-    grid = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(-1, 3) + origin
-    pot = np.concatenate([est.mean(grid[s : s + chunk]) for s in range(0, len(grid), chunk)])
-    dist, _ = cKDTree(p).query(grid)
-    return dict(
-        lattice_origin=origin,
-        lattice_spacing=np.float64(spacing),
-        lattice_potential=pot.astype(np.float16).reshape(n, n, n),
-        lattice_distance=dist.astype(np.float16).reshape(n, n, n),
     )
 
 

@@ -99,7 +99,7 @@ class CandidateTask(Task):
 
 
 EXECUTION_CLOSE = ("coordinated", "naive")
-EXECUTION_RATERS = ("epsilon", "robust")
+EXECUTION_RATERS = ("epsilon", "robust", "learned")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -111,7 +111,7 @@ class ExecutionTask(Task):
     placement: int  # index of the random placement (xy offset, yaw; no unit)
     seed: int  # with ``placement`` seeds the placement and each attempt's run (no unit)
     close: str = "coordinated"  # grasp trajectory: "coordinated" or "naive" key points
-    rater: str = "epsilon"  # grasp rating: "epsilon" (ε baseline) or "robust" (P(FC) on estimate)
+    rater: str = "epsilon"  # "epsilon" (ε baseline), "robust" (P(FC) on estimate) or "learned"
     num_touches: int = 1  # S2 touches on the unseen back (count)
     attempts: int = 2  # runs at most, a fresh one (next seed) after a failed lift (count)
     max_time: float = 120.0  # simulated time per run (s)

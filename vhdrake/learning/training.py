@@ -1,0 +1,350 @@
+"""Training of the grasp metric: BCE on the soft P(FC) label, Adam, checkpoints, exact resume.
+
+:func:`train` runs epochs over the training rows of a :class:`~vhdrake.learning.dataset.Split`
+in a seeded order (epoch ``e`` visits ``default_rng([seed, e]).permutation(train)`` in batches
+of ``batch_size``), computing the features of every batch on the fly. Every
+``checkpoint_every`` steps, at the end of every epoch and when it stops early (``max_steps``,
+``max_minutes``) it writes ``checkpoint.pt`` atomically (temporary file + ``os.replace``):
+the model, the optimizer, torch's RNG state (dropout), the sampler position (epoch, batch) and
+the history. ``resume=True`` restores all of it, so N steps straight and N/2 + resume + N/2
+give identical weights (same thread count and precision). With ``bf16`` the forward pass runs
+under CPU bf16 autocast with ``channels_last_3d`` grids (faster on CPUs with AMX/AVX-512
+bf16); weights and the optimizer stay float32.
+
+Validation (model in eval mode, no dropout) on a fixed subset of the validation rows every
+``val_every`` steps and on all of them after every epoch (``epoch_val``) and at the end:
+:mod:`~vhdrake.learning.metrics`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import math
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from vhdrake.learning.dataset import GraspDataset, Split
+from vhdrake.learning.features import FeatureParams
+from vhdrake.learning.metrics import SUCCESS_PFC, per_scene_top1, roc_auc, validation_metrics
+from vhdrake.learning.network import GraspMetricNet, NetworkConfig, build_network
+
+CHECKPOINT = "checkpoint.pt"
+WEIGHTS = "grasp_metric.pt"
+WEIGHTS_FORMAT = "vhdrake grasp metric v1"
+
+
+@dataclass(frozen=True, kw_only=True)
+class TrainConfig:
+    """How to train (units in comments)."""
+
+    epochs: int = 4  # passes over the training rows (count)
+    batch_size: int = 64  # samples per step (count)
+    lr: float = 1e-4  # Adam learning rate
+    seed: int = 0  # initial weights, dropout and sample order
+    bf16: bool = True  # CPU bf16 autocast + channels_last_3d
+    threads: int = 1  # torch intra-op threads
+    checkpoint_every: int = 2000  # steps between checkpoints
+    val_every: int = 500  # steps between subset validations (0: epoch ends only)
+    val_subset: int = 2048  # validation rows of the subset validation (count)
+    epoch_val: bool = True  # validate on all validation rows after every epoch (else: at the end)
+    log_every: int = 50  # steps per training-loss point of the history
+    max_steps: int | None = None  # stop after this many steps in all (then checkpoint)
+    max_minutes: float | None = None  # stop after this wall time of this call, min
+
+    def __post_init__(self):
+        for name in ("epochs", "batch_size", "threads", "checkpoint_every", "log_every"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"{name}: expected a positive integer, got {v!r}")
+        if not (isinstance(self.val_every, int) and self.val_every >= 0):
+            raise ValueError(f"val_every: expected an integer ≥ 0, got {self.val_every!r}")
+        if not (self.lr > 0 and math.isfinite(self.lr)):
+            raise ValueError(f"lr: expected a positive learning rate, got {self.lr}")
+        if self.max_steps is not None and self.max_steps < 1:
+            raise ValueError(f"max_steps: expected ≥ 1 or None, got {self.max_steps}")
+        if self.max_minutes is not None and not self.max_minutes > 0:
+            raise ValueError(f"max_minutes: expected > 0 or None, got {self.max_minutes}")
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def autocast(bf16: bool):
+    return torch.autocast("cpu", dtype=torch.bfloat16) if bf16 else contextlib.nullcontext()
+
+
+def as_input(grid: torch.Tensor, bf16: bool) -> torch.Tensor:
+    return grid.contiguous(memory_format=torch.channels_last_3d) if bf16 else grid
+
+
+def predict(model: GraspMetricNet, grid, pose, preshape, bf16: bool) -> torch.Tensor:
+    """Probabilities (B,) float32 in eval mode without gradients (the caller sets the mode)."""
+    with torch.inference_mode(), autocast(bf16):
+        logits = model(as_input(grid, bf16), pose, preshape)
+    return torch.sigmoid(logits.float())
+
+
+def evaluate(model, dataset: GraspDataset, rows, bf16: bool, batch: int = 256) -> np.ndarray:
+    """Predicted probabilities of dataset ``rows`` (model switched to eval and back)."""
+    was_training = model.training
+    model.eval()
+    out = []
+    try:
+        for i in range(0, len(rows), batch):
+            b = dataset.batch(rows[i : i + batch])
+            out.append(predict(model, b.grid, b.pose, b.preshape, bf16).numpy())
+    finally:
+        model.train(was_training)
+    return np.concatenate(out) if out else np.zeros(0, np.float32)
+
+
+def save_atomic(obj, path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "wb") as f:
+        torch.save(obj, f)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+    return path
+
+
+def weights_dict(model: GraspMetricNet, features: FeatureParams, info: dict) -> dict:
+    """What ships: the architecture, the feature encoding, float32 weights and metadata."""
+    return dict(
+        format=WEIGHTS_FORMAT,
+        network=model.config.to_dict(),
+        features=dataclasses.asdict(features),
+        state_dict={k: v.detach().float().contiguous() for k, v in model.state_dict().items()},
+        info=info,
+    )
+
+
+def load_weights(path) -> tuple[GraspMetricNet, FeatureParams, dict]:
+    """(model in eval mode, feature parameters, info) from a weights file; raises ValueError
+    naming ``path`` when it is missing, unreadable or not grasp-metric weights."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"grasp metric weights: no file {str(path)!r}")
+    try:
+        d = torch.load(path, map_location="cpu", weights_only=True)
+        if not isinstance(d, dict) or d.get("format") != WEIGHTS_FORMAT:
+            raise ValueError(f"not a {WEIGHTS_FORMAT!r} file")
+        model = build_network(NetworkConfig.from_dict(d["network"]))
+        model.load_state_dict(d["state_dict"])
+        features = FeatureParams(**d["features"])
+    except Exception as err:  # torch raises many types on a torn or foreign file
+        raise ValueError(
+            f"grasp metric weights: {str(path)!r} is corrupt or of another format "
+            f"({type(err).__name__}: {err})"
+        ) from err
+    model.eval()
+    return model, features, dict(d.get("info", {}))
+
+
+@dataclass
+class TrainState:
+    """Where training stands: the sampler position and the history."""
+
+    step: int = 0  # optimizer steps done in all
+    epoch: int = 0  # current epoch (0-based)
+    batch: int = 0  # batches of the current epoch done
+    history: dict = dataclasses.field(default_factory=lambda: dict(train=[], val=[]))
+
+
+def _order(split: Split, seed: int, epoch: int) -> np.ndarray:
+    return split.train[np.random.default_rng([int(seed), int(epoch)]).permutation(len(split.train))]
+
+
+def _val_subset(split: Split, seed: int, n: int) -> np.ndarray:
+    if len(split.val) <= n:
+        return split.val
+    rng = np.random.default_rng([int(seed), 99])
+    return np.sort(rng.choice(split.val, size=n, replace=False))
+
+
+def _checkpoint(path, model, opt, state: TrainState, meta: dict) -> None:
+    save_atomic(
+        dict(
+            model=model.state_dict(),
+            optimizer=opt.state_dict(),
+            torch_rng=torch.get_rng_state(),
+            step=state.step,
+            epoch=state.epoch,
+            batch=state.batch,
+            history=state.history,
+            meta=meta,
+        ),
+        path,
+    )
+
+
+def _compatible(saved: dict, meta: dict, path) -> None:
+    for key in ("network", "features", "split_val_objects", "batch_size", "seed", "train_rows"):
+        if saved.get(key) != meta.get(key):
+            raise ValueError(
+                f"--resume: {str(path)!r} was trained with another {key} "
+                f"({saved.get(key)!r} vs {meta.get(key)!r})"
+            )
+
+
+def train(
+    dataset: GraspDataset,
+    split: Split,
+    out,
+    config: TrainConfig,
+    network: NetworkConfig | None = None,
+    resume: bool = False,
+    progress: bool = True,
+) -> tuple[GraspMetricNet, dict]:
+    """Train into ``out`` (``checkpoint.pt``, ``grasp_metric.pt`` = final weights); returns
+    the model and a summary (timings, samples/s, last validation metrics, history)."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(config.threads)
+    network = network or NetworkConfig(grid_size=dataset.params.size)
+    meta = dict(
+        network=network.to_dict(),
+        features=dataclasses.asdict(dataset.params),
+        split_val_objects=list(split.val_objects),
+        batch_size=config.batch_size,
+        seed=config.seed,
+        train_rows=int(len(split.train)),
+    )
+    torch.manual_seed(config.seed)
+    model = build_network(network)
+    if config.bf16:
+        model = model.to(memory_format=torch.channels_last_3d)
+    opt = torch.optim.Adam(model.parameters(), lr=config.lr)
+    state = TrainState()
+    ckpt = out / CHECKPOINT
+    if resume:
+        if not ckpt.is_file():
+            raise ValueError(f"--resume: no checkpoint {str(ckpt)!r}")
+        saved = torch.load(ckpt, map_location="cpu", weights_only=True)
+        _compatible(saved["meta"], meta, ckpt)
+        model.load_state_dict(saved["model"])
+        opt.load_state_dict(saved["optimizer"])
+        torch.set_rng_state(saved["torch_rng"])
+        state = TrainState(saved["step"], saved["epoch"], saved["batch"], saved["history"])
+    val_rows = _val_subset(split, config.seed, config.val_subset)
+    steps_per_epoch = math.ceil(len(split.train) / config.batch_size)
+    total = steps_per_epoch * config.epochs
+    if config.max_steps is not None:
+        total = min(total, config.max_steps)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, initial=min(state.step, total), unit="step", dynamic_ncols=True)
+    t_start = time.perf_counter()
+    t_feat = t_net = 0.0
+    samples = 0
+    losses: list[float] = []
+    stopped = "done"
+    model.train()
+
+    last_prob: dict = {}
+
+    def validate(rows, full: bool) -> dict:
+        prob = evaluate(model, dataset, rows, config.bf16)
+        if full:
+            last_prob.update(step=state.step, prob=prob)
+        m = validation_metrics(prob, dataset.pfc[rows])
+        state.history["val"].append(dict(step=state.step, epoch=state.epoch, full=full, **m))
+        return m
+
+    while state.epoch < config.epochs and stopped == "done":
+        order = _order(split, config.seed, state.epoch)
+        while state.batch < steps_per_epoch:
+            if config.max_steps is not None and state.step >= config.max_steps:
+                stopped = "max_steps"
+                break
+            if config.max_minutes and time.perf_counter() - t_start > 60 * config.max_minutes:
+                stopped = "max_minutes"
+                break
+            rows = order[state.batch * config.batch_size : (state.batch + 1) * config.batch_size]
+            t0 = time.perf_counter()
+            b = dataset.batch(rows)
+            t1 = time.perf_counter()
+            with autocast(config.bf16):
+                logits = model(as_input(b.grid, config.bf16), b.pose, b.preshape)
+            loss = F.binary_cross_entropy_with_logits(logits.float(), b.label)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            t_net += time.perf_counter() - t1
+            t_feat += t1 - t0
+            samples += len(rows)
+            losses.append(float(loss.detach()))
+            state.step += 1
+            state.batch += 1
+            if state.step % config.log_every == 0:
+                state.history["train"].append(
+                    dict(step=state.step, epoch=state.epoch, loss=float(np.mean(losses)))
+                )
+                losses = []
+            if config.val_every and state.step % config.val_every == 0 and len(val_rows):
+                m = validate(val_rows, False)
+                if bar is not None:
+                    bar.set_postfix(val_bce=f"{m['bce']:.4f}", auc=f"{m['auc']:.3f}")
+            if state.step % config.checkpoint_every == 0:
+                _checkpoint(ckpt, model, opt, state, meta)
+            if bar is not None:
+                bar.update(1)
+        if stopped == "done":
+            state.epoch += 1
+            state.batch = 0
+            if len(split.val) and config.epoch_val:
+                validate(split.val, True)
+            _checkpoint(ckpt, model, opt, state, meta)
+    if bar is not None:
+        bar.close()
+    _checkpoint(ckpt, model, opt, state, meta)
+    wall = time.perf_counter() - t_start
+    final = None
+    if len(split.val):
+        last = state.history["val"][-1] if state.history["val"] else None
+        if last is None or not last["full"] or last["step"] != state.step:
+            final = validate(split.val, True)
+        else:
+            final = {k: v for k, v in last.items() if k not in ("step", "epoch", "full")}
+        _checkpoint(ckpt, model, opt, state, meta)
+    if final is not None and last_prob.get("step") == state.step:
+        final = dict(final)
+        final["top1"] = per_scene_top1(
+            dict(learned=last_prob["prob"], epsilon=dataset.epsilon[split.val]),
+            dataset.pfc[split.val],
+            dataset.scene[split.val],
+        )
+        final["epsilon_auc"] = roc_auc(
+            dataset.epsilon[split.val], dataset.pfc[split.val] > SUCCESS_PFC
+        )
+    info = dict(step=state.step, epoch=state.epoch, batch=state.batch, val=final)
+    save_atomic(weights_dict(model, dataset.params, info), out / WEIGHTS)
+    summary = dict(
+        stopped=stopped,
+        steps=state.step,
+        epochs_completed=state.epoch,
+        batch_in_epoch=state.batch,
+        steps_per_epoch=steps_per_epoch,
+        samples_this_call=samples,
+        wall_s=wall,
+        samples_per_s=samples / max(t_feat + t_net, 1e-9),
+        feature_s_per_sample=t_feat / max(samples, 1),
+        net_s_per_sample=t_net / max(samples, 1),
+        val=final,
+        config=config.to_dict(),
+        network=network.to_dict(),
+        features=dataclasses.asdict(dataset.params),
+        history=state.history,
+    )
+    return model, summary
