@@ -269,7 +269,8 @@ class GraspDataWorker:
 
     def scene_arrays(self, task: SceneTask, t: dict) -> tuple[dict, dict]:
         """The scene's members (:data:`grasp_data_store.SCENE_KEYS`) and meta; stage times
-        (s) go into ``t``."""
+        (s) go into ``t``. Any object: the split check is :meth:`run`'s (the evaluation,
+        :mod:`vhdrake.experiments.grasp_metric_eval`, builds test scenes with this)."""
         rng = np.random.default_rng([task.root_seed, task.index, 1])
         params = dict(task.params or {})
         clock = time.perf_counter()

@@ -1,0 +1,294 @@
+"""Benchmark: the learned grasp metric vs the planner's ε baseline (Fig 4.7, issue 12 §5).
+
+Each object (default: the 12 test objects ``objects.TEST_SET_YCB``) × ``--orientations``
+(default 5) gives ONE scene, made exactly as the training data generator makes a scene
+(:mod:`vhdrake.experiments.grasp_metric_eval`: random yaw on the station table at nominal
+scale, S1 render, 0…5 S2 touches drawn uniformly, the fused GPIS with the scene priors,
+``--num_candidates`` S4 candidates, their ground-truth P(FC) with the table, 16 perturbations).
+Both metrics rate **the same candidates**:
+
+* **baseline** — the planner's ε (L1 force-closure quality on the GPIS estimate's mesh);
+  a candidate is *selected* when ε > 0, i.e. the hand closed on the estimate is in force
+  closure (the thesis's §4.4.1 baseline rule, as ``apps/bench_candidates.py``'s default);
+* **learned** — P_G of the shipped network (``LearnedRater.load()``); selected when P_G > 0.95.
+
+A grasp succeeds when its ground-truth P(FC) > 0.8. Per object and as the mean of objects:
+precision (share of the selected that succeed), failure rate (1 − precision), number and
+fraction selected, top-1 success (the share of scenes whose highest-scored candidate succeeds;
+every scene with candidates counts, ties go to the first planned) and the mean true P(FC) of
+those top-1 candidates, and the ROC AUC of each score against success (pooled over the
+object's scenes). The mean of objects averages each metric over the objects where it is
+defined (precision and failure rate: only objects with something selected; the JSON's
+``per_object`` says which). The bar plot of the failure rates (like Fig 4.7; "none" marks a
+metric that selected nothing, the number over a bar is how many it selected) goes to
+``<json>.png``, the per-scene records to ``<json>.jsonl`` (``vhdrake.experiments.runner``;
+``--workers`` Ray actors, 0 = in-process). ``--quick``: 1 orientation × 200 candidates.
+
+Example: ``python apps/bench_grasp_metric.py --quick --workers 0 --json results/x.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.stats import rankdata
+
+from vhdrake import objects
+from vhdrake.core import cli
+from vhdrake.experiments.grasp_metric_eval import MetricEvalTask
+from vhdrake.experiments.runner import run_tasks, task_key
+
+THRESHOLD_PFC = 0.8  # a grasp succeeds above this ground-truth P(FC)
+SELECT = {"baseline": ("epsilon", 0.0), "learned": ("p_g", 0.95)}  # score key, select above
+METRICS = (
+    "precision",
+    "failure_rate",
+    "selected",
+    "fraction_selected",
+    "top1_success",
+    "top1_mean_pfc",
+    "roc_auc",
+)
+
+
+def resolve_objects(names: list[str]) -> list[str]:
+    """Library names (primitives, YCB full names, ids or short names) or mesh files (kept as
+    absolute paths); duplicates dropped. Raises ValueError naming the entry."""
+    out = []
+    for raw in names:
+        key = raw.strip()
+        if key.lower().endswith(objects.MESH_SUFFIXES) or "/" in key:
+            path = Path(key).expanduser()
+            if not path.is_file() or path.suffix.lower() not in objects.MESH_SUFFIXES:
+                raise ValueError(f"{raw!r}: expected a mesh file {objects.MESH_SUFFIXES}")
+            out.append(str(path.resolve()))
+        elif key.lower() in objects.PRIMITIVES:
+            out.append(key.lower())
+        else:
+            try:
+                out.append(objects.resolve_ycb_name(key))
+            except (KeyError, ValueError) as err:
+                msg = f"{raw!r}: expected a library name (python -m vhdrake.objects) or a mesh file"
+                raise ValueError(msg) from err
+    return list(dict.fromkeys(out))
+
+
+def roc_auc(score: np.ndarray, good: np.ndarray) -> float | None:
+    """Area under the ROC curve of ``score`` for ``good`` (Mann–Whitney U, ties halved);
+    None when a class is empty."""
+    n_pos, n_neg = int(good.sum()), int((~good).sum())
+    if n_pos == 0 or n_neg == 0:
+        return None
+    ranks = rankdata(score)
+    return float((ranks[good].sum() - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg))
+
+
+def rater_metrics(scenes: list[dict], key: str, threshold: float) -> dict:
+    """The metrics of one score over the scenes of one object (see the module docstring)."""
+    scenes = [s for s in scenes if s["num_candidates"]]
+    if not scenes:
+        return dict.fromkeys(METRICS)
+    pfc = np.concatenate([s["pfc"] for s in scenes])
+    score = np.concatenate([s[key] for s in scenes])
+    good, sel = pfc > THRESHOLD_PFC, score > threshold
+    top = np.array([s["pfc"][int(np.argmax(s[key]))] for s in scenes])
+    precision = float(np.mean(good[sel])) if sel.any() else None
+    return dict(
+        precision=precision,
+        failure_rate=None if precision is None else 1.0 - precision,
+        selected=int(sel.sum()),
+        fraction_selected=float(np.mean(sel)),
+        top1_success=float(np.mean(top > THRESHOLD_PFC)),
+        top1_mean_pfc=float(np.mean(top)),
+        roc_auc=roc_auc(score, good),
+    )
+
+
+def _mean(values) -> float | None:
+    v = [x for x in values if x is not None]
+    return float(np.mean(v)) if v else None
+
+
+def summarise(results: list[dict], names: list[str]) -> dict:
+    per_object = {}
+    for name in names:
+        scenes = [r for r in results if r["object"] == name]
+        pfc = np.concatenate([r["pfc"] for r in scenes]) if scenes else np.zeros(0)
+        per_object[name] = dict(
+            scenes=len(scenes),
+            candidates=int(len(pfc)),
+            fraction_truly_good=float(np.mean(pfc > THRESHOLD_PFC)) if len(pfc) else None,
+            **{r: rater_metrics(scenes, *SELECT[r]) for r in SELECT},
+        )
+    rows = list(per_object.values())
+    mean = dict(
+        scenes=sum(r["scenes"] for r in rows),
+        candidates=sum(r["candidates"] for r in rows),
+        fraction_truly_good=_mean(r["fraction_truly_good"] for r in rows),
+    )
+    for rater in SELECT:
+        mean[rater] = {m: _mean(r[rater][m] for r in rows) for m in METRICS}
+        fr = [
+            r[rater]["fraction_selected"] for r in rows if r[rater]["fraction_selected"] is not None
+        ]
+        mean[rater]["min_fraction_selected"] = min(fr) if fr else None
+    return dict(per_object=per_object, mean_of_objects=mean)
+
+
+def plot(summary: dict, path: Path) -> None:
+    """Failure rate per object, baseline vs learned (like Fig 4.7), to ``path``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(summary["per_object"]) + ["mean"]
+    rows = list(summary["per_object"].values()) + [summary["mean_of_objects"]]
+    x = np.arange(len(names))
+    fig, ax = plt.subplots(figsize=(max(6, 0.7 * len(names) + 2), 4.5))
+    raters = (("baseline", "baseline (ε > 0)"), ("learned", "learned (P_G > 0.95)"))
+    for i, (rater, label) in enumerate(raters):
+        xs = x + (i - 0.5) * 0.38
+        vals = [r[rater]["failure_rate"] for r in rows]
+        ax.bar(xs, [0 if v is None else 100 * v for v in vals], 0.38, label=label)
+        for xi, v, r in zip(xs, vals, rows, strict=True):
+            n = r[rater]["selected"]
+            text = "none" if v is None else f"{n:.0f}"
+            ax.text(
+                xi,
+                1 if v is None else 100 * v + 1,
+                text,
+                ha="center",
+                fontsize=6,
+                rotation=90,
+                va="bottom",
+            )
+    ax.set_xticks(x, [n.split("/")[-1] for n in names], rotation=45, ha="right", fontsize=8)
+    ax.set_ylabel("failure rate, % (P(FC) ≤ 0.8)")
+    ax.set_ylim(0, 110)
+    ax.set_title("selected grasps that fail, per test object", fontsize=9)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def _fmt(v, pct=True) -> str:
+    if v is None:
+        return "—"
+    return f"{100 * v:.0f} %" if pct else f"{v:.2f}"
+
+
+def print_table(summary: dict) -> None:
+    print(
+        "| object | scenes | cand. | truly good | failure ε / learned | selected ε / learned "
+        "| top-1 ε / learned | top-1 P(FC) ε / learned | AUC ε / learned |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|")
+    rows = dict(summary["per_object"], **{"**mean of objects**": summary["mean_of_objects"]})
+    for name, r in rows.items():
+        b, lr = r["baseline"], r["learned"]
+        sel = " / ".join(
+            f"{x['selected']:.0f} ({_fmt(x['fraction_selected'])})"
+            if x["selected"] is not None
+            else "—"
+            for x in (b, lr)
+        )
+        print(
+            f"| {name.split('/')[-1]} | {r['scenes']} | {r['candidates']} | "
+            f"{_fmt(r['fraction_truly_good'])} | {_fmt(b['failure_rate'])} / "
+            f"{_fmt(lr['failure_rate'])} | {sel} | {_fmt(b['top1_success'])} / "
+            f"{_fmt(lr['top1_success'])} | {_fmt(b['top1_mean_pfc'], False)} / "
+            f"{_fmt(lr['top1_mean_pfc'], False)} | {_fmt(b['roc_auc'], False)} / "
+            f"{_fmt(lr['roc_auc'], False)} |"
+        )
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    p.add_argument("--json", type=cli.output_file(make_parents=True), required=True)
+    p.add_argument("--quick", action="store_true", help="1 orientation × 200 candidates")
+    p.add_argument("--objects", nargs="+", default=None, help="library names or mesh files")
+    p.add_argument("--orientations", type=cli.positive_int, default=None, help="5 (quick: 1)")
+    p.add_argument("--num_candidates", type=cli.positive_int, default=None, help="800 (200)")
+    p.add_argument("--max_touches", type=cli.nonnegative_int, default=5, help="S2: 0…this")
+    p.add_argument("--workers", type=cli.nonnegative_int, default=2, help="Ray actors (0: none)")
+    p.add_argument("--seed", type=cli.nonnegative_int, default=0)
+    p.add_argument("--weights", default=None, help="network weights (default: the shipped)")
+    p.add_argument("--no_progress", action="store_true")
+    cli.add_debug_argument(p)
+    args = p.parse_args(argv)
+    try:
+        names = resolve_objects(args.objects or list(objects.TEST_SET_YCB))
+    except ValueError as err:
+        p.error(f"--objects: {err}")
+    if args.weights is not None and not Path(args.weights).is_file():
+        p.error(f"--weights: file not found: {args.weights!r}")
+    n_orient = args.orientations or (1 if args.quick else 5)
+    n_cand = args.num_candidates or (200 if args.quick else 800)
+    tasks = [
+        MetricEvalTask(
+            object=n,
+            orientation=k,
+            seed=args.seed,
+            num_candidates=n_cand,
+            max_touches=args.max_touches,
+        )
+        for n in names
+        for k in range(n_orient)
+    ]
+    t0 = time.perf_counter()
+    records = run_tasks(
+        tasks,
+        "vhdrake.experiments.grasp_metric_eval:GraspMetricEvalWorker",
+        args.json.with_suffix(".jsonl"),
+        worker_kwargs=dict(weights=args.weights),
+        num_workers=args.workers,
+        desc="scenes",
+        progress=not args.no_progress,
+    )
+    wall = time.perf_counter() - t0
+    keys = {task_key(t) for t in tasks}
+    records = [r for r in records if r["key"] in keys]
+    results = [r["result"] for r in records if "result" in r]
+    errors = [dict(task=r["task"], error=r["error"]) for r in records if "error" in r]
+    same = all(len(r["p_g"]) == len(r["epsilon"]) == len(r["pfc"]) for r in results)
+    summary = summarise(results, names)
+    out = dict(
+        config=dict(
+            objects=names,
+            orientations=n_orient,
+            num_candidates=n_cand,
+            max_touches=args.max_touches,
+            n_samples=16,
+            pfc_threshold=THRESHOLD_PFC,
+            selection={r: f"{k} > {v}" for r, (k, v) in SELECT.items()},
+            workers=args.workers,
+            seed=args.seed,
+            quick=args.quick,
+            weights=args.weights or "shipped",
+            wall_s=wall,
+        ),
+        same_candidates=same,
+        errors=errors,
+        **summary,
+        scenes=results,
+    )
+    cli.write_text_atomic(args.json, json.dumps(out, indent=1))
+    plot(summary, Path(f"{args.json}.png"))
+    print_table(summary)
+    if errors:
+        print(f"{len(errors)} scenes failed; see {args.json}")
+    print(f"wrote {args.json} and {args.json}.png ({wall:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(cli.run_app(main))
