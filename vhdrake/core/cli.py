@@ -17,6 +17,8 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
+from vhdrake.core.files import write_atomic
+
 __all__ = [
     "add_debug_argument",
     "finite_float",
@@ -152,20 +154,9 @@ def output_file(suffix: str = "", *, make_parents: bool = False) -> Callable[[st
 
 
 def write_text_atomic(path: str | os.PathLike, text: str) -> None:
-    """Write ``text`` to ``path`` via a temporary file in the same directory and a rename, so
-    no reader (and no interrupted run) ever leaves half a file."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            os.fchmod(f.fileno(), 0o644)  # mkstemp creates 0600
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    """Write ``text`` to ``path`` atomically (:func:`vhdrake.core.files.write_atomic`), so no
+    reader (and no interrupted run) ever leaves half a file."""
+    write_atomic(path, text)
 
 
 def one_line(err: BaseException | str) -> str:

@@ -42,6 +42,8 @@ from pathlib import Path
 
 import numpy as np
 
+from vhdrake.core.files import write_atomic
+
 PLANNER_IDS = {"surface": 0, "skeleton": 1}
 SCENE_GLOB = "scene_*.npz"
 MANIFEST = "manifest.json"
@@ -189,12 +191,7 @@ def scan(out, verify: bool = True) -> tuple[dict[int, dict], list[tuple[Path, st
 
 
 def write_json_atomic(path, data: dict) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(data, indent=1, sort_keys=True))
-    os.replace(tmp, path)
-    return path
+    return write_atomic(path, json.dumps(data, indent=1, sort_keys=True))
 
 
 def read_manifest(out) -> dict | None:

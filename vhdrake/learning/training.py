@@ -20,8 +20,8 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import io
 import math
-import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,6 +30,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from vhdrake.core.files import write_atomic
 from vhdrake.learning.dataset import GraspDataset, Split
 from vhdrake.learning.features import FeatureParams
 from vhdrake.learning.metrics import SUCCESS_PFC, per_scene_top1, roc_auc, validation_metrics
@@ -106,15 +107,10 @@ def evaluate(model, dataset: GraspDataset, rows, bf16: bool, batch: int = 256) -
 
 
 def save_atomic(obj, path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "wb") as f:
-        torch.save(obj, f)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-    return path
+    """``torch.save(obj)`` to ``path`` atomically and synced to disk."""
+    buffer = io.BytesIO()
+    torch.save(obj, buffer)
+    return write_atomic(path, buffer.getvalue(), fsync=True)
 
 
 def weights_dict(model: GraspMetricNet, features: FeatureParams, info: dict) -> dict:

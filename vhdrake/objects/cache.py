@@ -10,11 +10,13 @@ once and never race on the same folder.
 import hashlib
 import json
 import os
-import tempfile
 from pathlib import Path
 
 import filelock
 import trimesh
+
+# The objects' writer, by this name so that tests can patch it to count cache writes.
+from vhdrake.core.files import write_atomic as atomic_write  # noqa: F401
 
 CACHE_VERSION = "v2"  # bump when the processing of cached files changes
 OBJ_DIGITS = 9  # decimals written to OBJ files (1 nm)
@@ -36,21 +38,6 @@ def entry_lock(entry: Path, timeout: float = LOCK_TIMEOUT) -> filelock.FileLock:
     """
     entry.parent.mkdir(parents=True, exist_ok=True)
     return filelock.FileLock(entry.parent / f".{entry.name}.lock", timeout=timeout)
-
-
-def atomic_write(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` (parents created, mode 0644) via a temporary file + rename."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            os.fchmod(f.fileno(), 0o644)  # mkstemp creates 0600
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def obj_bytes(mesh: trimesh.Trimesh) -> bytes:
