@@ -22,7 +22,7 @@ from vhdrake.grasping.rating import EpsilonRater, RobustnessRater
 from vhdrake.grasping.sdf import MeshSdf
 from vhdrake.robot import armar6 as A
 from vhdrake.robot.fingertips import middle_fingertip
-from vhdrake.station.grasp_pipeline import LIFT_HEIGHT, judge_lift
+from vhdrake.station.lift_judge import LIFT_HEIGHT, judge_lift
 from vhdrake.surface.estimate import GpisEstimate, GpisParams, estimate_surface
 from vhdrake.surface.gpis import fibonacci_sphere
 from vhdrake.systems.planners.grasp_rating import GraspRating

@@ -136,3 +136,37 @@ class ExecutionTask(Task):
             raise ValueError(f"num_candidates: expected an integer ≥ 1, got {c!r}")
         if not (isinstance(self.max_time, int | float) and 0 < self.max_time < float("inf")):
             raise ValueError(f"max_time: expected a positive time in s, got {self.max_time!r}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class LabelTask(Task):
+    """One grasp candidate, planned and labelled on the true mesh, executed with physics on
+    the station (``experiments.label_validity``): does its P(FC) label predict the lift?"""
+
+    object: str  # robot-validation label (objects.ROBOT_VALIDATION_SET) or library name
+    placement: int  # index of the random placement (xy offset, yaw; no unit)
+    seed: int  # with ``placement`` seeds the placement, the planner and the labels (no unit)
+    slot: int  # which of the placement's sampled candidates (0 … per_placement − 1; count)
+    per_placement: int  # candidates sampled per placement, stratified by P(FC) (count)
+    num_candidates: int = 200  # planned per placement before sampling (count)
+    n_samples: int = 16  # pose perturbations per P(FC) label (count)
+    close: str = "coordinated"  # grasp trajectory: "coordinated" or "naive" key points
+
+    def __post_init__(self):
+        if self.close not in EXECUTION_CLOSE:
+            raise ValueError(f"close: expected one of {EXECUTION_CLOSE}, got {self.close!r}")
+        for name, low in (
+            ("placement", 0),
+            ("seed", 0),
+            ("slot", 0),
+            ("per_placement", 1),
+            ("num_candidates", 1),
+            ("n_samples", 1),
+        ):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < low:
+                raise ValueError(f"{name}: expected an integer ≥ {low}, got {v!r}")
+        if self.slot >= self.per_placement:
+            raise ValueError(
+                f"slot: expected < per_placement ({self.per_placement}), got {self.slot}"
+            )

@@ -32,6 +32,12 @@ from vhdrake.grasping.candidates import GraspCandidate, PlannerParams
 from vhdrake.grasping.rating import GraspRater
 from vhdrake.perception.object_cloud import PerceptionParams
 from vhdrake.station.build import MakeVhStation
+from vhdrake.station.lift_judge import (
+    hand_touches_object,
+    judge_lift,
+    object_heights,
+    object_position,
+)
 from vhdrake.station.scenario import Scenario
 from vhdrake.station.touch_exploration import AddTouchExploration, prime_depth_hold
 from vhdrake.surface.estimate import GpisEstimate, GpisParams
@@ -42,9 +48,6 @@ from vhdrake.systems.supervisors.grasp_status import GraspMode, GraspStatus
 from vhdrake.systems.supervisors.grasp_supervisor import GraspSupervisor, GraspSupervisorParams
 from vhdrake.systems.supervisors.touch_status import TouchRecord
 from vhdrake.systems.supervisors.touch_supervisor import TouchSupervisorParams
-
-LIFT_HEIGHT = 0.05  # m: "lifted" = the object's lowest point this far above the table
-MAX_SINK = 0.01  # m: how far the object may sink relative to the hand during the hold
 
 
 def set_grasp_object(scenario: Scenario, name: str) -> str:
@@ -77,21 +80,6 @@ def set_grasp_object(scenario: Scenario, name: str) -> str:
             ) from None
     obj.name, obj.params, obj.mass, obj.resting = resolved, {}, 0.0, True
     return resolved
-
-
-def judge_lift(
-    lowest_above_table: float, sink_during_hold: float, in_contact: bool
-) -> tuple[bool, str]:
-    """The ground-truth verdict of one grasp: lifted when the object's lowest point is at
-    least :data:`LIFT_HEIGHT` m above the table, it moved with the hand during the hold (sank
-    less than :data:`MAX_SINK` m relative to it) and the hand still touches it."""
-    if lowest_above_table < LIFT_HEIGHT:
-        return False, f"object {100 * lowest_above_table:.1f} cm above the table"
-    if sink_during_hold > MAX_SINK:
-        return False, f"object slipped {100 * sink_during_hold:.1f} cm during the hold"
-    if not in_contact:
-        return False, "no hand contact"
-    return True, f"lifted {100 * lowest_above_table:.1f} cm"
 
 
 FAILURE_MODES = (
@@ -266,14 +254,14 @@ class StationGrasping:
         sup_ctx = self.supervisor.GetMyContextFromRoot(context)
         wall: dict[str, float] = {}
         t, hold_start = 0.0, None
-        p0, shift, rise = self._object_xyz(context), None, 0.0
+        p0, shift, rise = object_position(self.station, context), None, 0.0
         while t < max_time:
             status: GraspStatus = port.Eval(sup_ctx)
             if status.mode is GraspMode.DONE:
                 break
             if status.mode is GraspMode.HOLD and hold_start is None:
-                hold_start = self._heights(context)
-            p = self._object_xyz(context)
+                hold_start = object_heights(self.station, context)
+            p = object_position(self.station, context)
             if status.mode is GraspMode.GRASP and shift is None:  # pushed before the closing?
                 shift = float(np.linalg.norm(p - p0))
             rise = max(rise, float(p[2] - p0[2]))
@@ -285,9 +273,9 @@ class StationGrasping:
             if monitor is not None:
                 monitor(context, port.Eval(sup_ctx))
         status = port.Eval(sup_ctx)
-        lowest, gap = self._heights(context)
+        lowest, gap = object_heights(self.station, context)
         sink = 0.0 if hold_start is None else max(0.0, hold_start[1] - gap)
-        lifted, outcome = judge_lift(lowest, sink, self._hand_touches_object(context))
+        lifted, outcome = judge_lift(lowest, sink, hand_touches_object(self.station, context))
         if status.mode is not GraspMode.DONE:
             outcome = f"time out at {t:.1f} s in {status.mode.value}"
             lifted = False
@@ -317,45 +305,3 @@ class StationGrasping:
             sim_s={m.value: d for m, d in status.durations(t).items()},
             wall_s=wall,
         )
-
-    def _object_xyz(self, context) -> np.ndarray:
-        plant = self.station.plant()
-        pctx = plant.GetMyContextFromRoot(context)
-        return plant.EvalBodyPoseInWorld(pctx, self.station.info.object_body).translation().copy()
-
-    def _heights(self, context) -> tuple[float, float]:
-        """(the object's lowest point above the table, its centre minus the TCP height), m."""
-        plant = self.station.plant()
-        pctx = plant.GetMyContextFromRoot(context)
-        X_WO = plant.EvalBodyPoseInWorld(pctx, self.station.info.object_body).GetAsMatrix4()
-        vertices = self.station.info.object_model.mesh.vertices
-        lowest = float(np.min(vertices @ X_WO[:3, :3].T[:, 2] + X_WO[2, 3]))
-        z_tcp = self.station.info.tcp_frame.CalcPoseInWorld(pctx).translation()[2]
-        return lowest - self.scenario.table.top_height, float(X_WO[2, 3] - z_tcp)
-
-    def _hand_touches_object(self, context) -> bool:
-        plant = self.station.plant()
-        results = self.station.GetOutputPort("plant.contact_results").Eval(
-            self.station.GetMyContextFromRoot(context)
-        )
-        obj = int(self.station.info.object_body.index())
-        hand = {
-            int(b)
-            for b in plant.GetBodyIndices(self.station.info.robot_instance)
-            if plant.get_body(b).name().startswith("HandR_")
-        }
-        for k in range(results.num_point_pair_contacts()):
-            info = results.point_pair_contact_info(k)
-            pair = {int(info.bodyA_index()), int(info.bodyB_index())}
-            if obj in pair and pair & hand:
-                return True
-        inspector = self.station.scene_graph().model_inspector()
-        for k in range(results.num_hydroelastic_contacts()):
-            s = results.hydroelastic_contact_info(k).contact_surface()
-            bodies = {
-                int(plant.GetBodyFromFrameId(inspector.GetFrameId(g)).index())
-                for g in (s.id_M(), s.id_N())
-            }
-            if obj in bodies and bodies & hand:
-                return True
-        return False

@@ -1,0 +1,217 @@
+"""Benchmark: do the P(FC) labels predict a physical lift? (label validity, S6 alone)
+
+Each object rests at ``--placements`` random placements on the table of the main app's
+scenario (``grasp.yaml``; xy within ±3 cm, yaw uniform, seeded by ``--seed``). Per placement,
+200 grasp candidates are planned on the true mesh with the table (S4) and labelled with the
+training label, P(FC) on the true mesh (16 perturbations, 5 mm / 0.05 rad, μ = 0.5, the table
+as an obstacle); of those the right arm reaches, ``--per_placement`` are sampled stratified by
+P(FC) ([0, .2), [.2, .5), [.5, .8), [.8, 1], round robin) and each is executed with physics
+in Drake: the arm set at the grasp trajectory's start pose, the candidate's pre-shape, the
+coordinated close (``--close naive`` for the ablation), a 10 cm lift and a 1 s hold, judged on
+the ground truth (lowest point ≥ 5 cm above the table, held). No perception and no transit:
+this measures the labels and the closing, not the estimate
+(``vhdrake.experiments.label_validity``, ``vhdrake.station.grasp_execution``).
+
+Reported: ROC AUC of P(FC) for the lift, the lift rate of P(FC) > 0.8 and ≤ 0.8 grasps, the
+calibration (lift rate per P(FC) stratum, also as a PNG beside the JSON), failure modes
+(pushed before the close, toppled, slipped, not grasped), per object and for all; top grasps
+(approach within 60° of straight down, the ones the robot executes) separately.
+
+Runs on Ray actors (``--workers``; 0 = in-process), one task per executed candidate; records
+go to ``<json>.jsonl`` as they finish (``--resume`` continues an interrupted run of the same
+arguments). Default: the 8 robot-validation objects × 5 placements × 8 candidates (320);
+``--quick``: 2 objects × 1 placement × 4.
+
+Example: ``python apps/bench_label_validity.py --json results/bench_label_validity.json``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+import numpy as np
+
+from vhdrake import objects
+from vhdrake.core import cli
+from vhdrake.experiments.label_validity import summarize
+from vhdrake.experiments.runner import run_tasks, task_key
+from vhdrake.experiments.tasks import EXECUTION_CLOSE, LabelTask
+
+QUICK_OBJECTS = ("multimeter", "spray_bottle")
+TOP_ANGLE = 60.0  # deg: "top grasp" = approach within this angle of straight down
+
+
+def resolve_objects(names: list[str]) -> list[str]:
+    """Robot-validation labels, ``validation`` (all of them) or library names; duplicates
+    dropped, order kept. Raises ValueError naming an unknown entry."""
+    out: list[str] = []
+    for raw in names:
+        name = raw.strip()
+        if name == "validation":
+            out += list(objects.ROBOT_VALIDATION_SET)
+        elif name in objects.ROBOT_VALIDATION_SET or name.lower() in objects.PRIMITIVES:
+            out.append(name if name in objects.ROBOT_VALIDATION_SET else name.lower())
+        else:
+            try:
+                out.append(objects.resolve_ycb_name(name))
+            except ValueError:
+                raise ValueError(
+                    f"unknown object {raw!r}: expected a robot-validation label "
+                    f"{list(objects.ROBOT_VALIDATION_SET)}, 'validation', a primitive "
+                    f"{list(objects.PRIMITIVES)} or a YCB name"
+                ) from None
+    return list(dict.fromkeys(out))
+
+
+def report(results: list[dict], names: list[str]) -> dict:
+    """All, top grasps only and per-object label-validity figures (:func:`summarize`)."""
+    executed = [r for r in results if r.get("candidate") is not None]
+    top = [r for r in executed if r["candidate"]["from_down_deg"] <= TOP_ANGLE]
+    return dict(
+        all=summarize(executed),
+        top_grasps=summarize(top),
+        per_object={n: summarize([r for r in executed if r["object"] == n]) for n in names},
+    )
+
+
+def plot_calibration(summary: dict, path) -> None:
+    """Lift rate against the mean P(FC) of each stratum, all and top grasps, as a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(4.5, 4.2), dpi=120)
+    ax.plot([0, 1], [0, 1], color="0.7", lw=1, ls="--", label="calibrated")
+    for key, style in (("all", "o-"), ("top_grasps", "s--")):
+        bins = [b for b in summary[key]["calibration"] if b["candidates"]]
+        if bins:
+            auc = summary[key]["roc_auc"]
+            label = f"{key.replace('_', ' ')} (n={summary[key]['candidates']}"
+            label += f", AUC {auc:.2f})" if auc is not None else ")"
+            ax.plot(
+                [b["mean_pfc"] for b in bins], [b["lift_rate"] for b in bins], style, label=label
+            )
+            for b in bins:
+                ax.annotate(
+                    str(b["candidates"]),
+                    (b["mean_pfc"], b["lift_rate"]),
+                    fontsize=7,
+                    xytext=(3, 3),
+                    textcoords="offset points",
+                )
+    ax.set_xlim(-0.02, 1.02)
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_xlabel("P(FC) label (mean of the stratum)")
+    ax.set_ylabel("lifted with physics (fraction)")
+    ax.set_title("Label validity: P(FC) vs executed lift")
+    ax.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def _pct(v) -> str:
+    return "—" if v is None else f"{100 * v:.0f} %"
+
+
+def print_table(out: dict) -> None:
+    print("| objects | executed | lifted | AUC | lifted, P(FC) > 0.8 | lifted, ≤ 0.8 | failures |")
+    print("|---|---|---|---|---|---|---|")
+    rows = [("all", out["all"]), ("top grasps", out["top_grasps"])]
+    rows += list(out["per_object"].items())
+    for name, s in rows:
+        auc = "—" if s["roc_auc"] is None else f"{s['roc_auc']:.2f}"
+        fails = ", ".join(f"{k} {v}" for k, v in s["failures"].items() if v and k != "none")
+        print(
+            f"| {name} | {s['candidates']} | {_pct(s['lift_rate'])} | {auc} | "
+            f"{_pct(s['lift_rate_good'])} of {s['good_candidates']} | "
+            f"{_pct(s['lift_rate_not_good'])} | {fails or '—'} |"
+        )
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    p.add_argument("--json", type=cli.output_file(".json", make_parents=True), required=True)
+    p.add_argument("--quick", action="store_true", help="2 objects × 1 placement × 4 grasps")
+    p.add_argument("--objects", nargs="+", default=None, help="labels, 'validation' or names")
+    p.add_argument("--placements", type=cli.positive_int, default=None, help="per object (5)")
+    p.add_argument("--per_placement", type=cli.positive_int, default=None, help="grasps (8)")
+    p.add_argument("--close", choices=EXECUTION_CLOSE, default="coordinated")
+    p.add_argument("--workers", type=cli.nonnegative_int, default=1, help="Ray actors")
+    p.add_argument("--seed", type=cli.nonnegative_int, default=0, help="placements, planner")
+    p.add_argument("--resume", action="store_true", help="continue <json>.jsonl")
+    p.add_argument("--no_progress", action="store_true")
+    cli.add_debug_argument(p)
+    cli.add_standard_arguments(p, objects, ("validation", *cli.LIBRARY_GROUPS))
+    args = p.parse_args(argv)
+    try:
+        names = resolve_objects(
+            args.objects or list(QUICK_OBJECTS if args.quick else objects.ROBOT_VALIDATION_SET)
+        )
+    except ValueError as err:
+        p.error(f"--objects: {err}")
+    placements = args.placements or (1 if args.quick else 5)
+    per = args.per_placement or (4 if args.quick else 8)
+    tasks = [
+        LabelTask(
+            object=n, placement=k, seed=args.seed, slot=j, per_placement=per, close=args.close
+        )
+        for n in names
+        for k in range(placements)
+        for j in range(per)
+    ]
+    jsonl = args.json.with_suffix(".jsonl")
+    cli.check_resume(p, jsonl, tasks, resume=args.resume)
+    t = time.perf_counter()
+    records = run_tasks(
+        tasks,
+        "vhdrake.experiments.label_validity:LabelValidityWorker",
+        jsonl,
+        num_workers=args.workers,
+        resume=args.resume,
+        desc="grasps",
+        progress=not args.no_progress,
+    )
+    wall = time.perf_counter() - t
+    keys = {task_key(x) for x in tasks}
+    records = [r for r in records if r["key"] in keys]
+    errors = [dict(task=r["task"], error=r["error"]) for r in records if "error" in r]
+    results = [r["result"] for r in records if "result" in r]
+    summary = report(results, names)
+    executed = [r for r in results if r.get("candidate") is not None]
+    out = dict(
+        config=dict(
+            objects=names,
+            placements=placements,
+            per_placement=per,
+            close=args.close,
+            seed=args.seed,
+            workers=args.workers,
+            quick=args.quick,
+            resumed=args.resume,
+            wall_s=wall,
+            sim_s_per_grasp=float(np.mean([r["sim_time"] for r in executed])) if executed else None,
+            wall_s_per_grasp=float(np.mean([r["wall_s"] for r in executed])) if executed else None,
+        ),
+        errors=errors,
+        **summary,
+        records=results,
+    )
+    cli.write_text_atomic(args.json, json.dumps(out, indent=1))
+    png = args.json.with_suffix(".png")
+    plot_calibration(summary, png)
+    print_table(summary)
+    if errors:
+        print(f"{len(errors)} of {len(tasks)} tasks failed; see {args.json}", file=sys.stderr)
+    print(f"wrote {args.json} and {png} ({wall:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(cli.run_app(main))

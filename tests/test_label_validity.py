@@ -1,0 +1,121 @@
+"""Label validity: one given grasp executed with physics (GraspExecution), the stratified
+candidate sample, the summary figures and the benchmark app."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vhdrake.experiments.label_validity import PFC_BINS, stratified_sample, summarize
+from vhdrake.experiments.tasks import LabelTask
+from vhdrake.station import SCENARIO_DIR, load_scenario
+from vhdrake.station.grasp_execution import EXECUTION_FAILURES, GraspExecution
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# The side grasp of the grasp_cylinder.yaml cylinder of tests/test_station.py (planned by the
+# kinematic hand with the table, "open" pre-shape, P(FC) = 1): TCP pose in the object frame, m.
+_X_OT_SIDE = [
+    [0.7064, 0.0062, 0.7078, 0.0248],
+    [0.7078, -0.0076, -0.7064, 0.0106],
+    [0.0011, 1.0, -0.0098, 0.0526],
+    [0.0, 0.0, 0.0, 1.0],
+]
+
+
+@pytest.fixture(scope="module")
+def cylinder_execution():
+    return GraspExecution(load_scenario(SCENARIO_DIR / "grasp_cylinder.yaml"))
+
+
+def _world_grasp(ex, X_OT):
+    X_OT = np.array(X_OT)
+    U, _, Vt = np.linalg.svd(X_OT[:3, :3])  # re-orthonormalise the rounded rotation
+    X_OT[:3, :3] = U @ Vt
+    plant = ex.station.plant()
+    X_WO = plant.EvalBodyPoseInWorld(plant.CreateDefaultContext(), ex.station.info.object_body)
+    return X_WO.GetAsMatrix4() @ X_OT
+
+
+def test_good_side_grasp_lifts_the_cylinder(cylinder_execution):
+    ex = cylinder_execution
+    r = ex.run(_world_grasp(ex, _X_OT_SIDE), (0.0, 0.0))
+    assert r.lifted and r.failure == "none", r
+    assert r.reach_error_m < 0.01 and r.shift_before_close_m < 0.005 and r.rise_m > 0.08
+    assert r.sim_time == pytest.approx(0.5 + 4.5 + 1.0 + 1.0, abs=0.02)
+    assert r.to_dict()["lifted"] is True
+
+
+def test_grasp_beside_the_object_lifts_nothing(cylinder_execution):
+    """The same grasp 15 cm to the side: the hand closes on air and lifts without it."""
+    ex = cylinder_execution
+    X = _world_grasp(ex, _X_OT_SIDE)
+    X[1, 3] += 0.15
+    r = ex.run(X, (0.0, 0.0))
+    assert not r.lifted and r.failure == "not grasped" and r.rise_m < 0.005, r
+
+
+def test_unreachable_grasp_is_not_simulated(cylinder_execution):
+    ex = cylinder_execution
+    X = _world_grasp(ex, _X_OT_SIDE)
+    X[:3, 3] += [1.5, -1.0, 0.0]  # far outside the arm's reach
+    assert ex.arm_positions(X) is None
+    r = ex.run(X, (0.0, 0.0))
+    assert r.failure == "unreachable" and r.sim_time == 0.0 and not r.lifted
+
+
+def test_stratified_sample_covers_every_label_range():
+    pfc = np.array([0.0, 0.1, 0.3, 0.6, 0.9, 1.0, 1.0, 0.0, 0.95])
+    reachable = np.ones(len(pfc), bool)
+    reachable[4] = False
+    pick = stratified_sample(pfc, reachable, 4, np.random.default_rng(0))
+    assert len(pick) == 4 and 4 not in pick
+    strata = {int(np.searchsorted(PFC_BINS, pfc[i], side="right")) - 1 for i in pick}
+    assert strata == {0, 1, 2, 3}  # one per stratum before any stratum gets a second
+    everything = stratified_sample(pfc, reachable, 100, np.random.default_rng(0))
+    assert sorted(everything) == sorted(np.flatnonzero(reachable).tolist())
+
+
+def test_summary_counts_and_auc():
+    def rec(pfc, lifted, failure):
+        return dict(candidate=dict(pfc=pfc), lifted=lifted, failure=failure)
+
+    records = [rec(1.0, True, "none"), rec(0.9, True, "none"), rec(0.85, False, "slipped")]
+    records += [rec(0.1, False, "not grasped"), rec(0.3, True, "none"), dict(candidate=None)]
+    s = summarize(records)
+    assert s["candidates"] == 5 and s["lifted"] == 3
+    assert s["lift_rate_good"] == pytest.approx(2 / 3) and s["good_candidates"] == 3
+    assert s["lift_rate_not_good"] == pytest.approx(0.5)
+    # positives 1.0, 0.9, 0.3 vs negatives 0.85, 0.1: 5 of 6 pairs ordered right
+    assert s["roc_auc"] == pytest.approx(5 / 6)
+    assert [b["candidates"] for b in s["calibration"]] == [1, 1, 0, 3]
+    assert s["failures"]["slipped"] == 1 and set(s["failures"]) == set(EXECUTION_FAILURES)
+    assert summarize([rec(1.0, True, "none")])["roc_auc"] is None  # one class: undefined
+
+
+def test_label_task_validates_its_fields():
+    with pytest.raises(ValueError, match="slot"):
+        LabelTask(object="multimeter", placement=0, seed=0, slot=3, per_placement=3)
+    with pytest.raises(ValueError, match="close"):
+        LabelTask(object="multimeter", placement=0, seed=0, slot=0, per_placement=1, close="x")
+
+
+def test_bench_label_validity_app(tmp_path):
+    out = tmp_path / "lv.json"
+    cmd = [sys.executable, str(ROOT / "apps" / "bench_label_validity.py"), "--json", str(out)]
+    cmd += ["--objects", "spray_bottle", "--per_placement", "1", "--placements", "1"]
+    cmd += ["--workers", "0", "--no_progress"]
+    subprocess.run(cmd, check=True, capture_output=True, text=True, timeout=600)
+    data = json.loads(out.read_text())
+    assert data["config"]["objects"] == ["spray_bottle"] and not data["errors"]
+    assert data["all"]["candidates"] == len(data["records"]) == 1
+    r = data["records"][0]
+    assert 0.0 <= r["candidate"]["pfc"] <= 1.0 and r["failure"] in EXECUTION_FAILURES
+    assert out.with_suffix(".png").stat().st_size > 5000
+    bad = subprocess.run(
+        [*cmd[:4], "--objects", "no_such_thing"], capture_output=True, text=True, timeout=120
+    )
+    assert bad.returncode == 2 and "--objects" in bad.stderr and "Traceback" not in bad.stderr

@@ -1,0 +1,233 @@
+"""Do the grasp labels mean what they should? Candidates executed with physics (S6 alone).
+
+For one :class:`~vhdrake.experiments.tasks.LabelTask` the worker places the object on the
+table of the main app's scenario (``grasp.yaml``) at a random placement
+(:func:`~vhdrake.experiments.execution_worker.placement`), plans ``num_candidates`` grasp
+candidates on the **true mesh** with the table (S4), labels each with its P(FC) on the true
+mesh (the training label: ``force_closure_probabilities``, ``n_samples`` perturbations, the
+table as an obstacle), keeps those the right arm reaches (IK of the trajectory's start pose
+and of the grasp pose) and samples ``per_placement`` of them stratified by P(FC)
+(:data:`PFC_BINS`, round robin over the bins in a seeded order), then executes the task's
+``slot`` with :class:`~vhdrake.station.grasp_execution.GraspExecution`: start pose, pre-shape,
+coordinated (or naive) close, lift 10 cm, hold 1 s, judged on the ground truth.
+
+The plan of a placement is cached per worker, so sort tasks by (object, placement).
+:func:`summarize` turns the records into the label-validity figures: ROC AUC of P(FC) for the
+lift, the lift rate per P(FC) bin (calibration) and for P(FC) > 0.8, failure modes.
+
+Used by ``apps/bench_label_validity.py`` through :func:`vhdrake.experiments.runner.run_tasks`
+as ``"vhdrake.experiments.label_validity:LabelValidityWorker"``.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections import Counter, OrderedDict
+
+import numpy as np
+
+from vhdrake import objects
+from vhdrake.control.grasp_trajectory import COORDINATED_KEY_POINTS, NAIVE_KEY_POINTS
+from vhdrake.experiments.execution_worker import placement, task_scenario
+from vhdrake.experiments.tasks import LabelTask
+from vhdrake.grasping.candidates import (
+    PlannerParams,
+    candidate_poses,
+    candidate_preshapes,
+    plan_candidates,
+)
+from vhdrake.grasping.hand import HandModel
+from vhdrake.grasping.quality import force_closure_probabilities
+from vhdrake.grasping.support import SupportPlane
+from vhdrake.learning.metrics import roc_auc
+from vhdrake.station.grasp_execution import EXECUTION_FAILURES, GraspExecution
+from vhdrake.station.scenario import SCENARIO_DIR, load_scenario
+
+PFC_BINS = (0.0, 0.2, 0.5, 0.8, 1.0 + 1e-9)  # P(FC) strata: [0, .2), [.2, .5), [.5, .8), [.8, 1]
+GOOD_PFC = 0.8  # "truly good" label
+KEY_POINTS = {"coordinated": COORDINATED_KEY_POINTS, "naive": NAIVE_KEY_POINTS}
+CACHE_SIZE = 2  # placements whose plan a worker keeps
+
+
+def stratified_sample(pfc, reachable, per_placement: int, rng) -> list[int]:
+    """Indices of up to ``per_placement`` reachable candidates, round robin over the
+    :data:`PFC_BINS` strata (each stratum in a random order of ``rng``), so every label
+    range is executed even where the planner offers few good or few bad grasps."""
+    pfc = np.asarray(pfc, dtype=float)
+    ok = np.flatnonzero(np.asarray(reachable, dtype=bool))
+    strata = []
+    for lo, hi in zip(PFC_BINS[:-1], PFC_BINS[1:], strict=True):
+        members = ok[(pfc[ok] >= lo) & (pfc[ok] < hi)]
+        strata.append(list(rng.permutation(members)))
+    chosen: list[int] = []
+    while len(chosen) < per_placement and any(strata):
+        for stratum in strata:
+            if stratum and len(chosen) < per_placement:
+                chosen.append(int(stratum.pop(0)))
+    return chosen
+
+
+class LabelValidityWorker:
+    """Plans, labels and samples one placement (cached), executes one candidate per task.
+
+    A task's record: object, placement (xy, yaw), the candidate (index, planner, pre-shape,
+    ε on the true mesh, its P(FC) label, approach in W and its angle from straight down, deg),
+    how many of the placement's candidates were reachable, and the execution
+    (:class:`~vhdrake.station.grasp_execution.ExecutionResult` fields); ``candidate`` None when
+    the placement had fewer sampled candidates than the slot."""
+
+    def __init__(self):
+        self._base = load_scenario(SCENARIO_DIR / "grasp.yaml")
+        self._hand = HandModel()
+        self._plans: OrderedDict[tuple, dict] = OrderedDict()
+        self._executions: dict[tuple, GraspExecution] = {}
+
+    def execution(self, task: LabelTask) -> GraspExecution:
+        key = (task.object, task.close)
+        if key not in self._executions:
+            self._executions.clear()  # one object at a time: tasks come sorted by object
+            scenario = task_scenario(task.object, copy.deepcopy(self._base))
+            self._executions[key] = GraspExecution(scenario, KEY_POINTS[task.close])
+        return self._executions[key]
+
+    def plan(self, task: LabelTask) -> dict:
+        """The placement's pose, candidates, labels, reachability, arm start positions and
+        sampled candidate indices (cached)."""
+        key = (
+            task.object,
+            task.close,
+            task.placement,
+            task.seed,
+            task.per_placement,
+            task.num_candidates,
+            task.n_samples,
+        )
+        if key in self._plans:
+            self._plans.move_to_end(key)
+            return self._plans[key]
+        ex = self.execution(task)
+        info = ex.station.info
+        place = placement(task.seed, task.placement, self._base.object.xy)
+        top = ex.scenario.table.top_height
+        X_WO = objects.resting_pose(
+            info.object_model,
+            x=place.xy[0],
+            y=place.xy[1],
+            z_surface=top,
+            yaw=np.radians(place.yaw_deg),
+        )
+        mesh_W = info.object_model.mesh.copy()
+        mesh_W.apply_transform(X_WO.GetAsMatrix4())
+        rng = np.random.default_rng([task.seed, task.placement, 1])
+        table = SupportPlane.table(top)
+        cands = plan_candidates(
+            mesh_W,
+            PlannerParams(num_candidates=task.num_candidates),
+            self._hand,
+            rng,
+            X_WO=X_WO.GetAsMatrix4(),
+            support=table,
+        )
+        pfc = force_closure_probabilities(
+            self._hand,
+            info.object_model.mesh,
+            candidate_poses(cands, "O"),
+            task.n_samples,
+            rng=rng,
+            preshape=candidate_preshapes(cands),
+            support=table.in_frame(X_WO.GetAsMatrix4()),
+        )
+        q_start = [ex.arm_positions(c.X_WT) for c in cands]
+        reachable = [q is not None for q in q_start]
+        sample = stratified_sample(pfc, reachable, task.per_placement, rng)
+        plan = dict(
+            place=place,
+            X_WO=X_WO,
+            candidates=cands,
+            pfc=pfc,
+            q_start=q_start,
+            reachable=int(np.sum(reachable)),
+            sample=sample,
+        )
+        self._plans[key] = plan
+        while len(self._plans) > CACHE_SIZE:
+            self._plans.popitem(last=False)
+        return plan
+
+    def run(self, task: LabelTask | dict) -> dict:
+        task = LabelTask.from_dict(task)
+        plan = self.plan(task)
+        place = plan["place"]
+        record = dict(
+            object=task.object,
+            placement=task.placement,
+            xy=list(place.xy),
+            yaw_deg=place.yaw_deg,
+            close=task.close,
+            slot=task.slot,
+            num_candidates=len(plan["candidates"]),
+            reachable=plan["reachable"],
+            candidate=None,
+        )
+        if task.slot >= len(plan["sample"]):
+            return record
+        i = plan["sample"][task.slot]
+        c = plan["candidates"][i]
+        approach = np.asarray(c.approach_W, dtype=float).reshape(3)
+        record["candidate"] = dict(
+            index=i,
+            planner=c.planner,
+            preshape=c.preshape,
+            epsilon=float(c.epsilon),
+            pfc=float(plan["pfc"][i]),
+            approach_W=[float(x) for x in approach],
+            from_down_deg=float(np.degrees(np.arccos(np.clip(-approach[2], -1.0, 1.0)))),
+        )
+        ex = self.execution(task)
+        result = ex.run(
+            c.X_WT,
+            tuple(float(x) for x in c.preshape_tendon),
+            X_WO=plan["X_WO"],
+            q_arm=plan["q_start"][i],
+        )
+        record.update(result.to_dict())
+        return record
+
+
+def summarize(records: list[dict], good: float = GOOD_PFC) -> dict:
+    """The label-validity figures of executed-candidate records (runner ``result`` dicts):
+    count, ROC AUC of P(FC) for the lift, lift rate for P(FC) > ``good`` and ≤ ``good``,
+    the calibration table (per :data:`PFC_BINS` stratum: candidates, mean P(FC), lift rate)
+    and the failure modes counted."""
+    rows = [r for r in records if r.get("candidate") is not None]
+    pfc = np.array([r["candidate"]["pfc"] for r in rows], dtype=float)
+    lifted = np.array([bool(r["lifted"]) for r in rows], dtype=bool)
+
+    def rate(mask):
+        return float(lifted[mask].mean()) if mask.any() else None
+
+    bins = []
+    for lo, hi in zip(PFC_BINS[:-1], PFC_BINS[1:], strict=True):
+        m = (pfc >= lo) & (pfc < hi)
+        bins.append(
+            dict(
+                range=[lo, min(hi, 1.0)],
+                candidates=int(m.sum()),
+                mean_pfc=float(pfc[m].mean()) if m.any() else None,
+                lift_rate=rate(m),
+            )
+        )
+    both = len(set(lifted.tolist())) == 2
+    failures = Counter(r["failure"] for r in rows)
+    return dict(
+        candidates=len(rows),
+        lifted=int(lifted.sum()),
+        lift_rate=rate(np.ones(len(rows), bool)),
+        roc_auc=roc_auc(pfc, lifted) if both else None,
+        good_label=good,
+        lift_rate_good=rate(pfc > good),
+        lift_rate_not_good=rate(pfc <= good),
+        good_candidates=int((pfc > good).sum()),
+        calibration=bins,
+        failures={k: failures.get(k, 0) for k in EXECUTION_FAILURES},
+    )

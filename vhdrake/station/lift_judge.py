@@ -1,0 +1,79 @@
+"""The ground-truth verdict of a grasp on the station: was the object lifted and held?
+
+Shared by the whole pipeline (:mod:`vhdrake.station.grasp_pipeline`) and the execution of a
+given grasp (:mod:`vhdrake.station.grasp_execution`). Heights in m above the table top (W);
+every function takes the root context of the diagram the station is in.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import Context
+
+from vhdrake.station.build import VhStation
+
+LIFT_HEIGHT = 0.05  # m: "lifted" = the object's lowest point this far above the table
+MAX_SINK = 0.01  # m: how far the object may sink relative to the hand during the hold
+
+
+def judge_lift(
+    lowest_above_table: float, sink_during_hold: float, in_contact: bool
+) -> tuple[bool, str]:
+    """The ground-truth verdict of one grasp: lifted when the object's lowest point is at
+    least :data:`LIFT_HEIGHT` m above the table, it moved with the hand during the hold (sank
+    less than :data:`MAX_SINK` m relative to it) and the hand still touches it."""
+    if lowest_above_table < LIFT_HEIGHT:
+        return False, f"object {100 * lowest_above_table:.1f} cm above the table"
+    if sink_during_hold > MAX_SINK:
+        return False, f"object slipped {100 * sink_during_hold:.1f} cm during the hold"
+    if not in_contact:
+        return False, "no hand contact"
+    return True, f"lifted {100 * lowest_above_table:.1f} cm"
+
+
+def object_position(station: VhStation, context: Context) -> np.ndarray:
+    """The object body's origin in W (3,), m; ``context`` is the root context."""
+    plant = station.plant()
+    pctx = plant.GetMyContextFromRoot(context)
+    return plant.EvalBodyPoseInWorld(pctx, station.info.object_body).translation().copy()
+
+
+def object_heights(station: VhStation, context: Context) -> tuple[float, float]:
+    """(the object's lowest point above the table, its origin's height minus the TCP's), m."""
+    plant = station.plant()
+    pctx = plant.GetMyContextFromRoot(context)
+    X_WO = plant.EvalBodyPoseInWorld(pctx, station.info.object_body).GetAsMatrix4()
+    vertices = station.info.object_model.mesh.vertices
+    lowest = float(np.min(vertices @ X_WO[:3, :3].T[:, 2] + X_WO[2, 3]))
+    z_tcp = station.info.tcp_frame.CalcPoseInWorld(pctx).translation()[2]
+    return lowest - station.info.scenario.table.top_height, float(X_WO[2, 3] - z_tcp)
+
+
+def hand_touches_object(station: VhStation, context: Context) -> bool:
+    """Whether a body of the right hand is in contact with the object (point or
+    hydroelastic contact)."""
+    plant = station.plant()
+    results = station.GetOutputPort("plant.contact_results").Eval(
+        station.GetMyContextFromRoot(context)
+    )
+    obj = int(station.info.object_body.index())
+    hand = {
+        int(b)
+        for b in plant.GetBodyIndices(station.info.robot_instance)
+        if plant.get_body(b).name().startswith("HandR_")
+    }
+    for k in range(results.num_point_pair_contacts()):
+        info = results.point_pair_contact_info(k)
+        pair = {int(info.bodyA_index()), int(info.bodyB_index())}
+        if obj in pair and pair & hand:
+            return True
+    inspector = station.scene_graph().model_inspector()
+    for k in range(results.num_hydroelastic_contacts()):
+        s = results.hydroelastic_contact_info(k).contact_surface()
+        bodies = {
+            int(plant.GetBodyFromFrameId(inspector.GetFrameId(g)).index())
+            for g in (s.id_M(), s.id_N())
+        }
+        if obj in bodies and bodies & hand:
+            return True
+    return False
