@@ -230,6 +230,7 @@ def main(argv=None):
         default=None,
         help="PlannerParams overrides as JSON, e.g. '{\"aim_offsets\": [[0.05, 0]]}'",
     )
+    cli.add_standard_arguments(parser, objects, keywords=tuple(OBJECT_SETS))
     args = parser.parse_args(argv)
 
     try:
@@ -264,6 +265,7 @@ def main(argv=None):
     except ValueError as err:
         parser.error(str(err))
     jsonl = args.json.with_suffix(".jsonl")
+    cli.check_resume(parser, jsonl, tasks, resume=args.resume)
     t = time.perf_counter()
     records = run_tasks(
         tasks,

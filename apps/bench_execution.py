@@ -40,6 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from vhdrake import objects
+from vhdrake.core import cli
 from vhdrake.experiments.runner import run_tasks, task_key
 from vhdrake.experiments.tasks import ExecutionTask
 
@@ -315,6 +316,13 @@ def main(argv=None):
         action="store_true",
         help="offer every candidate to the arm (default: top grasps only, as on the robot)",
     )
+    cli.add_standard_arguments(
+        parser,
+        objects,
+        ("validation", *cli.LIBRARY_GROUPS),
+        keywords=("validation", "test"),
+        meshes=False,
+    )
     args = parser.parse_args(argv)
 
     choices = {"close": (*CLOSINGS, "both"), "rater": (*RATERS, "both", "all")}
@@ -366,6 +374,7 @@ def main(argv=None):
         for k in range(placements)
     ]
     jsonl = args.json.with_suffix(".jsonl")
+    cli.check_resume(parser, jsonl, tasks, resume=args.resume)
     t = time.perf_counter()
     records = run_tasks(
         tasks,
@@ -409,4 +418,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(cli.run_app(main))

@@ -279,6 +279,7 @@ def main(argv=None):
     parser.add_argument("--collision", default="coacd", choices=("coacd", "convex_hull"))
     parser.add_argument("--plot_object", default=None, help="object of the Fig 3.31 plot")
     add_gpis_arguments(parser)
+    cli.add_standard_arguments(parser, objects)
     args = parser.parse_args(argv)
     for s in args.strategies:
         if s not in ex.STRATEGIES:
@@ -301,12 +302,14 @@ def main(argv=None):
         parser.error(f"--sweep_objects: {missing} are not among the benchmark's objects")
     if args.sweep:
         tasks += sweep_tasks(sweep_objs, args.sweep_runs)
+    worker_kwargs = {"collision": args.collision, **gpis_kwargs}
+    cli.check_resume(parser, runs_path, tasks, worker_kwargs, resume=args.resume)
     t0 = time.time()
     records = run_tasks(
         tasks,
         "vhdrake.experiments.exploration_worker:ExplorationWorker",
         runs_path,
-        worker_kwargs={"collision": args.collision, **gpis_kwargs},
+        worker_kwargs=worker_kwargs,
         num_workers=args.workers,
         address=args.address,
         resume=args.resume,

@@ -251,6 +251,7 @@ def main(argv=None):
     parser.add_argument(
         "--radius_factor", type=float, default=None, help="GpisParams.radius_factor (R / extent)"
     )
+    cli.add_standard_arguments(parser, objects)
     args = parser.parse_args(argv)
     checks = {  # flag: (value, allowed, what is expected); None = flag not given
         "--free_stride": (args.free_stride, args.free_stride >= 1, "an integer ≥ 1"),

@@ -64,6 +64,7 @@ def main(argv=None):
     )
     parser.add_argument("--max_visual", type=cli.positive_int, default=400)
     parser.add_argument("--no_priors", action="store_true")
+    cli.add_standard_arguments(parser, objects)
     args = parser.parse_args(argv)
     names, counts = args.objects, args.points
     if args.quick:

@@ -180,6 +180,7 @@ def main(argv=None):
     parser.add_argument("--quick", action="store_true", help="N ∈ {100, 250}, M = 16³")
     parser.add_argument("--no_gpytorch", action="store_true", help="skip the peer")
     parser.add_argument("--seed", type=cli.nonnegative_int, default=0)
+    cli.add_standard_arguments(parser)
     args = parser.parse_args(argv)
 
     sizes = [100, 250] if args.quick else [100, 250, 500, 1000]

@@ -224,6 +224,7 @@ def main(argv=None) -> int:
     p.add_argument("--weights", default=None, help="network weights (default: the shipped)")
     p.add_argument("--no_progress", action="store_true")
     cli.add_debug_argument(p)
+    cli.add_standard_arguments(p, objects)
     args = p.parse_args(argv)
     try:
         names = resolve_objects(args.objects or list(objects.TEST_SET_YCB))
@@ -255,8 +256,8 @@ def main(argv=None) -> int:
         progress=not args.no_progress,
     )
     wall = time.perf_counter() - t0
-    keys = {task_key(t) for t in tasks}
-    records = [r for r in records if r["key"] in keys]
+    order = {task_key(t): i for i, t in enumerate(tasks)}  # task order, not finishing order
+    records = sorted((r for r in records if r["key"] in order), key=lambda r: order[r["key"]])
     results = [r["result"] for r in records if "result" in r]
     errors = [dict(task=r["task"], error=r["error"]) for r in records if "error" in r]
     same = all(len(r["p_g"]) == len(r["epsilon"]) == len(r["pfc"]) for r in results)

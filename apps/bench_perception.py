@@ -360,6 +360,7 @@ def main(argv=None):
         help="where to write results",
     )
     parser.add_argument("--quick", action="store_true", help=f"objects {OBJECTS_QUICK}, 2 runs")
+    cli.add_standard_arguments(parser)
     args = parser.parse_args(argv)
 
     import pydrake

@@ -157,6 +157,7 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=cli.nonnegative_int, default=0, help="planner seed")
     p.add_argument("--no_progress", action="store_true")
     cli.add_debug_argument(p)
+    cli.add_standard_arguments(p, objects, ("validation", *cli.LIBRARY_GROUPS))
     args = p.parse_args(argv)
     if args.objects is None:
         args.objects = list(QUICK_OBJECTS if args.quick else objects.ROBOT_VALIDATION_SET)

@@ -73,6 +73,7 @@ def main(argv=None):
     parser.add_argument(
         "--resolution", type=cli.int_in_range(4, 256), default=64, help="marching-cubes samples"
     )
+    cli.add_standard_arguments(parser)
     args = parser.parse_args(argv)
     resolution = 32 if args.quick else args.resolution
 

@@ -82,6 +82,7 @@ def main(argv=None):
     )
     parser.add_argument("--quick", action="store_true", help="0.5 s instead of 3 s, 5 frames")
     parser.add_argument("--loop_once", action="store_true", help="same as --quick (CI)")
+    cli.add_standard_arguments(parser)
     args = parser.parse_args(argv)
     quick = args.quick or args.loop_once
     duration = 0.5 if quick else 3.0

@@ -15,6 +15,7 @@ import json
 import sys
 
 from vhdrake import exploration as ex
+from vhdrake import objects
 from vhdrake.core import cli
 from vhdrake.experiments.exploration_sim import ExplorationSim, ExplorationSimParams
 from vhdrake.station.fingertip_exploration import FingertipExplorationParams
@@ -51,6 +52,7 @@ def main(argv=None):
     parser.add_argument("--loop_once", action="store_true", help="run a short exploration and exit")
     add_meshcat_arguments(parser)
     cli.add_debug_argument(parser)
+    cli.add_standard_arguments(parser, objects)
     args = parser.parse_args(argv)
 
     params = ExplorationSimParams(

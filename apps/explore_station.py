@@ -22,6 +22,7 @@ import sys
 import numpy as np
 import trimesh
 
+from vhdrake import objects
 from vhdrake.core import cli
 from vhdrake.core.contact import contacts_to_arrays
 from vhdrake.experiments.metrics import surface_error
@@ -60,6 +61,7 @@ def main(argv=None):
     )
     add_meshcat_arguments(parser)
     cli.add_debug_argument(parser)
+    cli.add_standard_arguments(parser, objects)
     args = parser.parse_args(argv)
     try:
         scenario = load_scenario(args.scenario_file or None, args.scenario_text)

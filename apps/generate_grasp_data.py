@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import importlib.metadata
 import json
+import logging
 import os
 import sys
 import time
@@ -31,10 +32,12 @@ from pathlib import Path
 import numpy as np
 
 from vhdrake import objects
+from vhdrake.core import cli
 from vhdrake.experiments import grasp_data_store as store
 from vhdrake.experiments.grasp_data import STAGES, GraspDataConfig, scene_task, training_pool
 from vhdrake.experiments.runner import run_tasks
 
+logger = logging.getLogger(__name__)
 WORKER = "vhdrake.experiments.grasp_data:GraspDataWorker"
 FULL_SCENES, FULL_CANDIDATES = 2000, 1_600_000  # the thesis-scale target of issue 12
 
@@ -59,6 +62,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="continue the dataset in --out")
     p.add_argument("--json", type=Path, default=None, help="write the run summary here")
     p.add_argument("--no_progress", action="store_true", help="no progress bar")
+    cli.add_standard_arguments(p, objects, ("training", "primitives"), meshes=False)
     return p
 
 
@@ -182,20 +186,22 @@ def main(argv=None) -> dict:
     if (old is not None or has_scenes) and not args.resume:
         parser.error(f"--out: {out} already holds a dataset; pass --resume or use an empty folder")
     if old is not None and old["config_hash"] != config.hash():
+        was = old.get("generator_config") or {}
+        diff = cli.resume_mismatch([was], [config.to_dict()]) or "the same fields"
         parser.error(
-            f"--resume: {out} was generated with config {old['config_hash']} "
-            f"({json.dumps(old['generator_config'])}), this run's is {config.hash()}"
+            f"--resume: {out} was generated with another config ({diff}; hash "
+            f"{old['config_hash']} there, {config.hash()} here)"
         )
     done, bad = store.scan(out, verify=True)
     for path, msg in bad:
-        print(f"corrupt scene, regenerating: {msg}", file=sys.stderr)
+        logger.warning("corrupt scene, regenerating: %s", msg)
         path.unlink(missing_ok=True)
     pending = [i for i in range(num_scenes) if i not in done]
     tasks = sorted(
         (scene_task(config, i, out) for i in pending), key=lambda t: (t.object, t.scale, t.index)
     )
     store.write_json_atomic(out / store.MANIFEST, _manifest(config, num_scenes, done, "running"))
-    print(f"{out}: {len(done)} scenes done, {len(tasks)} to generate", file=sys.stderr)
+    logger.info("%s: %d scenes done, %d to generate", out, len(done), len(tasks))
     log = out / "logs" / f"run-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}.jsonl"
     t0 = time.perf_counter()
     records = run_tasks(
@@ -229,9 +235,9 @@ def main(argv=None) -> dict:
         f"{manifest['candidates']} candidates ({manifest['state']})"
     )
     for err in s["errors"]:
-        print(f"scene {err['task']} failed: {err['error']}", file=sys.stderr)
+        logger.error("scene %s failed: %s", err["task"], err["error"])
     return summary
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(cli.run_app(main))

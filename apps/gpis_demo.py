@@ -71,6 +71,7 @@ def main(argv=None):
     parser.add_argument("--loop_once", action="store_true", help="run once headless and exit")
     add_meshcat_arguments(parser)
     cli.add_debug_argument(parser)
+    cli.add_standard_arguments(parser, objects)
     args = parser.parse_args(argv)
 
     try:

@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from vhdrake import objects
 from vhdrake.control.grasp_trajectory import COORDINATED_KEY_POINTS, NAIVE_KEY_POINTS
 from vhdrake.core import cli
 from vhdrake.learning.rater import RATER_NAMES, rater_by_name
@@ -143,6 +144,7 @@ def main(argv=None) -> int:
     )
     add_meshcat_arguments(parser)  # --meshcat_host, --meshcat_port, --record, --hold
     cli.add_debug_argument(parser)
+    cli.add_standard_arguments(parser, objects, ("validation", *cli.LIBRARY_GROUPS))
     args = parser.parse_args(argv)
     try:
         scenario = load_scenario(args.scenario_file or None, args.scenario_text)

@@ -355,6 +355,7 @@ def main(argv=None) -> int:
         help="also keep each app's --record HTML (replays the run) in this folder",
     )
     cli.add_debug_argument(parser)
+    cli.add_standard_arguments(parser)
     args = parser.parse_args(argv)
     if CHROMIUM is None:
         parser.error("headless Chromium not found: install Debian's chromium")

@@ -29,6 +29,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantValueSource
 
+from vhdrake import objects
 from vhdrake.core import cli
 from vhdrake.core.contact import Contact
 from vhdrake.grasping.candidates import PlannerParams, candidate_poses, candidate_preshapes
@@ -109,6 +110,7 @@ def main(argv=None):
     parser.add_argument("--show_free", action="store_true", help="draw the free-space evidence")
     add_meshcat_arguments(parser)
     cli.add_debug_argument(parser)
+    cli.add_standard_arguments(parser, objects)
     args = parser.parse_args(argv)
     meshcat = meshcat_from_args(args, always=True)  # fails now if the port is taken
     start_recording(meshcat, args)

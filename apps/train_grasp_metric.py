@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import shlex
 import sys
 import time
@@ -33,10 +34,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from vhdrake.core import cli
 from vhdrake.experiments import grasp_data_store as store
 from vhdrake.learning.dataset import GraspDataset, validate_lattice_features
 from vhdrake.learning.training import TrainConfig, train
 
+logger = logging.getLogger(__name__)
 DEFAULT_DATA = Path("~/.cache/vhdrake/grasp_data/v1")
 
 
@@ -64,6 +67,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--bench_rater", type=Path, default=None, help="time LearnedRater (weights)")
     p.add_argument("--json", type=Path, default=None, help="also write the summary here")
     p.add_argument("--no_progress", action="store_true", help="no progress bar")
+    cli.add_standard_arguments(p)
     return p
 
 
@@ -190,7 +194,7 @@ def main(argv=None) -> int:
     except ValueError as err:
         parser.error(f"--data: {err}")
     for name, msg in ds.corrupt:
-        print(f"skipped corrupt scene {name}: {msg}", file=sys.stderr)
+        logger.warning("skipped corrupt scene %s: %s", name, msg)
     manifest = store.read_manifest(args.data) or {}
     summary: dict = dict(
         command=" ".join(shlex.quote(a) for a in [Path(sys.argv[0]).name, *sys.argv[1:]]),
@@ -240,4 +244,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(cli.run_app(main))

@@ -87,6 +87,7 @@ def main(argv=None):
     )
     parser.add_argument("--address", default=None, help="Ray cluster address to join")
     parser.add_argument("--resume", action="store_true", help="continue <json>.runs.jsonl")
+    cli.add_standard_arguments(parser, objects)
     args = parser.parse_args(argv)
     try:
         variants = parse_variants(args.variants)
@@ -105,10 +106,12 @@ def main(argv=None):
         for o in names
         for s in range(seeds)
     ]
+    runs_path = out.with_suffix(".runs.jsonl")
+    cli.check_resume(parser, runs_path, tasks, gpis_kwargs, resume=args.resume)
     records = run_tasks(
         tasks,
         "vhdrake.experiments.exploration_worker:ExplorationWorker",
-        out.with_suffix(".runs.jsonl"),
+        runs_path,
         worker_kwargs=gpis_kwargs,
         num_workers=args.workers,
         address=args.address,

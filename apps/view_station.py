@@ -54,6 +54,7 @@ def main(argv=None):
     )
     add_meshcat_arguments(parser)
     cli.add_debug_argument(parser)
+    cli.add_standard_arguments(parser)
     args = parser.parse_args(argv)
 
     try:

@@ -3,11 +3,14 @@ seconds, with exit code 2 (usage) or 1 (runtime), one error line naming the inpu
 traceback; the public loaders raise ``ValueError`` (or ``FileNotFoundError``) naming it.
 
 The table runs each case as a subprocess, as a user would type it. ``{tmp}`` is a folder with
-bad files (see :func:`bad_files`), ``{busy}`` a port something already listens on.
+bad files (see :func:`bad_files`; ``{tmp}/resume`` holds interrupted runs of another config),
+``{busy}`` a port something already listens on, ``{run}`` a folder with a small dataset and a
+training run of one step (:func:`training_run`, built only for the cases that use it).
 """
 
 from __future__ import annotations
 
+import json
 import socket
 import subprocess
 import sys
@@ -58,6 +61,18 @@ CASES = [
         "time_step",
     ),
     ("scenario_bad_yaml", "view_station.py --scenario_text 'table: [unclosed'", 2, "scenario text"),
+    (
+        "scenario_list_field_wrong_type",
+        "view_station.py --scenario_text 'table: {{size: 0.6}}'",
+        2,
+        "table.size",
+    ),
+    (
+        "scenario_list_entry_wrong_type",
+        "view_station.py --scenario_text 'object: {{xy: [0.6, left]}}'",
+        2,
+        "object.xy",
+    ),
     # wrong types, negative, zero and NaN numbers
     ("resolution_zero", "gpis_demo.py --resolution 0", 2, "--resolution"),
     ("contacts_negative", "gpis_demo.py --contacts -3", 2, "--contacts"),
@@ -112,7 +127,56 @@ CASES = [
     ("json_unwritable_perception", "bench_perception.py --quick --json /proc/v.json", 2, "--json"),
     ("json_is_a_directory", "bench_station.py --quick --json {tmp}", 2, "--json"),
     ("json_under_a_file", "bench_reconstruction.py --json {tmp}/empty.obj/r.json", 2, "empty.obj"),
+    # an interrupted benchmark resumed with another config: refused before any run, naming
+    # what differs (the runs on file were made with the values "there")
+    (
+        "resume_other_candidates",
+        "bench_candidates.py --json {tmp}/resume/c.json --objects 013_apple --quick --workers 0"
+        " --resume",
+        2,
+        "num_candidates: 12 there, 200 here",
+    ),
+    (
+        "resume_other_exploration_settings",
+        "bench_exploration.py --json {tmp}/resume/e.json --objects sphere --runs 1"
+        " --strategies igef --workers 0 --resume",
+        2,
+        'collision: "convex_hull" there, "coacd" here',
+    ),
+    (
+        "resume_other_tuning_variant",
+        "tune_exploration.py --json {tmp}/resume/t.json --objects sphere --seeds 1 --workers 0"
+        " --resume",
+        2,
+        "igef:",
+    ),
+    (
+        "resume_other_dataset_config",
+        "generate_grasp_data.py --out {tmp}/resume/data --quick --num_candidates 30 --resume",
+        2,
+        "num_candidates: 20 there, 30 here",
+    ),
+    (
+        "resume_other_training_config",
+        "train_grasp_metric.py --data {run}/data --out {run}/run --val_fraction 0.25"
+        " --batch_size 32 --no_progress --resume",
+        1,
+        "batch_size",
+    ),
 ]
+
+# Cases that need a change in a file this table's author does not own; strict, so the mark
+# must go once the change is in.
+PENDING: dict[str, str] = {}  # case id -> why it is expected to fail (strict xfail)
+
+
+def _params(cases):
+    return [
+        pytest.param(c, id=c[0], marks=pytest.mark.xfail(strict=True, reason=PENDING[c[0]]))
+        if c[0] in PENDING
+        else pytest.param(c, id=c[0])
+        for c in cases
+    ]
 
 
 @pytest.fixture(scope="module")
@@ -129,7 +193,58 @@ def bad_files(tmp_path_factory) -> Path:
     flat.export(tmp / "flat.obj")  # one open square: not watertight, no volume
     trimesh.creation.box([90.0, 50.0, 30.0]).export(tmp / "mm_box.stl")  # mm read as m
     (tmp / "typo.yaml").write_text("objekt:\n  name: box\n")
+    _interrupted_runs(tmp / "resume")
     return tmp
+
+
+def _finished(path: Path, task, settings: dict | None = None) -> None:
+    """A results file of ``vhdrake.experiments.runner`` with one finished ``task``."""
+    from vhdrake.experiments.runner import task_key
+
+    path.write_text(json.dumps({"key": task_key(task), "task": task.to_dict(), "result": {}}))
+    if settings is not None:
+        path.with_name(path.name + ".settings.json").write_text(json.dumps(settings))
+
+
+def _interrupted_runs(folder: Path) -> None:
+    """Runs interrupted with one config, for the cases that resume them with another: a
+    baseline scene of 12 candidates, an exploration on convex hulls, a tuning variant, and a
+    grasp-data manifest of 20 candidates per scene (nothing else of it is needed to refuse)."""
+    from vhdrake.experiments import grasp_data_store as store
+    from vhdrake.experiments.tasks import CandidateTask, ExplorationTask
+
+    folder.mkdir()
+    cand = CandidateTask(object="013_apple", orientation=0, seed=0, num_candidates=12, n_samples=16)
+    _finished(folder / "c.jsonl", cand)
+    explore = ExplorationTask(object="sphere", strategy="igef", seed=0)
+    gpis = {"gpis_radius_min": None, "gpis_radius_factor": None}
+    _finished(folder / "e.runs.jsonl", explore, {"collision": "convex_hull", **gpis})
+    variant = ExplorationTask(object="sphere", strategy="igef", seed=0, igef={"sigma1": 0.05})
+    _finished(folder / "t.runs.jsonl", variant, gpis)
+    sys.path.insert(0, str(ROOT / "apps"))
+    try:
+        import generate_grasp_data as gen
+    finally:
+        sys.path.remove(str(ROOT / "apps"))
+    parser = gen._parser()
+    args = parser.parse_args(["--out", str(folder / "data"), "--quick", "--num_candidates", "20"])
+    manifest = gen._manifest(gen._config(args, parser), 4, {}, "running")
+    store.write_json_atomic(folder / "data" / store.MANIFEST, manifest)
+
+
+@pytest.fixture(scope="module")
+def training_run(tmp_path_factory) -> Path:
+    """A small synthetic dataset (``data/``) and a training run of one step (``run/``, its
+    checkpoint made with the default batch size 64)."""
+    from test_learning_dataset import make_synthetic_dataset
+
+    root = tmp_path_factory.mktemp("training_run")
+    make_synthetic_dataset(root / "data", n_scenes=4, n_cand=40)
+    cmd = ["apps/train_grasp_metric.py", "--data", str(root / "data"), "--out", str(root / "run")]
+    cmd += ["--max_steps", "1", "--val_fraction", "0.25", "--val_subset", "16", "--no_progress"]
+    done = subprocess.run([sys.executable, *cmd], cwd=ROOT, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return root
 
 
 @pytest.fixture(scope="module")
@@ -148,10 +263,12 @@ def _error_line(stderr: str) -> str:
     return lines[0]
 
 
-@pytest.mark.parametrize("case", CASES, ids=[c[0] for c in CASES])
-def test_app_refuses_bad_input(case, bad_files, busy_port):
+@pytest.mark.parametrize("case", _params(CASES))
+def test_app_refuses_bad_input(case, bad_files, busy_port, request):
     _, command, code, needle = case
     fill = {"tmp": str(bad_files), "busy": str(busy_port)}
+    if "{run}" in command:
+        fill["run"] = str(request.getfixturevalue("training_run"))
     import shlex
 
     app, *args = [part.format(**fill) for part in shlex.split(command)]
@@ -274,3 +391,17 @@ def test_write_text_atomic_leaves_no_half_file(tmp_path):
     with pytest.raises(TypeError):
         cli.write_text_atomic(path, object())  # the write fails half-way
     assert path.read_text() == "old\n" and [p.name for p in tmp_path.iterdir()] == ["out.json"]
+
+
+def test_resume_mismatch_names_what_differs():
+    """Resuming the same tasks, or more of them, is fine; other values are named."""
+    from vhdrake.core import cli
+
+    old = [{"object": "box", "seed": 0, "num_candidates": 12}]
+    assert cli.resume_mismatch(old, old) is None
+    assert (
+        cli.resume_mismatch(old, old + [{"object": "cup", "seed": 0, "num_candidates": 12}]) is None
+    )
+    new = [{"object": "box", "seed": s, "num_candidates": 200} for s in range(2)]
+    assert cli.resume_mismatch(old, new) == "num_candidates: 12 there, 200 here"
+    assert cli.resume_mismatch([], new) is None

@@ -3,6 +3,13 @@ expect, output paths checked before a run starts, atomic writes, and :func:`run_
 turns a ``ValueError`` (or a missing file) into one error line and exit code 1 (``--debug``
 shows the traceback). Usage errors (argparse) exit with code 2.
 
+:func:`add_standard_arguments` is the one call that gives an app the shared conventions:
+``--help`` shows every default (:class:`DefaultsHelpFormatter`), ``--verbose`` (logging at
+DEBUG instead of INFO, :func:`configure_logging`) and, for an app that takes object names,
+``--list_objects`` (the names it accepts, grouped by set; :func:`object_listing`). This module
+sits below ``vhdrake.objects`` (docs/ARCHITECTURE.md §1), so the app passes that package in.
+:func:`resume_mismatch` says which task fields differ when ``--resume`` meets another config.
+
 Validators raise ``argparse.ArgumentTypeError``, so argparse prints
 ``app.py: error: argument --resolution: expected an integer ≥ 1, got '0'``.
 """
@@ -10,28 +17,41 @@ Validators raise ``argparse.ArgumentTypeError``, so argparse prints
 from __future__ import annotations
 
 import argparse
+import copy
+import json
 import math
 import os
 import sys
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
 from vhdrake.core.files import write_atomic
+from vhdrake.core.logs import configure_logging
 
 __all__ = [
+    "DefaultsHelpFormatter",
+    "OBJECT_GROUPS",
     "add_debug_argument",
+    "add_list_objects",
+    "add_standard_arguments",
+    "add_verbose_argument",
+    "check_resume",
+    "configure_logging",
     "finite_float",
     "int_in_range",
     "nonnegative_float",
     "nonnegative_int",
+    "object_listing",
     "one_line",
     "output_file",
     "port",
     "positive_duration",
     "positive_float",
     "positive_int",
+    "resume_mismatch",
     "run_app",
+    "show_defaults",
     "write_text_atomic",
 ]
 
@@ -190,3 +210,255 @@ def run_app(main: Callable[[list[str] | None], int | None], argv: list[str] | No
         print(f"{prog}: error: {one_line(err)}", file=sys.stderr)
         return 1
     return code if isinstance(code, int) else 0
+
+
+# --------------------------------------------------------------------------- --help defaults
+def _shows_default(action: argparse.Action) -> bool:
+    """Whether ``--help`` should state the action's default: an option (or optional
+    positional) that takes a value and has a default worth saying (not None, not empty)."""
+    if action.nargs == 0 or action.default is None or action.default is argparse.SUPPRESS:
+        return False  # flags (store_true, --help, --verbose) and "not given" defaults
+    if not action.option_strings and action.nargs not in (argparse.OPTIONAL, argparse.ZERO_OR_MORE):
+        return False
+    if isinstance(action.default, str | list | tuple) and len(action.default) == 0:
+        return False
+    return "%(default)" not in (action.help or "")  # the help already says it
+
+
+class DefaultsHelpFormatter(argparse.HelpFormatter):
+    """A help formatter that appends ``(default: X)`` to every option with a default (also
+    those without a help text; lists shown space-separated, as they are typed). Combined with
+    an app's own formatter (raw description, raw text) by :func:`show_defaults`."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if not _shows_default(action):
+            return text
+        return f"{text} (default: %(default)s)" if text else "(default: %(default)s)"
+
+    def _format_action(self, action):
+        if _shows_default(action):
+            action = copy.copy(action)
+            if isinstance(action.default, list | tuple):
+                action.default = " ".join(str(v) for v in action.default)
+            if not action.help:  # argparse skips the help column of an action without help
+                action.help = "(default: %(default)s)"
+        return super()._format_action(action)
+
+
+def show_defaults(parser: argparse.ArgumentParser) -> None:
+    """Make ``parser``'s ``--help`` show every default, keeping its formatter's other
+    behaviour (e.g. a raw description)."""
+    base = parser.formatter_class
+    if isinstance(base, type) and issubclass(base, DefaultsHelpFormatter):
+        return
+    if base is argparse.HelpFormatter:
+        parser.formatter_class = DefaultsHelpFormatter
+    else:
+        name = f"Defaults{getattr(base, '__name__', 'HelpFormatter')}"
+        parser.formatter_class = type(name, (DefaultsHelpFormatter, base), {})
+
+
+# --------------------------------------------------------------------------------- logging
+class _VerboseAction(argparse.Action):
+    def __init__(self, option_strings, dest, default=False, help=None):
+        super().__init__(option_strings, dest, nargs=0, default=default, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        setattr(namespace, self.dest, True)
+        configure_logging(verbose=True)
+
+
+def add_verbose_argument(parser: argparse.ArgumentParser) -> None:
+    """``--verbose``: log at DEBUG instead of INFO (set while the arguments are parsed)."""
+    parser.add_argument(
+        "--verbose", action=_VerboseAction, help="log debug messages too (default: INFO and up)"
+    )
+
+
+# ---------------------------------------------------------------------------- --list_objects
+# group key: (heading, names from the object library package ``vhdrake.objects``)
+OBJECT_GROUPS: dict[str, tuple[str, Callable]] = {
+    "validation": (
+        "robot-validation labels (objects.ROBOT_VALIDATION_SET, thesis Table 4.6 masses)",
+        lambda o: list(o.ROBOT_VALIDATION_SET),
+    ),
+    "primitives": ("primitives (objects.PRIMITIVES)", lambda o: o.list_objects("primitive")),
+    "ycb": (
+        "YCB objects (the numeric id or the short name works too, if unique)",
+        lambda o: o.list_objects("ycb"),
+    ),
+    "test": ("test set (objects.TEST_SET_YCB, thesis Fig 4.5)", lambda o: list(o.TEST_SET_YCB)),
+    "exploration": (
+        "exploration set (objects.EXPLORATION_SET)",
+        lambda o: list(o.EXPLORATION_SET),
+    ),
+    "training": ("training set (objects.TRAINING_SET_YCB)", lambda o: list(o.TRAINING_SET_YCB)),
+}
+LIBRARY_GROUPS = ("primitives", "ycb", "test", "exploration", "training")
+
+
+def object_listing(
+    objects,
+    groups: Sequence[str] = LIBRARY_GROUPS,
+    *,
+    keywords: Sequence[str] = (),
+    meshes: bool = True,
+) -> str:
+    """The text of ``--list_objects``: one name per line, each group under a ``# heading``
+    line (so ``grep -v '^#'`` leaves the names). ``objects`` is the package
+    ``vhdrake.objects``; ``groups`` keys of :data:`OBJECT_GROUPS`; ``keywords`` set names the
+    app takes as one entry (e.g. ``test``); ``meshes``: mesh files are accepted too."""
+    unknown = [g for g in groups if g not in OBJECT_GROUPS]
+    if unknown:
+        raise ValueError(f"groups: unknown {unknown}; expected some of {list(OBJECT_GROUPS)}")
+    lines = []
+    if meshes:
+        suffixes = ", ".join(getattr(objects, "MESH_SUFFIXES", (".obj", ".stl", ".ply")))
+        lines.append(f"# also any mesh file ({suffixes}, metres)")
+    if keywords:
+        lines += [f"# set names, each standing for its whole set: {len(keywords)}", *keywords]
+    for key in groups:
+        heading, names = OBJECT_GROUPS[key]
+        names = list(names(objects))
+        lines += [f"# {heading}: {len(names)}", *names]
+    return "\n".join(lines) + "\n"
+
+
+class _ListObjectsAction(argparse.Action):
+    def __init__(self, option_strings, dest, listing=None, help=None):
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, help=help)
+        self.listing = listing
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        sys.stdout.write(self.listing())
+        sys.stdout.flush()
+        parser.exit(0)
+
+
+def add_list_objects(
+    parser: argparse.ArgumentParser,
+    objects,
+    groups: Sequence[str] = LIBRARY_GROUPS,
+    *,
+    keywords: Sequence[str] = (),
+    meshes: bool = True,
+) -> None:
+    """``--list_objects``: print the object names the app accepts (:func:`object_listing`)
+    and exit 0, before any other argument is checked (like ``--help``)."""
+    groups, keywords = tuple(groups), tuple(keywords)
+    object_listing(objects, groups, keywords=keywords, meshes=meshes)  # fail at build, not use
+    parser.add_argument(
+        "--list_objects",
+        action=_ListObjectsAction,
+        listing=lambda: object_listing(objects, groups, keywords=keywords, meshes=meshes),
+        help="print the object names this app accepts, grouped by set, and exit",
+    )
+
+
+def add_standard_arguments(
+    parser: argparse.ArgumentParser,
+    objects=None,
+    groups: Sequence[str] = LIBRARY_GROUPS,
+    *,
+    keywords: Sequence[str] = (),
+    meshes: bool = True,
+) -> None:
+    """The conventions every app shares, in one call: ``--help`` shows the defaults
+    (:func:`show_defaults`), ``--verbose`` (:func:`add_verbose_argument`; logging is set up
+    at INFO now, :func:`configure_logging`) and, if ``objects`` (the package
+    ``vhdrake.objects``) is given, ``--list_objects`` (:func:`add_list_objects`)."""
+    show_defaults(parser)
+    configure_logging(verbose=False)
+    add_verbose_argument(parser)
+    if objects is not None:
+        add_list_objects(parser, objects, groups, keywords=keywords, meshes=meshes)
+
+
+# ----------------------------------------------------------------------------------- --resume
+def _canonical(value) -> str:
+    return json.dumps(value, sort_keys=True, default=str)
+
+
+def resume_mismatch(old: Iterable[dict], new: Iterable[dict], limit: int = 3) -> str | None:
+    """Why tasks already finished (``old``, their JSON forms) do not belong to this run's
+    tasks (``new``): None if every old task is one of the new ones (resuming the same config,
+    or extending it), else ``"field: X there, Y here; ..."`` for each field whose old values
+    are not all among the new ones (at most ``limit`` values shown per side)."""
+    old, new = list(old), list(new)
+    new_keys = {_canonical(t) for t in new}
+    stray = [t for t in old if _canonical(t) not in new_keys]
+    if not stray:
+        return None
+    parts = []
+    for field in sorted({k for t in old + new for k in t}):
+        there = dict.fromkeys(_canonical(t.get(field)) for t in stray)
+        here = dict.fromkeys(_canonical(t.get(field)) for t in new)
+        if set(there) <= set(here):
+            continue
+
+        def show(values):
+            values = list(values)
+            text = ", ".join(values[:limit])
+            return text + (f" … ({len(values)} values)" if len(values) > limit else "")
+
+        parts.append(f"{field}: {show(there)} there, {show(here) or 'none'} here")
+    if not parts:  # the same values, combined differently
+        parts.append(f"{len(stray)} finished tasks are not tasks of this run")
+    return "; ".join(parts)
+
+
+def _finished_tasks(records_path: Path) -> list[dict]:
+    """The JSON forms of the finished tasks in a results file of
+    ``vhdrake.experiments.runner`` (JSON lines with ``task`` and ``result``); torn lines and
+    failed tasks are skipped (the runner reruns those)."""
+    if not records_path.is_file():
+        return []
+    tasks = []
+    for line in records_path.read_text().splitlines():
+        try:
+            record = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        if isinstance(record, dict) and "result" in record and isinstance(record.get("task"), dict):
+            tasks.append(record["task"])
+    return tasks
+
+
+def check_resume(
+    parser: argparse.ArgumentParser,
+    records_path: str | os.PathLike,
+    tasks: Iterable,
+    settings: dict | None = None,
+    *,
+    resume: bool,
+) -> None:
+    """Refuse (``parser.error``: one line, exit code 2) to ``--resume`` a run of another
+    config, naming what differs: a finished task in ``records_path`` (the runner's results
+    file) that is no task of this run (:func:`resume_mismatch`), or ``settings`` (what the
+    workers run with besides the task, e.g. their keyword arguments) other than those stored
+    beside the file (``<records_path>.settings.json``). Then stores ``settings`` there, so
+    the next resume can check them. Call it before the run starts."""
+    records_path = Path(records_path)
+    side = records_path.with_name(records_path.name + ".settings.json")
+    settings = json.loads(_canonical(settings or {}))
+    if resume:
+        new = [t if isinstance(t, dict) else t.to_dict() for t in tasks]
+        problem = resume_mismatch(_finished_tasks(records_path), new)
+        if problem is None and side.is_file():
+            try:
+                old = json.loads(side.read_text())
+            except json.JSONDecodeError:
+                old = None  # unreadable: not ours to judge; it is rewritten below
+            if isinstance(old, dict) and old != settings:
+                keys = sorted(k for k in {*old, *settings} if old.get(k) != settings.get(k))
+                problem = "; ".join(
+                    f"{k}: {_canonical(old.get(k))} there, {_canonical(settings.get(k))} here"
+                    for k in keys
+                )
+        if problem is not None:
+            parser.error(
+                f"--resume: {str(records_path)!r} holds runs of another config ({problem}); "
+                "resume with the same arguments, or drop --resume to start over"
+            )
+    write_atomic(side, json.dumps(settings, indent=1, sort_keys=True) + "\n")

@@ -16,6 +16,7 @@ import copy
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import yaml
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.analysis import SimulatorConfig
@@ -23,6 +24,7 @@ from pydrake.systems.sensors import CameraConfig as DrakeCameraConfig
 from pydrake.systems.sensors import CameraInfo
 
 from vhdrake.core import resources
+from vhdrake.core.config_types import misfit_field
 from vhdrake.robot import armar6 as A
 
 SCENARIO_DIR = resources.scenarios_dir()  # the default scenarios (vhdrake/station/scenarios)
@@ -100,6 +102,8 @@ class WristFtConfig:
 class HandConfig:
     finger_command: float = 0.0  # initial finger tendon command, 0 (open) – 1 (closed)
     thumb_command: float = 0.0  # initial thumb tendon command, 0 – 1
+    # N, force limit of each hand motor (finger and thumb); None: TendonMotorParams' default
+    max_motor_force: float | None = None
 
 
 @dataclass(kw_only=True)
@@ -157,7 +161,7 @@ def load_scenario(
         try:
             scenario = yaml_load_typed(schema=Scenario, defaults=scenario, **where, **kw)
         except Exception as e:  # yaml / schema errors come as RuntimeError, yaml.YAMLError, ...
-            raise ValueError(f"{source} is malformed: {e}") from e
+            raise ValueError(f"{source} is malformed: {_misfit(where, kw) or e}") from e
     validate_scenario(scenario)
     return scenario
 
@@ -187,9 +191,24 @@ def validate_scenario(s: Scenario) -> None:
     for name in ("finger_command", "thumb_command"):
         v = getattr(s.hand, name)
         need(0.0 <= v <= 1.0, f"hand.{name} must be in [0, 1], got {v}")
+    f = s.hand.max_motor_force
+    need(f is None or f > 0, f"hand.max_motor_force must be > 0 N or null, got {f}")
     need(s.controller.period > 0, "controller.period must be > 0")
     need(s.random_seed >= 0, f"random_seed must be >= 0, got {s.random_seed}")
     A.posture_dict(s.robot.posture)  # raises on unknown posture names
+
+
+def _misfit(where: dict, kw: dict) -> str | None:
+    """The scenario field whose value has the wrong type in a source (``{"data": text}`` or
+    ``{"filename": f}``), as :func:`~vhdrake.core.config_types.misfit_field` words it."""
+    try:
+        text = where["data"] if "data" in where else Path(where["filename"]).read_text()
+        data = yaml.safe_load(text)
+    except (OSError, yaml.YAMLError):
+        return None  # not YAML at all: Drake's message says where
+    if "child_name" in kw and isinstance(data, dict):
+        data = data.get(kw["child_name"])
+    return misfit_field(Scenario, data)
 
 
 def scenario_to_yaml(s: Scenario) -> str:
