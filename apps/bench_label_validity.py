@@ -143,12 +143,17 @@ def main(argv=None) -> int:
     p.add_argument("--placements", type=cli.positive_int, default=None, help="per object (5)")
     p.add_argument("--per_placement", type=cli.positive_int, default=None, help="grasps (8)")
     p.add_argument("--close", choices=EXECUTION_CLOSE, default="coordinated")
+    p.add_argument(
+        "--max_motor_force", type=cli.positive_float, default=None, help="N per hand motor"
+    )
     p.add_argument("--workers", type=cli.nonnegative_int, default=1, help="Ray actors")
     p.add_argument("--seed", type=cli.nonnegative_int, default=0, help="placements, planner")
     p.add_argument("--resume", action="store_true", help="continue <json>.jsonl")
     p.add_argument("--no_progress", action="store_true")
     cli.add_debug_argument(p)
-    cli.add_standard_arguments(p, objects, ("validation", *cli.LIBRARY_GROUPS))
+    cli.add_standard_arguments(
+        p, objects, ("validation", *cli.LIBRARY_GROUPS), keywords=("validation",), meshes=False
+    )
     args = p.parse_args(argv)
     try:
         names = resolve_objects(
@@ -160,7 +165,13 @@ def main(argv=None) -> int:
     per = args.per_placement or (4 if args.quick else 8)
     tasks = [
         LabelTask(
-            object=n, placement=k, seed=args.seed, slot=j, per_placement=per, close=args.close
+            object=n,
+            placement=k,
+            seed=args.seed,
+            slot=j,
+            per_placement=per,
+            close=args.close,
+            max_motor_force=args.max_motor_force,
         )
         for n in names
         for k in range(placements)
@@ -191,6 +202,7 @@ def main(argv=None) -> int:
             placements=placements,
             per_placement=per,
             close=args.close,
+            max_motor_force=args.max_motor_force,
             seed=args.seed,
             workers=args.workers,
             quick=args.quick,

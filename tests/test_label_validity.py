@@ -119,3 +119,22 @@ def test_bench_label_validity_app(tmp_path):
         [*cmd[:4], "--objects", "no_such_thing"], capture_output=True, text=True, timeout=120
     )
     assert bad.returncode == 2 and "--objects" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_motor_force_limit_sets_what_the_hand_can_hold():
+    """The scenario's hand.max_motor_force reaches both hand motors, and it decides what the
+    reference side grasp of the training cylinder holds: at 96 N (the default) it lifts a
+    1.2 kg cylinder, the heaviest object the thesis robot lifted (Table 4.6); at 48 N it does
+    not."""
+    from vhdrake.systems.controllers.tendon_hand_actuator import TendonMotorParams
+
+    assert TendonMotorParams().max_motor_force == 96.0
+    lifted = {}
+    for force in (48.0, 96.0):
+        s = load_scenario(SCENARIO_DIR / "grasp_cylinder.yaml")
+        s.object.mass, s.hand.max_motor_force = 1.2, force
+        ex = GraspExecution(s)
+        hand = ex.station.GetSubsystemByName("hand_actuator")
+        assert hand.finger_motor.max_motor_force == hand.thumb_motor.max_motor_force == force
+        lifted[force] = ex.run(_world_grasp(ex, _X_OT_SIDE), (0.0, 0.0)).lifted
+    assert lifted == {48.0: False, 96.0: True}

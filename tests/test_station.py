@@ -44,6 +44,8 @@ def test_scenario_files_load_and_round_trip():
         ("table: {top_height: abc}", "abc"),
         ("object: {xy: [1]}", "object.xy"),
         ("hand: {finger_command: 1.5}", "hand.finger_command"),
+        ("hand: {max_motor_force: -5}", "hand.max_motor_force"),
+        ("hand: {max_motor_force: .nan}", "hand.max_motor_force"),
         ("robot: {posture: dance}", "dance"),
     ],
 )

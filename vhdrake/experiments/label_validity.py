@@ -38,6 +38,7 @@ from vhdrake.grasping.candidates import (
 )
 from vhdrake.grasping.hand import HandModel
 from vhdrake.grasping.quality import force_closure_probabilities
+from vhdrake.grasping.sdf import MeshSdf
 from vhdrake.grasping.support import SupportPlane
 from vhdrake.learning.metrics import roc_auc
 from vhdrake.station.grasp_execution import EXECUTION_FAILURES, GraspExecution
@@ -71,8 +72,9 @@ class LabelValidityWorker:
     """Plans, labels and samples one placement (cached), executes one candidate per task.
 
     A task's record: object, placement (xy, yaw), the candidate (index, planner, pre-shape,
-    ε on the true mesh, its P(FC) label, approach in W and its angle from straight down, deg),
-    how many of the placement's candidates were reachable, and the execution
+    ε on the true mesh, its P(FC) label, the hand links the unperturbed kinematic closing
+    touches the true mesh with (``kinematic_contacts``), approach in W and its angle from
+    straight down, deg), how many of the placement's candidates were reachable, and the execution
     (:class:`~vhdrake.station.grasp_execution.ExecutionResult` fields); ``candidate`` None when
     the placement had fewer sampled candidates than the slot."""
 
@@ -83,10 +85,12 @@ class LabelValidityWorker:
         self._executions: dict[tuple, GraspExecution] = {}
 
     def execution(self, task: LabelTask) -> GraspExecution:
-        key = (task.object, task.close)
+        key = (task.object, task.close, task.max_motor_force)
         if key not in self._executions:
             self._executions.clear()  # one object at a time: tasks come sorted by object
             scenario = task_scenario(task.object, copy.deepcopy(self._base))
+            if task.max_motor_force is not None:
+                scenario.hand.max_motor_force = float(task.max_motor_force)
             self._executions[key] = GraspExecution(scenario, KEY_POINTS[task.close])
         return self._executions[key]
 
@@ -96,6 +100,7 @@ class LabelValidityWorker:
         key = (
             task.object,
             task.close,
+            task.max_motor_force,
             task.placement,
             task.seed,
             task.per_placement,
@@ -128,19 +133,33 @@ class LabelValidityWorker:
             X_WO=X_WO.GetAsMatrix4(),
             support=table,
         )
+        sdf = MeshSdf.from_mesh(info.object_model.mesh)
         pfc = force_closure_probabilities(
             self._hand,
-            info.object_model.mesh,
+            sdf,
             candidate_poses(cands, "O"),
             task.n_samples,
             rng=rng,
             preshape=candidate_preshapes(cands),
             support=table.in_frame(X_WO.GetAsMatrix4()),
         )
+        closed = self._hand.close(  # the unperturbed closing the labels perturb
+            sdf,
+            candidate_poses(cands, "O"),
+            advance=True,
+            max_travel=0.02,
+            preshape=candidate_preshapes(cands),
+            support=table.in_frame(X_WO.GetAsMatrix4()),
+        )
+        touching = [
+            [closed.links[k] for k in np.flatnonzero(closed.mask[b] & closed.valid[b])]
+            for b in range(len(cands))
+        ]
         q_start = [ex.arm_positions(c.X_WT) for c in cands]
         reachable = [q is not None for q in q_start]
         sample = stratified_sample(pfc, reachable, task.per_placement, rng)
         plan = dict(
+            touching=touching,
             place=place,
             X_WO=X_WO,
             candidates=cands,
@@ -180,6 +199,7 @@ class LabelValidityWorker:
             preshape=c.preshape,
             epsilon=float(c.epsilon),
             pfc=float(plan["pfc"][i]),
+            kinematic_contacts=plan["touching"][i],
             approach_W=[float(x) for x in approach],
             from_down_deg=float(np.degrees(np.arccos(np.clip(-approach[2], -1.0, 1.0)))),
         )

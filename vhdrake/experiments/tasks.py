@@ -151,10 +151,14 @@ class LabelTask(Task):
     num_candidates: int = 200  # planned per placement before sampling (count)
     n_samples: int = 16  # pose perturbations per P(FC) label (count)
     close: str = "coordinated"  # grasp trajectory: "coordinated" or "naive" key points
+    max_motor_force: float | None = None  # N, each hand motor's limit; None: the scenario's
 
     def __post_init__(self):
         if self.close not in EXECUTION_CLOSE:
             raise ValueError(f"close: expected one of {EXECUTION_CLOSE}, got {self.close!r}")
+        f = self.max_motor_force
+        if f is not None and not (isinstance(f, int | float) and 0 < f < float("inf")):
+            raise ValueError(f"max_motor_force: expected a force > 0 N or None, got {f!r}")
         for name, low in (
             ("placement", 0),
             ("seed", 0),

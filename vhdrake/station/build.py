@@ -89,7 +89,7 @@ from vhdrake.station.scenario import (
     validate_scenario,
 )
 from vhdrake.systems.controllers.cartesian_nullspace_controller import CartesianNullspaceController
-from vhdrake.systems.controllers.tendon_hand_actuator import TendonHandActuator
+from vhdrake.systems.controllers.tendon_hand_actuator import TendonHandActuator, TendonMotorParams
 from vhdrake.systems.sensors.depth_camera_noise import DepthCameraNoise
 from vhdrake.systems.sensors.wrist_ft_sensor import WristForceTorqueSensor
 
@@ -379,8 +379,17 @@ def _add_gravity_compensation(builder: DiagramBuilder, plant: MultibodyPlant, ro
 
 
 def _add_hand(builder: DiagramBuilder, plant: MultibodyPlant, robot, s: Scenario) -> None:
+    force = s.hand.max_motor_force
+    motor = None if force is None else TendonMotorParams(max_motor_force=force)
     hand = builder.AddSystem(
-        TendonHandActuator(plant, "right", period=s.plant_config.time_step, model_instance=robot)
+        TendonHandActuator(
+            plant,
+            "right",
+            period=s.plant_config.time_step,
+            model_instance=robot,
+            finger_motor=motor,
+            thumb_motor=motor,
+        )
     )
     hand.set_name("hand_actuator")
     builder.Connect(plant.get_state_output_port(), hand.plant_state_input_port())

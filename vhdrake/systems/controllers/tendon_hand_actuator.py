@@ -19,7 +19,11 @@ class TendonMotorParams:
     servo_stiffness: float = 3000.0  # N/m, tension per m of tendon-length error (per chain)
     servo_integral: float = 15000.0  # N/(m·s), integral gain on the length error
     servo_damping: float = 5.0  # N·s/m, on the tendon shortening rate
-    max_motor_force: float = 48.0  # N, motor force limit (shared by all chains of the motor)
+    # N, motor force limit (shared by all chains of the motor). The thesis gives no figure; it
+    # is set by what the hand must hold: the robot lifted a 1.2 kg aluminium profile (Table
+    # 4.6), and with 96 N the side power grasp of a 6.6 cm training cylinder holds 1.2 kg but
+    # not 2 kg; 48 N held 0.6 kg but not 0.9 kg (tests/test_label_validity.py).
+    max_motor_force: float = 96.0
     no_load_speed: float = 0.06  # m/s, tendon speed of the unloaded motor
     stall_force: float = 120.0  # N, motor force at which the speed drops to 10 % (linear)
 
@@ -169,6 +173,14 @@ class TendonHandActuator(LeafSystem):
     @property
     def thumb_params(self) -> tendon.TendonParams:
         return self._thumb_params
+
+    @property
+    def finger_motor(self) -> TendonMotorParams:
+        return self._fm
+
+    @property
+    def thumb_motor(self) -> TendonMotorParams:
+        return self._tm
 
     # Tendon kinematics from the plant state.
     def _tendons(self, x):
