@@ -3,7 +3,8 @@
 A free fingertip explores an object with the RND, GP-V or IGEF strategy until 80 % of its
 surface lies within 2 cm of a touch (or 10 touches add nothing). Colours follow Table 3.4:
 contacts are small blue boxes with normal lines, the travelled path a blue curve, the GPIS
-estimate grey, the object yellow, and the last rated candidates red (low) to green (high).
+estimate grey, the object yellow, and the last rated candidates red (low) to green (high);
+the control panel shows this legend.
 ``--loop_once`` runs a short exploration (5 contacts) as fast as possible and exits (headless
 unless ``--record`` or ``--hold``); otherwise Meshcat is served until Ctrl-C.
 """
@@ -21,9 +22,21 @@ from vhdrake.experiments.exploration_sim import ExplorationSim, ExplorationSimPa
 from vhdrake.station.fingertip_exploration import FingertipExplorationParams
 from vhdrake.visualization import (
     add_meshcat_arguments,
+    draw_legend,
     finish_meshcat,
     meshcat_from_args,
     start_recording,
+)
+
+# What Meshcat shows (the control panel's legend, vhdrake.visualization.colors.LEGEND).
+LEGEND_ROLES = (
+    "object",
+    "estimate",
+    "contacts",
+    "fingertip",
+    "path",
+    "plan",
+    "touch_candidates",
 )
 
 
@@ -70,6 +83,7 @@ def main(argv=None):
         c, size = sim.X_WO.translation(), float(np.max(sim.object.mesh.extents))
         eye = np.array([1.0, -1.0, 0.85]) / np.linalg.norm([1.0, -1.0, 0.85])
         meshcat.SetCameraPose(c + max(0.25, 3.5 * size) * eye, c)  # the object fills the view
+        draw_legend(meshcat, LEGEND_ROLES)
     start_recording(meshcat, args)
     result = sim.run(
         args.strategy, args.seed, realtime_rate=0.0 if args.loop_once else args.realtime_rate

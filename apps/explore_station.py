@@ -4,8 +4,9 @@ object, then the right hand's open middle fingertip touches it where the GPIS es
 most informative and reachable (thesis §4.2.2).
 
 Shown: the station (robot, table, object), the depth image's points around the object (full
-resolution, grey), the visual cloud (blue), the touches (red, with normals), the final
-estimate and, with ``--show_free``, the free-space evidence (cyan). ``--priors``: the GPIS uses
+resolution, grey dots), the visual cloud (orange), the touches (blue boxes with normals), the
+final estimate (grey) and, with ``--show_free``, the free-space evidence (cyan); the control
+panel shows the colour legend. ``--priors``: the GPIS uses
 the scene priors of ``apps/bench_fusion.py --priors`` (support plane and contacts, R ≥ 0.3 m,
 the camera's free space; not in the thesis). Printed (JSON): each touch's contact next to its
 geometric version (the same fingertips swept along the same line against the ground truth),
@@ -29,11 +30,16 @@ from vhdrake.experiments.metrics import surface_error
 from vhdrake.station import SCENARIO_DIR, load_scenario
 from vhdrake.station.touch_exploration import StationExploration
 from vhdrake.visualization import (
+    DEPTH_GREY,
+    FREE_CYAN,
+    VISUAL_ORANGE,
     add_meshcat_arguments,
+    draw_legend,
     finish_meshcat,
     meshcat_from_args,
     start_recording,
 )
+from vhdrake.visualization.colors import rgb, rgb255
 
 
 def main(argv=None):
@@ -73,6 +79,9 @@ def main(argv=None):
     if args.show_free and not args.priors:
         parser.error("--show_free: the free-space evidence is used only with --priors")
     meshcat = meshcat_from_args(args)
+    if meshcat is not None:
+        roles = ["station", "depth", "visual", "contacts", "estimate"]
+        draw_legend(meshcat, roles + (["free_space"] if args.show_free else []))
     try:
         s2 = StationExploration(scenario, meshcat=meshcat, priors=args.priors)
     except ValueError as err:
@@ -123,14 +132,16 @@ def main(argv=None):
         from vhdrake.visualization.grasps import draw_cloud
 
         if result.visual is not None:
-            draw_points(meshcat, "/vhdrake/s2/visual", result.visual[0], np.array([0.2, 0.4, 1.0]))
+            draw_points(meshcat, "/vhdrake/s2/visual", result.visual[0], rgb(VISUAL_ORANGE))
             if result.view is not None:  # the depth image's points near the object, every pixel
                 dense = result.view.points_W()
                 lo, hi = result.visual[0].min(axis=0) - 0.03, result.visual[0].max(axis=0) + 0.03
                 near = np.all((dense > lo) & (dense < hi), axis=1)
-                draw_cloud(meshcat, "/vhdrake/s2/depth_points", dense[near], (150, 150, 150), 0.002)
+                draw_cloud(
+                    meshcat, "/vhdrake/s2/depth_points", dense[near], rgb255(DEPTH_GREY), 0.002
+                )
         if args.show_free and free is not None and len(free[0]):
-            draw_cloud(meshcat, "/vhdrake/s2/free_space", free[0], (0, 200, 220), 0.004)
+            draw_cloud(meshcat, "/vhdrake/s2/free_space", free[0], rgb255(FREE_CYAN), 0.004)
         cp, cn = contacts_to_arrays(result.contacts)
         if len(cp):
             draw_contacts(meshcat, "/vhdrake/s2/contacts", cp, cn)

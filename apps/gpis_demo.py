@@ -1,10 +1,11 @@
 """GPIS with and without surface normals, live in Meshcat (thesis §3.2, Fig 3.12).
 
-Contacts sampled on a ground-truth object (yellow) arrive one by one; two GpisEstimator
-systems fuse them — with normals (left, thesis §3.2.2) and without (right, Williams &
-Fitzgibbon) — and their meshes are drawn coloured by posterior variance (green certain, red
-uncertain). Contacts are blue boxes with normal lines (Table 3.4). ``--loop_once`` runs once
-as fast as possible and exits; ``--record PATH.html`` saves the run as one HTML file.
+Contacts sampled on a ground-truth object (yellow) arrive one by one; two GpisEstimator systems
+fuse them — with normals (left, thesis §3.2.2) and without (right, Williams & Fitzgibbon) — and
+their meshes are drawn coloured by posterior variance (green certain, red uncertain). Contacts
+are blue boxes with normal lines (Table 3.4); the control panel shows this legend.
+``--loop_once`` runs once as fast as possible and exits; ``--record PATH.html`` saves the run
+as one HTML file.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from vhdrake.systems.visualizers.gpis_meshcat_visualizer import GpisMeshcatVisua
 from vhdrake.visualization import (
     OBJECT_YELLOW,
     add_meshcat_arguments,
+    draw_legend,
     draw_mesh,
     finish_meshcat,
     meshcat_from_args,
@@ -82,6 +84,7 @@ def main(argv=None):
         obj, args.contacts, args.seed, args.position_noise, args.normal_noise_deg, args.touch_period
     )
     meshcat = meshcat_from_args(args, always=True)  # the estimators draw into it
+    draw_legend(meshcat, ("object", "variance", "contacts"))
     offset = 0.6 * float(np.max(obj.mesh.extents)) + 0.05
     lift = 0.01 - float(obj.mesh.bounds[0, 2])  # rest both copies just above the grid
     X_left, X_right = RigidTransform([0, -offset, lift]), RigidTransform([0, offset, lift])

@@ -11,7 +11,8 @@ P(FC) > 0.8, red otherwise. The kinematic hand is shown at the best candidate, c
 ground truth. ``--priors`` fuses with the scene priors (the table plane and the camera's free
 space, as ``bench_fusion --priors``); Meshcat then also
 shows the depth image's points around the object (full resolution, grey) and, with
-``--show_free``, the free-space evidence (cyan). ``--loop_once`` runs once and exits;
+``--show_free``, the free-space evidence (cyan). The control panel shows the colour legend.
+``--loop_once`` runs once and exits;
 ``--record PATH.html`` saves the scene as one HTML file.
 """
 
@@ -23,7 +24,6 @@ import time
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.geometry import Rgba
 from pydrake.perception import PointCloud
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
@@ -44,15 +44,20 @@ from vhdrake.surface.estimate import GpisParams
 from vhdrake.systems.estimators.gpis_estimator import AddGpisEstimator
 from vhdrake.systems.planners.grasp_planner import AddGraspPlanner
 from vhdrake.visualization import (
+    CHOSEN_GREEN,
+    DEPTH_GREY,
+    FREE_CYAN,
     OBJECT_YELLOW,
     add_meshcat_arguments,
     draw_contacts,
     draw_estimate,
+    draw_legend,
     draw_mesh,
     finish_meshcat,
     meshcat_from_args,
     start_recording,
 )
+from vhdrake.visualization.colors import rgb255
 from vhdrake.visualization.grasps import draw_candidate_arrows, draw_cloud, draw_hand
 
 
@@ -119,6 +124,10 @@ def main(argv=None):
         scene = make(args.object, np.radians(args.yaw), rng=args.seed)
     except (ValueError, FileNotFoundError) as err:
         parser.error(f"--object: {err}")
+    roles = ["object", "estimate", "visual", "contacts", "grasp_pfc", "chosen_hand"]
+    roles += ["depth"] if scene.view is not None else []
+    roles += ["free_space"] if args.show_free and args.priors and scene.view is not None else []
+    draw_legend(meshcat, roles)
 
     hand = HandModel()
     cloud = make_point_cloud(scene.visual_points, scene.visual_normals)
@@ -188,9 +197,9 @@ def main(argv=None):
         dense = scene.view.points_W()
         lo, hi = estimate.mesh.bounds if estimate.mesh is not None else scene.mesh_W.bounds
         near = np.all((dense > lo - 0.02) & (dense < hi + 0.02), axis=1)
-        draw_cloud(meshcat, "/vhdrake/grasps/depth_points", dense[near], (150, 150, 150), 0.002)
+        draw_cloud(meshcat, "/vhdrake/grasps/depth_points", dense[near], rgb255(DEPTH_GREY), 0.002)
     if args.show_free and free is not None:
-        draw_cloud(meshcat, "/vhdrake/grasps/free_space", free[0], (0, 200, 220), 0.004)
+        draw_cloud(meshcat, "/vhdrake/grasps/free_space", free[0], rgb255(FREE_CYAN), 0.004)
     draw_contacts(meshcat, "/vhdrake/grasps/touches", scene.contact_points, scene.contact_normals)
     X_WT = candidate_poses(cands, "W")
     aim = X_WT[:, :3, 3] + np.einsum("nij,j->ni", X_WT[:, :3, :3], hand.X_TG[:3, 3])
@@ -205,7 +214,7 @@ def main(argv=None):
         hand,
         X_WO @ closed.X_OT[0],
         closed.theta[0],
-        Rgba(0.1, 0.8, 0.2, 0.6),
+        CHOSEN_GREEN,
     )
     c = scene.mesh_W.centroid
     meshcat.SetCameraPose(c + np.array([-0.35, -0.3, 0.3]), c)

@@ -5,7 +5,8 @@ Meshcat controls: one slider per right-arm joint (the joint targets are turned i
 by forward kinematics and tracked by the Cartesian/null-space controller, so the null-space
 term stays active), finger and thumb tendon sliders (0 open – 1 closed) and "Close hand" /
 "Open hand" buttons; Ctrl-C (or the "Stop" button) quits. ``--loop_once`` simulates a short
-closing and exits (headless unless ``--record`` or ``--hold``).
+closing and exits (headless unless ``--record`` or ``--hold``). The control panel starts with
+the colour legend.
 """
 
 import argparse
@@ -26,6 +27,7 @@ from vhdrake.station import (
 from vhdrake.systems.controllers.cartesian_nullspace_controller import ArmKinematics
 from vhdrake.visualization import (
     add_meshcat_arguments,
+    draw_legend,
     finish_meshcat,
     meshcat_from_args,
     save_recording,
@@ -68,6 +70,7 @@ def main(argv=None):
         parser.error(cli.one_line(err))
     if meshcat is not None:
         meshcat.SetCameraPose(*CAMERA)
+        draw_legend(meshcat, ("station",))
     start_recording(meshcat, args)
     plant = station.plant()
     sim = Simulator(station)

@@ -1,6 +1,8 @@
 """What a user sees: every Meshcat app's page, loaded by headless Chromium (Debian's
-``chromium``, WebGL through SwiftShader), shows the app's objects, and the scene tree holds the
-paths the app draws; a ``--record`` file replays in the browser without Python.
+``chromium``, WebGL through SwiftShader), shows the app's objects, the scene tree holds the
+paths the app draws, and the control panel holds the colour legend of what it draws (each line
+in the colour of :data:`vhdrake.visualization.colors.LEGEND`); a ``--record`` file replays in
+the browser without Python.
 
 Marked ``browser``: ``make browser-test`` installs Chromium when missing and runs them;
 ``make test`` runs them when Chromium is present and skips them, saying why, when it is not.
@@ -11,6 +13,7 @@ Screenshots are kept under pytest's tmp dir (``--basetemp``) and, when
 from __future__ import annotations
 
 import base64
+import html
 import os
 import re
 import shutil
@@ -22,10 +25,13 @@ import numpy as np
 import pytest
 from test_meshcat_binding import MESHCAT_APPS, ROOT, ServedApp
 
+from vhdrake.visualization.colors import LEGEND, hex_color
+from vhdrake.visualization.legend import LEGEND_CLASS, legend_text
 from vhdrake.visualization.screenshot import (
     CHROMIUM,
     MIN_FOREGROUND,
     WINDOW,
+    dump_dom,
     foreground_fraction,
     is_meshcat_sky,
     shows_a_scene,
@@ -39,6 +45,36 @@ pytestmark = [
         reason="headless Chromium not found: `make browser-test` installs Debian's chromium",
     ),
 ]
+
+
+# The legend each app's run of MESHCAT_APPS shows (roles of colors.LEGEND, in order).
+APP_LEGENDS = {
+    "gpis_demo": ["object", "variance", "contacts"],
+    "explore": ["object", "estimate", "contacts", "fingertip", "path", "plan", "touch_candidates"],
+    "explore_station": ["station", "depth", "visual", "contacts", "estimate"],
+    "plan_grasps": ["object", "estimate", "visual", "contacts", "grasp_pfc", "chosen_hand"],
+    "view_station": ["station"],
+}
+_LEGEND_LINE = re.compile(
+    r'<span class="property-name"[^>]*>((?:<span class="'
+    + LEGEND_CLASS
+    + r'" style="color:\s*[^"]*">■</span>)+)\s*([^<]*)</span>'
+)
+
+
+def legend_in_page(dom: str) -> list[tuple[list[str], str]]:
+    """The legend lines of a Meshcat page's DOM, in order: (swatch colours as CSS gives
+    them, the text)."""
+    return [
+        (re.findall(r"color:\s*([^\";]+)", swatches), html.unescape(text).strip())
+        for swatches, text in _LEGEND_LINE.findall(dom)
+    ]
+
+
+def assert_shows_legend(dom: str, roles: list[str], what: str) -> None:
+    found = legend_in_page(dom)
+    expected = [([hex_color(c) for c in LEGEND[r].colors], legend_text(r)) for r in roles]
+    assert found == expected, f"{what}: legend {found}, expected {expected}"
 
 
 def screenshot(url: str, path: Path) -> np.ndarray:
@@ -105,8 +141,26 @@ def test_app_page_shows_its_scene(app, tmp_path):
         shot = tmp_path / f"{app}.png"
         image = screenshot(url, shot)
         keep(shot, app)
+        dom = dump_dom(url, tmp_path / f"{app}.profile")
     assert_shows_a_scene(image, app)
     assert_has_paths(recorded_paths(record.read_text()), expected, app)
+    assert_shows_legend(dom, APP_LEGENDS[app], app)
+
+
+def test_the_legend_check_can_fail(tmp_path):
+    """A page whose legend lacks a role, or shows it in another colour, fails the check."""
+    from vhdrake.visualization import draw_legend, start_meshcat
+
+    meshcat = start_meshcat()
+    labels = draw_legend(meshcat, ["visual", "contacts"])
+    meshcat.AddButton(labels[1].replace(hex_color(LEGEND["contacts"].colors[0]), "#ff0000"))
+    meshcat.DeleteButton(labels[1])
+    dom = dump_dom(meshcat.web_url(), tmp_path / "dom.profile")
+    assert legend_in_page(dom)[0] == (["#ff8c00"], legend_text("visual"))
+    with pytest.raises(AssertionError, match="legend"):
+        assert_shows_legend(dom, ["visual", "contacts"], "a wrong colour")
+    with pytest.raises(AssertionError, match="legend"):
+        assert_shows_legend(dom, ["visual"], "a line too many")
 
 
 @pytest.mark.timeout(120)

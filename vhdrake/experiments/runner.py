@@ -20,6 +20,10 @@ Ray: ``address=None`` starts a local instance with ``num_workers`` CPUs that lis
 
 JSONL line: ``{"key": str, "task": {...}, "result": {...}}`` or ``{"key", "task", "error"}``,
 ``task`` the JSON form; :func:`read_results` returns these records as written.
+
+Logging (``logging.getLogger(__name__)``): a failed task at WARNING (the task and its error;
+the run goes on), the tasks to run and Ray's start or join at INFO. While the bar is shown, log
+lines are written above it.
 """
 
 from __future__ import annotations
@@ -27,10 +31,13 @@ from __future__ import annotations
 import contextlib
 import importlib
 import json
+import logging
 import os
 import traceback
 from pathlib import Path
 from typing import Any
+
+logger = logging.getLogger(__name__)
 
 
 def task_dict(task) -> dict:
@@ -136,14 +143,23 @@ def run_tasks(
         disable=not progress,
         smoothing=0.1,
     )
-    with open(out_path, "a") as f:
+    if done:
+        logger.info(
+            "%s: %d of %d tasks done already, %d to run", desc, len(done), len(seen), len(pending)
+        )
+    redirect = contextlib.nullcontext()
+    if progress:  # log lines above the bar, not through it
+        from tqdm.contrib.logging import logging_redirect_tqdm
+
+        redirect = logging_redirect_tqdm()
+    with open(out_path, "a") as f, redirect:
 
         def _write(record):
             f.write(json.dumps(record) + "\n")
             f.flush()
             bar.update(1)
             if "error" in record:
-                bar.write(f"task failed: {record['task']}: {record['error']}")
+                logger.warning("task failed: %s: %s", json.dumps(record["task"]), record["error"])
 
         if num_workers == 0:
             w = load_worker(worker, worker_kwargs) if pending else None
@@ -205,8 +221,15 @@ def _run_ray(pending, worker, worker_kwargs, num_workers, address, write) -> Non
             ray.init(**ray_init_kwargs(num_workers, address))
         started = True
     try:
-        n = num_workers or int(ray.cluster_resources().get("CPU", 1))
-        n = max(1, min(n, len(pending)))
+        cpus = int(ray.cluster_resources().get("CPU", 1))
+        if not started:
+            logger.info("Ray: using the instance already running (%d CPUs)", cpus)
+        elif address is None:
+            logger.info("Ray: started a local instance on 127.0.0.1 (%d CPUs)", cpus)
+        else:
+            logger.info("Ray: joined the cluster at %s (%d CPUs)", address, cpus)
+        n = max(1, min(num_workers or cpus, len(pending)))
+        logger.info("Ray: %d actors of %s for %d tasks", n, worker, len(pending))
         actor_cls = ray.remote(num_cpus=1)(_Actor)
         actors = [actor_cls.remote(worker, worker_kwargs) for _ in range(n)]
         pool = ActorPool(actors)
@@ -215,3 +238,4 @@ def _run_ray(pending, worker, worker_kwargs, num_workers, address, write) -> Non
     finally:
         if started:
             ray.shutdown()
+            logger.info("Ray: shut down")

@@ -1,4 +1,5 @@
-"""Meshcat drawing of grasp candidates and the kinematic hand (Fig 4.8 colours).
+"""Meshcat drawing of grasp candidates and the kinematic hand (Fig 4.8 colours, from
+:mod:`vhdrake.visualization.colors`).
 
 Library code never starts Meshcat: callers pass one. Paths are namespaced by the caller
 (e.g. ``/vhdrake/grasps/candidates``). Poses in W, metres.
@@ -11,13 +12,18 @@ from pydrake.geometry import Box, Capsule, Meshcat, Rgba
 from pydrake.math import RigidTransform, RotationMatrix
 
 from vhdrake.grasping.hand import HandModel
-from vhdrake.visualization.colors import rating_colors
+from vhdrake.visualization.colors import (
+    BAD_RED,
+    GOOD_GREEN,
+    HAND_GREY,
+    PFC_GOOD,
+    VISUAL_ORANGE,
+    rating_colors,
+    rgb255,
+)
 from vhdrake.visualization.drawing import draw_points
 
-GOOD_GREEN = Rgba(0.1, 0.75, 0.2, 1.0)
-BAD_RED = Rgba(0.9, 0.1, 0.1, 1.0)
-HAND_GREY = Rgba(0.35, 0.35, 0.4, 0.9)
-CLOUD_ORANGE = (255, 140, 0)
+CLOUD_ORANGE = rgb255(VISUAL_ORANGE)  # (255, 140, 0): the visual cloud, 0–255
 
 
 def draw_candidate_arrows(
@@ -25,7 +31,7 @@ def draw_candidate_arrows(
     path: str,
     X_WT: np.ndarray,
     pfc: np.ndarray,
-    threshold: float = 0.8,
+    threshold: float = PFC_GOOD,
     length: float = 0.04,
     aim: np.ndarray | None = None,
 ) -> None:

@@ -1,5 +1,6 @@
 """Screenshots of Meshcat pages in headless Chromium (Debian's ``chromium``, WebGL through
-SwiftShader on the CPU), and checks that a screenshot shows a rendered scene.
+SwiftShader on the CPU), checks that a screenshot shows a rendered scene, and the page's DOM
+after it loaded (:func:`dump_dom`: e.g. the control panel's legend).
 
 Used by the browser tests (``tests/test_browser.py``) and ``apps/make_pictures.py``. A page is
 either a running app's Meshcat URL or a ``--record`` HTML file (``Path.as_uri()``).
@@ -81,6 +82,40 @@ def screenshot(
     if image.shape[:2] != (window[1], window[0]):
         raise RuntimeError(f"screenshot of {url} is {image.shape[:2]}, not {window[::-1]}")
     return image
+
+
+def dump_dom(
+    url: str,
+    profile: Path,
+    window: tuple[int, int] = WINDOW,
+    virtual_time_ms: int = VIRTUAL_TIME_MS,
+    timeout: float = 50.0,
+) -> str:
+    """The HTML of ``url``'s DOM after ``virtual_time_ms`` ms of page time in headless
+    Chromium (for a Meshcat page: its scene and the control panel the server sent). ``profile``:
+    a scratch folder for Chromium's profile (removed afterwards).
+
+    Raises:
+        RuntimeError: Chromium is not installed or printed no DOM.
+    """
+    if CHROMIUM is None:
+        raise RuntimeError("headless Chromium not found (Debian: apt-get install chromium)")
+    done = subprocess.run(
+        [
+            CHROMIUM,
+            *chromium_flags(window, virtual_time_ms),
+            f"--user-data-dir={profile}",
+            "--dump-dom",
+            url,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+    shutil.rmtree(profile, ignore_errors=True)
+    if "<html" not in done.stdout:
+        raise RuntimeError(f"no DOM of {url}: {done.stderr[-2000:]}")
+    return done.stdout
 
 
 def foreground_fraction(image: np.ndarray) -> float:

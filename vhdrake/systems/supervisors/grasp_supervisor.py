@@ -20,13 +20,15 @@ Modes (:class:`~vhdrake.systems.supervisors.grasp_status.GraspMode`), in order:
   measured force grew by more than ``min_weight`` N, else "dropped"; then DONE.
 
 A candidate the arm does not reach in time is given up and FILTER goes on with the next;
-every mode has a timeout; every transition is logged (:class:`GraspStatus.log`). The
+every mode has a timeout; every transition is logged (:class:`GraspStatus.log`, and at INFO
+to this module's logger: simulated time, mode entered, note). The
 planning and geometry live in plain modules (``control.reach``, ``grasping``); this
 LeafSystem only sequences. All in W, m, s, N.
 """
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, fields, replace
 
 import numpy as np
@@ -47,6 +49,8 @@ from vhdrake.robot import armar6 as A
 from vhdrake.surface.estimate import GpisEstimate
 from vhdrake.systems.supervisors.grasp_status import GraspMode, GraspStatus, ModeChange
 from vhdrake.systems.supervisors.touch_status import SupervisorStatus
+
+logger = logging.getLogger(__name__)
 
 M = GraspMode
 
@@ -239,6 +243,9 @@ class GraspSupervisor(LeafSystem):
         new = getattr(self, f"_on_{s.mode.value}")(context, s)
         if new is s:
             return EventStatus.DidNothing()
+        for change in new.log[len(s.log) :]:  # the transitions this update recorded
+            note = f": {change.note}" if change.note else ""
+            logger.info("%.2f s: grasp %s%s", change.time, change.entered.value.upper(), note)
         state.get_mutable_abstract_state(self._state).set_value(new)
         return EventStatus.Succeeded()
 

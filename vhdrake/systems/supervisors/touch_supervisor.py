@@ -24,6 +24,7 @@ m, s.
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -50,6 +51,19 @@ from vhdrake.robot.fingertips import (
 from vhdrake.surface.estimate import GpisEstimate
 from vhdrake.systems import seed_parameter
 from vhdrake.systems.supervisors.touch_status import SupervisorStatus, TouchRecord
+
+logger = logging.getLogger(__name__)
+
+
+def _note(old: SupervisorStatus, new: SupervisorStatus) -> str:
+    """``: what happened`` in the log line of a mode change from ``old`` to ``new`` (m)."""
+    if new.mode == "move":
+        return f": touch {len(new.plans)}, target {np.round(new.plan.target, 3).tolist()} m"
+    if new.mode == "retreat":  # where the touch ended, and whether it counts as a miss
+        c, what = new.touches[-1].contact, "a miss" if new.misses > old.misses else "contact"
+        where = ", no contact" if c is None else f" at {np.round(c.p_W, 3).tolist()} m"
+        return f": {what}{where}"
+    return f": {new.reason}" if new.mode == "done" else ""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -299,6 +313,8 @@ class TouchSupervisor(LeafSystem):
         new = getattr(self, f"_on_{s.mode}")(context, s)
         if new is s:
             return EventStatus.DidNothing()
+        if new.mode != s.mode:  # each mode change at INFO: simulated time, mode, note
+            logger.info("%.2f s: touch %s%s", context.get_time(), new.mode.upper(), _note(s, new))
         state.get_mutable_abstract_state(self._state).set_value(new)
         return EventStatus.Succeeded()
 
