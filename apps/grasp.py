@@ -2,15 +2,15 @@
 """The visuo-haptic grasp of an unknown object on the simulated ARMAR-6, live in Meshcat.
 
 One Drake diagram (``vhdrake.station.grasp_pipeline.StationGrasping``) runs the thesis's
-pipeline (§4.2, S1–S6): the head camera's cloud (S1, blue), touches on the unseen back
-(S2, red with normals), one GPIS fusing both (S3, grey), 500 grasp candidates on its mesh (S4)
-coloured by their rating (S5; red low → green high), the best one the right arm reaches
-(the kinematic hand in green), and ARMAR-6 executing it: approach, descent until the wrist
-F/T feels contact, the coordinated closing of fingers, thumb and wrist, lift and hold. The
-control panel shows the supervisor's mode as it runs. At the end the app prints the verdict
-(the wrist F/T's and the ground truth's) and the time spent per mode, and keeps serving
-Meshcat until Ctrl-C. ``--loop_once`` runs headless and exits; ``--record PATH.html`` saves
-the run as one HTML file that replays in any browser.
+pipeline (§4.2, S1–S6): the head camera's cloud (S1, orange), touches on the unseen back (S2,
+blue boxes with normals), one GPIS fusing both (S3, grey), 500 grasp candidates on its mesh
+(S4) coloured by their rating (S5; red low → green high), the best one the right arm reaches
+(the kinematic hand in translucent green), and ARMAR-6 executing it: approach, descent until
+the wrist F/T feels contact, the coordinated closing of fingers, thumb and wrist, lift and
+hold. The control panel shows the colour legend and the supervisor's mode as it runs. At the
+end the app prints the verdict (the wrist F/T's and the ground truth's) and the time spent per
+mode, and keeps serving Meshcat until Ctrl-C. ``--loop_once`` runs headless and exits;
+``--record PATH.html`` saves the run as one HTML file that replays in any browser.
 
 ``--object`` takes a robot-validation label (``vhdrake.objects.ROBOT_VALIDATION_SET``, with
 the masses of thesis Table 4.6), a library name or a mesh file (``.obj/.stl/.ply``, in m).
@@ -36,12 +36,14 @@ from vhdrake.systems.supervisors.grasp_status import GraspMode
 from vhdrake.systems.supervisors.grasp_supervisor import GraspSupervisorParams
 from vhdrake.visualization import (
     add_meshcat_arguments,
+    draw_legend,
     finish_meshcat,
     meshcat_from_args,
     start_recording,
 )
 
 DEFAULT_OBJECT = "multimeter"  # a 9 × 18 × 5 cm box of 0.4 kg (Table 4.6)
+LEGEND_ROLES = ("station", "visual", "contacts", "estimate", "grasp_ratings", "chosen_hand")
 
 
 class LiveView:
@@ -56,15 +58,12 @@ class LiveView:
     def __call__(self, context, status) -> None:
         if status.mode is not self.mode:
             self.mode = status.mode
-            note = status.log[-1].note if status.log else ""
-            print(f"  {context.get_time():6.1f} s  {status.mode.value:9s} {note}", flush=True)
+            note = status.log[-1].note if status.log else ""  # (the supervisor logs it)
             if self.meshcat is not None:
                 self._draw(context, status, note)
 
     def _draw(self, context, status, note: str) -> None:
-        from pydrake.geometry import Rgba
-
-        from vhdrake.visualization import draw_contacts, draw_estimate
+        from vhdrake.visualization import CHOSEN_GREEN, draw_contacts, draw_estimate
         from vhdrake.visualization.grasps import draw_cloud, draw_hand, draw_rated_candidates
 
         m, g = self.meshcat, self.pipeline
@@ -76,7 +75,7 @@ class LiveView:
             g.touch.supervisor.GetMyContextFromRoot(context)
         )
         if "cloud" not in self.drawn and touch.visual is not None:
-            draw_cloud(m, "/vhdrake/grasp/visual_cloud", touch.visual[0], (50, 100, 255), 0.004)
+            draw_cloud(m, "/vhdrake/grasp/visual_cloud", touch.visual[0], size=0.004)
             self.drawn.add("cloud")
         if status.estimate is not None and "estimate" not in self.drawn:
             contacts = g.touch.detector.contacts_output_port().Eval(
@@ -105,7 +104,7 @@ class LiveView:
                 g.planner.hand,
                 c.X_WT,
                 c.theta,
-                Rgba(0.1, 0.8, 0.2, 0.6),
+                CHOSEN_GREEN,
             )
 
 
@@ -158,6 +157,7 @@ def main(argv=None) -> int:
     meshcat = meshcat_from_args(args)  # fails here, before the run, if the port is taken
     if meshcat is not None:
         meshcat.SetCameraPose([1.6, -0.9, 1.55], [0.6, -0.15, 0.9])
+        draw_legend(meshcat, LEGEND_ROLES)
     key_points = COORDINATED_KEY_POINTS if args.close == "coordinated" else NAIVE_KEY_POINTS
     try:
         pipeline = StationGrasping(
