@@ -141,7 +141,10 @@ def test_app_page_shows_its_scene(app, tmp_path):
         shot = tmp_path / f"{app}.png"
         image = screenshot(url, shot)
         keep(shot, app)
-        dom = dump_dom(url, tmp_path / f"{app}.profile")
+        for _ in range(3):  # a loaded machine may dump the page before the panel arrives
+            dom = dump_dom(url, tmp_path / f"{app}.profile")
+            if legend_in_page(dom):
+                break
     assert_shows_a_scene(image, app)
     assert_has_paths(recorded_paths(record.read_text()), expected, app)
     assert_shows_legend(dom, APP_LEGENDS[app], app)

@@ -1,7 +1,6 @@
 """Determinism of the benchmark apps: the same command twice gives the same JSON.
 
-Each benchmark in ``apps/bench_*.py`` (except ``bench_execution`` and ``bench_label*``, which
-the grasp-execution work covers) runs twice in its smallest configuration with the same seed
+Each benchmark in ``apps/bench_*.py`` runs twice in its smallest configuration with the same seed
 (``--workers 0``: in-process), each run in a folder of its own, and the two summaries must be
 equal after dropping what measures the machine rather than the method: wall-clock timings
 (keys with a token ``s``, ``ms``, ``seconds``, ``wall``, ``elapsed``, ``time``, ``rtf`` or
@@ -44,10 +43,19 @@ BENCHMARKS = {
         "--quick --objects 013_apple --orientations 2 --num_candidates 12 --n_samples 4",
         True,
     ),
+    "bench_execution": (  # one whole S1–S6 run of the grasp cylinder without a touch
+        "--objects cylinder --placements 1 --attempts 1 --touches 0 --num_candidates 50 "
+        "--max_time 20 --workers 0",
+        False,
+    ),
     "bench_exploration": ("--objects sphere --runs 2 --strategies igef", True),
     "bench_fusion": ("--objects 057_racquetball --max_touches 1", False),
     "bench_fusion_scaling": ("--quick --objects box --points 100 300 --max_visual 150", False),
     "bench_gpis": ("--quick --no_gpytorch --seed 0", False),
+    "bench_label_validity": (
+        "--objects spray_bottle --placements 1 --per_placement 2 --no_progress",
+        True,
+    ),
     "bench_grasp_metric": (
         "--objects 013_apple --orientations 2 --num_candidates 12 --max_touches 0 --no_progress",
         True,
@@ -57,7 +65,6 @@ BENCHMARKS = {
     "bench_reconstruction": ("--quick --seed 0", False),
     "bench_station": ("--quick", False),
 }
-EXCLUDED = {"bench_execution"}  # and bench_label*: covered by the grasp-execution tests
 
 VOLATILE_TOKENS = {
     "s", "ms", "seconds", "wall", "elapsed", "time", "rtf", "speedup",
@@ -127,7 +134,6 @@ def run(app: str, args: str, out: Path, workers: int | None) -> dict:
 
 def test_every_benchmark_is_covered():
     apps = {p.stem for p in (ROOT / "apps").glob("bench_*.py")}
-    apps = {a for a in apps if a not in EXCLUDED and not a.startswith("bench_label")}
     assert apps == set(BENCHMARKS), sorted(apps ^ set(BENCHMARKS))
 
 
