@@ -385,8 +385,8 @@ def main(argv=None):
         desc="grasps",
     )
     wall = time.perf_counter() - t
-    keys = {task_key(t) for t in tasks}
-    records = [r for r in records if r["key"] in keys]
+    by_key = {r["key"]: r for r in records}  # in task order, not the order they finished
+    records = [by_key[k] for k in dict.fromkeys(task_key(t) for t in tasks) if k in by_key]
     errors = [dict(task=r["task"], error=r["error"]) for r in records if "error" in r]
     summary = summarise(records, reference)
     out = dict(

@@ -190,8 +190,8 @@ def main(argv=None) -> int:
         progress=not args.no_progress,
     )
     wall = time.perf_counter() - t
-    keys = {task_key(x) for x in tasks}
-    records = [r for r in records if r["key"] in keys]
+    by_key = {r["key"]: r for r in records}  # in task order, not the order they finished
+    records = [by_key[k] for k in dict.fromkeys(task_key(x) for x in tasks) if k in by_key]
     errors = [dict(task=r["task"], error=r["error"]) for r in records if "error" in r]
     results = [r["result"] for r in records if "result" in r]
     summary = report(results, names)
