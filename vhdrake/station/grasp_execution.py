@@ -37,6 +37,8 @@ from vhdrake.robot import armar6 as A
 from vhdrake.robot.fingertips import middle_fingertip
 from vhdrake.station.build import MakeVhStation
 from vhdrake.station.lift_judge import (
+    PUSHED,
+    SLIP_RISE,
     hand_touches_object,
     judge_lift,
     object_heights,
@@ -53,9 +55,7 @@ EXECUTION_FAILURES = (
     "slipped",  # it rose ≥ SLIP_RISE m with the hand but was not lifted in the end
     "not grasped",  # the hand closed and lifted without the object
 )
-PUSHED = 0.02  # m
 TOPPLED = np.radians(30.0)  # rad
-SLIP_RISE = 0.02  # m
 
 
 @dataclass(frozen=True)

@@ -33,6 +33,8 @@ from vhdrake.grasping.rating import GraspRater
 from vhdrake.perception.object_cloud import PerceptionParams
 from vhdrake.station.build import MakeVhStation
 from vhdrake.station.lift_judge import (
+    PUSHED,
+    SLIP_RISE,
     hand_touches_object,
     judge_lift,
     object_heights,
@@ -90,8 +92,6 @@ FAILURE_MODES = (
     "slipped",  # it rose ≥ SLIP_RISE m with the hand but was not lifted in the end
     "not grasped",  # the hand closed and lifted without the object
 )
-PUSHED = 0.02  # m
-SLIP_RISE = 0.02  # m
 
 
 def failure_mode(status: GraspStatus, lifted: bool, shift: float | None, rise: float) -> str:

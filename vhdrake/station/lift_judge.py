@@ -14,6 +14,8 @@ from vhdrake.station.build import VhStation
 
 LIFT_HEIGHT = 0.05  # m: "lifted" = the object's lowest point this far above the table
 MAX_SINK = 0.01  # m: how far the object may sink relative to the hand during the hold
+PUSHED = 0.02  # m: moved this far before the closing = "pushed" (a failure mode)
+SLIP_RISE = 0.02  # m: rose this far with the hand but not lifted = "slipped"
 
 
 def judge_lift(
