@@ -13,9 +13,12 @@ this measures the labels and the closing, not the estimate
 (``vhdrake.experiments.label_validity``, ``vhdrake.station.grasp_execution``).
 
 Reported: ROC AUC of P(FC) for the lift, the lift rate of P(FC) > 0.8 and ≤ 0.8 grasps, the
-calibration (lift rate per P(FC) stratum, also as a PNG beside the JSON), failure modes
-(pushed before the close, toppled, slipped, not grasped), per object and for all; top grasps
-(approach within 60° of straight down, the ones the robot executes) separately.
+calibration (lift rate per P(FC) stratum, also as a PNG beside the JSON), failure modes (pushed
+before the close, toppled, slipped, not grasped), per object and for all; top grasps (approach
+within 60° of straight down, the ones the robot executes) separately. Two label variants of each
+executed candidate are measured beside P(FC): the same label with 256 perturbations (its AUC
+separates what the label model gets wrong from the 16-sample noise) and P(FC_env), force closure
+with a contact on the palm or a proximal or medial segment (``vhdrake.grasping.quality``).
 
 Runs on Ray actors (``--workers``; 0 = in-process), one task per executed candidate; records
 go to ``<json>.jsonl`` as they finish (``--resume`` continues an interrupted run of the same
@@ -78,7 +81,8 @@ def report(results: list[dict], names: list[str]) -> dict:
 
 
 def plot_calibration(summary: dict, path) -> None:
-    """Lift rate against the mean P(FC) of each stratum, all and top grasps, as a PNG."""
+    """Lift rate against the mean label of each stratum as a PNG: P(FC) of all and of the top
+    grasps, and P(FC_env) of all when the records have it."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -86,11 +90,15 @@ def plot_calibration(summary: dict, path) -> None:
 
     fig, ax = plt.subplots(figsize=(4.5, 4.2), dpi=120)
     ax.plot([0, 1], [0, 1], color="0.7", lw=1, ls="--", label="calibrated")
-    for key, style in (("all", "o-"), ("top_grasps", "s--")):
-        bins = [b for b in summary[key]["calibration"] if b["candidates"]]
+    env = summary["all"]["enveloping_label"]
+    curves = [("all", summary["all"], "o-"), ("top grasps", summary["top_grasps"], "s--")]
+    if env is not None:
+        curves.append(("all, P(FC_env)", dict(env, candidates=summary["all"]["candidates"]), "^:"))
+    for name, s, style in curves:
+        bins = [b for b in s["calibration"] if b["candidates"]]
         if bins:
-            auc = summary[key]["roc_auc"]
-            label = f"{key.replace('_', ' ')} (n={summary[key]['candidates']}"
+            auc = s["roc_auc"]
+            label = f"{name} (n={s['candidates']}"
             label += f", AUC {auc:.2f})" if auc is not None else ")"
             ax.plot(
                 [b["mean_pfc"] for b in bins], [b["lift_rate"] for b in bins], style, label=label
@@ -105,7 +113,7 @@ def plot_calibration(summary: dict, path) -> None:
                 )
     ax.set_xlim(-0.02, 1.02)
     ax.set_ylim(-0.02, 1.02)
-    ax.set_xlabel("P(FC) label (mean of the stratum)")
+    ax.set_xlabel("label: P(FC) or P(FC_env) (mean of the stratum)")
     ax.set_ylabel("lifted with physics (fraction)")
     ax.set_title("Label validity: P(FC) vs executed lift")
     ax.legend(fontsize=7, loc="upper left")
@@ -124,13 +132,34 @@ def print_table(out: dict) -> None:
     rows = [("all", out["all"]), ("top grasps", out["top_grasps"])]
     rows += list(out["per_object"].items())
     for name, s in rows:
-        auc = "—" if s["roc_auc"] is None else f"{s['roc_auc']:.2f}"
         fails = ", ".join(f"{k} {v}" for k, v in s["failures"].items() if v and k != "none")
         print(
-            f"| {name} | {s['candidates']} | {_pct(s['lift_rate'])} | {auc} | "
+            f"| {name} | {s['candidates']} | {_pct(s['lift_rate'])} | {_auc(s['roc_auc'])} | "
             f"{_pct(s['lift_rate_good'])} of {s['good_candidates']} | "
             f"{_pct(s['lift_rate_not_good'])} | {fails or '—'} |"
         )
+    print()
+    print("| objects | label | AUC | lifted, label > 0.8 |")
+    print("|---|---|---|---|")
+    for name, s in rows[:2]:
+        print(
+            f"| {name} | P(FC), 16 samples | {_auc(s['roc_auc'])} | "
+            f"{_pct(s['lift_rate_good'])} of {s['good_candidates']} |"
+        )
+        for key, label in (
+            ("expected_label", "P(FC), 256 samples"),
+            ("enveloping_label", "P(FC_env), 16 samples"),
+        ):
+            e = s[key]
+            if e is not None:
+                print(
+                    f"| {name} | {label} | {_auc(e['roc_auc'])} | "
+                    f"{_pct(e['lift_rate_good'])} of {e['good_candidates']} |"
+                )
+
+
+def _auc(v) -> str:
+    return "—" if v is None else f"{v:.2f}"
 
 
 def main(argv=None) -> int:

@@ -1,5 +1,7 @@
 """Force closure, Ferrari–Canny ε (L1), and P(FC) under pose uncertainty (Weisz & Allen)."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import trimesh
@@ -158,3 +160,32 @@ def test_bad_inputs_raise(hand, cube):
         q.force_closure_probability(hand, sdf, np.full((4, 4), np.nan))
     with pytest.raises(ValueError, match="sigma"):
         q.force_closure_probability(hand, sdf, np.eye(4), sigma_pos=-1.0)
+
+
+def test_enveloping_needs_a_palm_proximal_or_medial_contact(hand, cube):
+    _, sdf = cube
+    res = hand.close(sdf, top_grasp(hand, sdf)[None], advance=True, max_travel=0.02)
+    links = np.array(hand.links)
+    assert list(links[hand.distal_slots]) == ["index3", "middle3", "ring3", "pinky3", "thumb2"]
+    tips = res.mask & hand.distal_slots[None]
+    assert tips.any()  # the closing touches with fingertips ...
+    assert q.enveloping(res, hand.distal_slots)[0] == bool((res.mask & ~tips).any())
+    only_tips = dataclasses.replace(res, mask=tips)
+    assert not q.enveloping(only_tips, hand.distal_slots)[0]  # ... which alone do not envelop
+    with_palm = dataclasses.replace(res, mask=tips | (links == "palm0")[None])
+    assert q.enveloping(with_palm, hand.distal_slots)[0]
+    with pytest.raises(ValueError, match="distal_slots"):
+        q.enveloping(res, hand.distal_slots[:-1])
+
+
+def test_enveloping_label_counts_a_subset_of_the_closures(hand, cube):
+    _, sdf = cube
+    X = np.stack([top_grasp(hand, sdf, xy) for xy in [(0.0, 0.0), (0.02, 0.0), (0.0, 0.02)]])
+    kw = dict(n_samples=16, sigma_pos=0.01)
+    p = q.force_closure_probabilities(hand, sdf, X, rng=np.random.default_rng(5), **kw)
+    env = q.force_closure_probabilities(
+        hand, sdf, X, rng=np.random.default_rng(5), require_enveloping=True, **kw
+    )
+    assert np.all(env <= p) and np.all(env >= 0)
+    # Moved in until the palm touches the cube's top, every closure there envelops it.
+    assert env[0] == p[0] > 0.5

@@ -94,6 +94,21 @@ def test_summary_counts_and_auc():
     assert [b["candidates"] for b in s["calibration"]] == [1, 1, 0, 3]
     assert s["failures"]["slipped"] == 1 and set(s["failures"]) == set(EXECUTION_FAILURES)
     assert summarize([rec(1.0, True, "none")])["roc_auc"] is None  # one class: undefined
+    assert s["expected_label"] is None  # the records have no low-noise estimate
+
+
+def test_summary_of_the_low_noise_label():
+    def rec(pfc, expected, lifted):
+        return dict(candidate=dict(pfc=pfc, pfc_expected=expected), lifted=lifted, failure="none")
+
+    # The 16-sample labels misorder one pair; the low-noise ones order every pair right.
+    records = [rec(0.9, 0.95, True), rec(0.5, 0.85, True), rec(0.6, 0.2, False)]
+    e = summarize(records)["expected_label"]
+    assert e["roc_auc"] == pytest.approx(1.0) and summarize(records)["roc_auc"] == 0.5
+    assert e["good_candidates"] == 2 and e["lift_rate_good"] == 1.0
+    assert e["mean_abs_difference"] == pytest.approx((0.05 + 0.35 + 0.4) / 3)
+    assert [b["candidates"] for b in e["calibration"]] == [0, 1, 0, 2]
+    assert summarize(records)["enveloping_label"] is None  # no P(FC_env) in these records
 
 
 def test_label_task_validates_its_fields():
@@ -114,6 +129,10 @@ def test_bench_label_validity_app(tmp_path):
     assert data["all"]["candidates"] == len(data["records"]) == 1
     r = data["records"][0]
     assert 0.0 <= r["candidate"]["pfc"] <= 1.0 and r["failure"] in EXECUTION_FAILURES
+    assert 0.0 <= r["candidate"]["pfc_expected"] <= 1.0
+    assert data["all"]["expected_label"]["samples"] == 256
+    assert 0.0 <= r["candidate"]["pfc_enveloping"] <= 1.0
+    assert data["all"]["enveloping_label"]["calibration"]
     assert out.with_suffix(".png").stat().st_size > 5000
     bad = subprocess.run(
         [*cmd[:4], "--objects", "no_such_thing"], capture_output=True, text=True, timeout=120

@@ -48,6 +48,10 @@ PFC_BINS = (0.0, 0.2, 0.5, 0.8, 1.0 + 1e-9)  # P(FC) strata: [0, .2), [.2, .5), 
 GOOD_PFC = 0.8  # "truly good" label
 KEY_POINTS = {"coordinated": COORDINATED_KEY_POINTS, "naive": NAIVE_KEY_POINTS}
 CACHE_SIZE = 2  # placements whose plan a worker keeps
+# Perturbations of the executed candidates' second, low-noise estimate of the same label
+# (``pfc_expected``): a 16-sample P(FC) has a standard error up to 0.125, which alone keeps
+# its ROC AUC for the lift below that of the probability it estimates.
+EXPECTED_SAMPLES = 256
 
 
 def stratified_sample(pfc, reachable, per_placement: int, rng) -> list[int]:
@@ -71,18 +75,21 @@ def stratified_sample(pfc, reachable, per_placement: int, rng) -> list[int]:
 class LabelValidityWorker:
     """Plans, labels and samples one placement (cached), executes one candidate per task.
 
-    A task's record: object, placement (xy, yaw), the candidate (index, planner, pre-shape,
-    ε on the true mesh, its P(FC) label, the hand links the unperturbed kinematic closing
-    touches the true mesh with (``kinematic_contacts``), approach in W and its angle from
-    straight down, deg), how many of the placement's candidates were reachable, and the execution
-    (:class:`~vhdrake.station.grasp_execution.ExecutionResult` fields); ``candidate`` None when
-    the placement had fewer sampled candidates than the slot."""
+    A task's record: object, placement (xy, yaw), the candidate (index, planner, pre-shape, ε on the
+    true mesh, its P(FC) label, ``pfc_expected`` (the same label with :data:`EXPECTED_SAMPLES`
+    perturbations) and ``pfc_enveloping`` (the P(FC_env) variant, ``n_samples`` perturbations; both
+    :meth:`relabel`), the hand links the unperturbed kinematic closing touches the true mesh with
+    (``kinematic_contacts``), approach in W and its angle from straight down, deg), how many of the
+    placement's candidates were reachable, and the execution
+    (:class:`~vhdrake.station.grasp_execution.ExecutionResult` fields); ``candidate`` None when the
+    placement had fewer sampled candidates than the slot."""
 
     def __init__(self):
         self._base = load_scenario(SCENARIO_DIR / "grasp.yaml")
         self._hand = HandModel()
         self._plans: OrderedDict[tuple, dict] = OrderedDict()
         self._executions: dict[tuple, GraspExecution] = {}
+        self._sdf_cache: tuple = (None, None)  # (object model, its MeshSdf)
 
     def execution(self, task: LabelTask) -> GraspExecution:
         key = (task.object, task.close, task.max_motor_force)
@@ -133,7 +140,7 @@ class LabelValidityWorker:
             X_WO=X_WO.GetAsMatrix4(),
             support=table,
         )
-        sdf = MeshSdf.from_mesh(info.object_model.mesh)
+        sdf = self._sdf(info.object_model)
         pfc = force_closure_probabilities(
             self._hand,
             sdf,
@@ -173,6 +180,35 @@ class LabelValidityWorker:
             self._plans.popitem(last=False)
         return plan
 
+    def relabel(
+        self, task: LabelTask, plan: dict, i: int, n_samples: int, require_enveloping=False
+    ) -> float:
+        """P(FC) of candidate ``i`` again, with ``n_samples`` perturbations from its own
+        generator (seeded by the task's seed and placement, ``i`` and the variant), and with
+        ``require_enveloping`` the P(FC_env) variant
+        (:func:`~vhdrake.grasping.quality.force_closure_probabilities`)."""
+        ex = self.execution(task)
+        info, top = ex.station.info, ex.scenario.table.top_height
+        c = plan["candidates"][i]
+        stream = 3 if require_enveloping else 2
+        return float(
+            force_closure_probabilities(
+                self._hand,
+                self._sdf(info.object_model),
+                candidate_poses([c], "O"),
+                n_samples,
+                rng=np.random.default_rng([task.seed, task.placement, i, stream, n_samples]),
+                preshape=candidate_preshapes([c]),
+                support=SupportPlane.table(top).in_frame(plan["X_WO"].GetAsMatrix4()),
+                require_enveloping=require_enveloping,
+            )[0]
+        )
+
+    def _sdf(self, model) -> MeshSdf:
+        if self._sdf_cache[0] is not model:
+            self._sdf_cache = (model, MeshSdf.from_mesh(model.mesh))
+        return self._sdf_cache[1]
+
     def run(self, task: LabelTask | dict) -> dict:
         task = LabelTask.from_dict(task)
         plan = self.plan(task)
@@ -203,6 +239,10 @@ class LabelValidityWorker:
             approach_W=[float(x) for x in approach],
             from_down_deg=float(np.degrees(np.arccos(np.clip(-approach[2], -1.0, 1.0)))),
         )
+        record["candidate"].update(
+            pfc_expected=self.relabel(task, plan, i, EXPECTED_SAMPLES),
+            pfc_enveloping=self.relabel(task, plan, i, task.n_samples, require_enveloping=True),
+        )
         ex = self.execution(task)
         result = ex.run(
             c.X_WT,
@@ -217,8 +257,11 @@ class LabelValidityWorker:
 def summarize(records: list[dict], good: float = GOOD_PFC) -> dict:
     """The label-validity figures of executed-candidate records (runner ``result`` dicts):
     count, ROC AUC of P(FC) for the lift, lift rate for P(FC) > ``good`` and ≤ ``good``,
-    the calibration table (per :data:`PFC_BINS` stratum: candidates, mean P(FC), lift rate)
-    and the failure modes counted."""
+    the calibration table (per :data:`PFC_BINS` stratum: candidates, mean P(FC), lift rate),
+    the failure modes counted, and for the label variants ``expected_label``
+    (``pfc_expected``) and ``enveloping_label`` (``pfc_enveloping``): AUC, lift rate above
+    ``good``, count above ``good``, mean |difference| from P(FC) and calibration (None for
+    records without the variant)."""
     rows = [r for r in records if r.get("candidate") is not None]
     pfc = np.array([r["candidate"]["pfc"] for r in rows], dtype=float)
     lifted = np.array([bool(r["lifted"]) for r in rows], dtype=bool)
@@ -226,19 +269,36 @@ def summarize(records: list[dict], good: float = GOOD_PFC) -> dict:
     def rate(mask):
         return float(lifted[mask].mean()) if mask.any() else None
 
-    bins = []
-    for lo, hi in zip(PFC_BINS[:-1], PFC_BINS[1:], strict=True):
-        m = (pfc >= lo) & (pfc < hi)
-        bins.append(
-            dict(
-                range=[lo, min(hi, 1.0)],
-                candidates=int(m.sum()),
-                mean_pfc=float(pfc[m].mean()) if m.any() else None,
-                lift_rate=rate(m),
+    def calibration(v):
+        bins = []
+        for lo, hi in zip(PFC_BINS[:-1], PFC_BINS[1:], strict=True):
+            m = (v >= lo) & (v < hi)
+            bins.append(
+                dict(
+                    range=[lo, min(hi, 1.0)],
+                    candidates=int(m.sum()),
+                    mean_pfc=float(v[m].mean()) if m.any() else None,
+                    lift_rate=rate(m),
+                )
             )
-        )
+        return bins
+
     both = len(set(lifted.tolist())) == 2
     failures = Counter(r["failure"] for r in rows)
+
+    def variant(field: str, samples: int | None):
+        if not rows or not all(field in r["candidate"] for r in rows):
+            return None
+        v = np.array([r["candidate"][field] for r in rows], dtype=float)
+        return dict(
+            samples=samples,
+            roc_auc=roc_auc(v, lifted) if both else None,
+            lift_rate_good=rate(v > good),
+            good_candidates=int((v > good).sum()),
+            mean_abs_difference=float(np.mean(np.abs(v - pfc))),
+            calibration=calibration(v),
+        )
+
     return dict(
         candidates=len(rows),
         lifted=int(lifted.sum()),
@@ -248,6 +308,8 @@ def summarize(records: list[dict], good: float = GOOD_PFC) -> dict:
         lift_rate_good=rate(pfc > good),
         lift_rate_not_good=rate(pfc <= good),
         good_candidates=int((pfc > good).sum()),
-        calibration=bins,
+        calibration=calibration(pfc),
         failures={k: failures.get(k, 0) for k in EXECUTION_FAILURES},
+        expected_label=variant("pfc_expected", EXPECTED_SAMPLES),
+        enveloping_label=variant("pfc_enveloping", None),
     )

@@ -24,6 +24,12 @@ which two contacts are never in force closure.
   on contact, §4.2.6), close it on the ground-truth mesh and average the force-closure
   outcomes. All perturbations of all candidates are closed in one vectorised call. The noise
   levels are ours (the thesis gives none): 5 mm and 0.05 rad per axis by default.
+* :func:`enveloping` and ``require_enveloping`` — the label variant P(FC_env): force closure
+  with at least one contact on the palm or a proximal or medial segment. An underactuated
+  finger touching only with its distal segment is not in equilibrium (the tendon keeps turning
+  the proximal joints, so the tip slides and the object is ejected: Birglen, Laliberté and
+  Gosselin, *Underactuated Robotic Hands*, 2008); with the simulated ARMAR-6 hand such grasps
+  lift far less often (``apps/bench_label_validity.py``).
 """
 
 from __future__ import annotations
@@ -228,6 +234,19 @@ def batch_wrenches(
     return W.reshape(len(points), -1, 6)
 
 
+def enveloping(result: ClosingResult, distal_slots) -> np.ndarray:
+    """(B,) whether each closed hand touches the object with the palm or a proximal or
+    medial segment, not only with distal segments. ``distal_slots``: (C,) bool over the
+    contact slots (``HandModel.distal_slots``)."""
+    distal = np.asarray(distal_slots, dtype=bool)
+    if distal.shape != result.mask.shape[1:]:
+        raise ValueError(
+            f"distal_slots: expected {result.mask.shape[1]} flags (one per contact slot), "
+            f"got shape {distal.shape}"
+        )
+    return np.any(result.mask & result.valid[:, None] & ~distal[None, :], axis=1)
+
+
 def closing_force_closure(
     result: ClosingResult,
     sdf: MeshSdf,
@@ -287,9 +306,14 @@ def force_closure_probabilities(
     approach_travel: float = 0.02,
     preshape=None,
     support=None,
+    require_enveloping: bool = False,
 ) -> np.ndarray:
     """P(FC) of N grasps X_OG (N, 4, 4) (TCP in the mesh frame O): one vectorised closing of
     all N·n_samples perturbed hands (in chunks of ``chunk`` hands). Returns (N,) in [0, 1].
+    ``require_enveloping``: count a perturbed closing only when it is in force closure and
+    :func:`enveloping` (the palm or a proximal or medial segment touches): P(FC_env), the
+    label variant for underactuated fingers, which cannot hold an object by their distal
+    segments alone (README, "Label validity").
 
     ``mesh``: the ground truth as ``trimesh.Trimesh``, ``ObjectModel`` or a prebuilt
     :class:`MeshSdf` (build it once per object and reuse it: that is the expensive part).
@@ -327,7 +351,10 @@ def force_closure_probabilities(
             preshape=None if pre is None else pre[s : s + chunk],
             support=support,
         )
-        fc[s : s + chunk] = closing_force_closure(res, sdf, mu, n_edges)
+        ok = closing_force_closure(res, sdf, mu, n_edges)
+        if require_enveloping:
+            ok &= enveloping(res, hand.distal_slots)
+        fc[s : s + chunk] = ok
     return fc.reshape(len(X), n_samples).mean(axis=1)
 
 
