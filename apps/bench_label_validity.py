@@ -115,7 +115,7 @@ def plot_calibration(summary: dict, path) -> None:
     ax.set_ylim(-0.02, 1.02)
     ax.set_xlabel("label: P(FC) or P(FC_env) (mean of the stratum)")
     ax.set_ylabel("lifted with physics (fraction)")
-    ax.set_title("Label validity: P(FC) vs executed lift")
+    ax.set_title("Label validity: labels vs executed lift")
     ax.legend(fontsize=7, loc="upper left")
     fig.tight_layout()
     fig.savefig(path)

@@ -100,6 +100,8 @@ def _fake_scene(n=5, index=3):
         epsilon=np.arange(n, dtype=np.float32),
         pfc=np.linspace(0, 1, n).astype(np.float32),
         k_fc=np.arange(n, dtype=np.uint8),
+        pfc_env=np.linspace(0, 0.5, n).astype(np.float32),
+        k_fc_env=np.arange(n, dtype=np.uint8) // 2,
         scene_index=np.full(n, index, np.int32),
     )
     return arrays
@@ -182,6 +184,13 @@ def test_one_scene_regenerates_alone(reference, tmp_path):
     manifest = store.read_manifest(reference)
     assert manifest["config_hash"] == _config().hash()
     assert manifest["scenes"] == 3 and manifest["state"] == "complete"
+
+
+def test_enveloping_label_is_stored_from_the_same_closings(reference):
+    rows = [store.read_scene(store.scene_path(reference, i)) for i in range(3)]
+    k, k_env = (np.concatenate([r[key] for r in rows]) for key in ("k_fc", "k_fc_env"))
+    assert np.all(k_env <= k) and k_env.any()  # a subset of the same perturbed closings
+    np.testing.assert_allclose(np.concatenate([r["pfc_env"] for r in rows]), k_env / 8)  # 8 samples
 
 
 def test_kill_9_then_resume_equals_an_uninterrupted_run(reference, tmp_path):

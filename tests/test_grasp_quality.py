@@ -187,5 +187,8 @@ def test_enveloping_label_counts_a_subset_of_the_closures(hand, cube):
         hand, sdf, X, rng=np.random.default_rng(5), require_enveloping=True, **kw
     )
     assert np.all(env <= p) and np.all(env >= 0)
+    both = q.force_closure_labels(hand, sdf, X, rng=np.random.default_rng(5), **kw)
+    np.testing.assert_array_equal(both[0], p)  # one closing gives both labels
+    np.testing.assert_array_equal(both[1], env)
     # Moved in until the palm touches the cube's top, every closure there envelops it.
     assert env[0] == p[0] > 0.5

@@ -39,7 +39,7 @@ from vhdrake.experiments.tasks import Task
 from vhdrake.exploration.visuo_haptic import explore_geometric
 from vhdrake.grasping.candidates import candidate_poses, candidate_preshapes, plan_candidates
 from vhdrake.grasping.hand import HandModel
-from vhdrake.grasping.quality import force_closure_probabilities
+from vhdrake.grasping.quality import force_closure_labels
 from vhdrake.grasping.sdf import MeshSdf, mesh_centre
 from vhdrake.grasping.support import SupportPlane
 from vhdrake.learning.features import feature_lattice
@@ -124,6 +124,8 @@ class GraspDataConfig:
     # the robot model the labels close the hand of (armar6.sdf's digest): a changed hand is a
     # new dataset, never resumed into an old one
     robot_model: str = field(default_factory=resources.armar6_digest)
+    # the scene layout (``grasp_data_store.STORE_FORMAT``): likewise never resumed across
+    store_format: int = store.STORE_FORMAT
 
     def __post_init__(self):
         for name, low in (("num_candidates", 1), ("n_samples", 1), ("max_touches", 0)):
@@ -348,7 +350,7 @@ class GraspDataWorker:
         sdf = self._ground_truth_sdf(task, obj)
         lap("gt_sdf")
         c = time.process_time()
-        pfc = force_closure_probabilities(
+        pfc, pfc_env = force_closure_labels(
             self.hand,
             sdf,
             candidate_poses(cands, "O"),
@@ -372,6 +374,8 @@ class GraspDataWorker:
             epsilon=np.array([x.epsilon for x in cands], np.float32),
             pfc=np.asarray(pfc, np.float32),
             k_fc=np.rint(np.asarray(pfc) * task.n_samples).astype(np.uint8),
+            pfc_env=np.asarray(pfc_env, np.float32),
+            k_fc_env=np.rint(np.asarray(pfc_env) * task.n_samples).astype(np.uint8),
             scene_index=np.full(n, task.index, np.int32),
         )
         return _finish(arrays, meta, "ok", len(cp))
@@ -397,6 +401,8 @@ def _empty_candidates() -> dict:
         epsilon=np.zeros(0, np.float32),
         pfc=np.zeros(0, np.float32),
         k_fc=np.zeros(0, np.uint8),
+        pfc_env=np.zeros(0, np.float32),
+        k_fc_env=np.zeros(0, np.uint8),
         scene_index=np.zeros(0, np.int32),
     )
 

@@ -29,7 +29,9 @@ of W, observable at test time; O: the ground-truth object frame, CoM origin):
   from), ``pose_E`` (N, 3, 4) float32, ``preshape_tendon`` (N, 2) float32, ``preshape_id`` (N,)
   uint8 (index into ``meta.preshapes``), ``planner`` (N,) uint8 (:data:`PLANNER_IDS`),
   ``epsilon`` (N,) float32, ``pfc`` (N,) float32, ``k_fc`` (N,) uint8 (force-closure samples of
-  ``n_samples``), ``scene_index`` (N,) int32.
+  ``n_samples``), ``pfc_env`` (N,) float32 and ``k_fc_env`` (N,) uint8 (the P(FC_env) variant
+  from the same closings: force closure with a palm, proximal or medial contact),
+  ``scene_index`` (N,) int32.
 """
 
 from __future__ import annotations
@@ -45,6 +47,7 @@ import numpy as np
 from vhdrake.core.files import write_atomic
 
 PLANNER_IDS = {"surface": 0, "skeleton": 1}
+STORE_FORMAT = 2  # scene layout; 2 added the P(FC_env) columns pfc_env and k_fc_env
 SCENE_GLOB = "scene_*.npz"
 MANIFEST = "manifest.json"
 CANDIDATE_KEYS = (
@@ -56,6 +59,8 @@ CANDIDATE_KEYS = (
     "epsilon",
     "pfc",
     "k_fc",
+    "pfc_env",
+    "k_fc_env",
     "scene_index",
 )
 SCENE_KEYS = (

@@ -24,7 +24,7 @@ which two contacts are never in force closure.
   on contact, §4.2.6), close it on the ground-truth mesh and average the force-closure
   outcomes. All perturbations of all candidates are closed in one vectorised call. The noise
   levels are ours (the thesis gives none): 5 mm and 0.05 rad per axis by default.
-* :func:`enveloping` and ``require_enveloping`` — the label variant P(FC_env): force closure
+* :func:`enveloping` and :func:`force_closure_labels` — the label variant P(FC_env): force closure
   with at least one contact on the palm or a proximal or medial segment. An underactuated
   finger touching only with its distal segment is not in equilibrium (the tendon keeps turning
   the proximal joints, so the tip slides and the object is ejected: Birglen, Laliberté and
@@ -292,7 +292,7 @@ def closing_epsilon(
     return out
 
 
-def force_closure_probabilities(
+def force_closure_labels(
     hand: HandModel,
     mesh,
     X_OG,
@@ -306,14 +306,13 @@ def force_closure_probabilities(
     approach_travel: float = 0.02,
     preshape=None,
     support=None,
-    require_enveloping: bool = False,
-) -> np.ndarray:
-    """P(FC) of N grasps X_OG (N, 4, 4) (TCP in the mesh frame O): one vectorised closing of
-    all N·n_samples perturbed hands (in chunks of ``chunk`` hands). Returns (N,) in [0, 1].
-    ``require_enveloping``: count a perturbed closing only when it is in force closure and
-    :func:`enveloping` (the palm or a proximal or medial segment touches): P(FC_env), the
-    label variant for underactuated fingers, which cannot hold an object by their distal
-    segments alone (README, "Label validity").
+) -> tuple[np.ndarray, np.ndarray]:
+    """(P(FC), P(FC_env)) of N grasps X_OG (N, 4, 4) (TCP in the mesh frame O), each (N,) in
+    [0, 1], from the same perturbed closings: one vectorised closing of all N·n_samples
+    perturbed hands (in chunks of ``chunk`` hands). P(FC_env) counts a closing only when it
+    is in force closure and :func:`enveloping` (the palm or a proximal or medial segment
+    touches): the label variant for underactuated fingers, which cannot hold an object by
+    their distal segments alone (README, "Label validity").
 
     ``mesh``: the ground truth as ``trimesh.Trimesh``, ``ObjectModel`` or a prebuilt
     :class:`MeshSdf` (build it once per object and reuse it: that is the expensive part).
@@ -342,6 +341,7 @@ def force_closure_probabilities(
         pre = np.broadcast_to(np.asarray(preshape, dtype=float), (len(X), 2))
         pre = np.repeat(pre, n_samples, axis=0)
     fc = np.zeros(len(P), dtype=bool)
+    env = np.zeros(len(P), dtype=bool)
     for s in range(0, len(P), chunk):
         res = hand.close(
             sdf,
@@ -351,11 +351,47 @@ def force_closure_probabilities(
             preshape=None if pre is None else pre[s : s + chunk],
             support=support,
         )
-        ok = closing_force_closure(res, sdf, mu, n_edges)
-        if require_enveloping:
-            ok &= enveloping(res, hand.distal_slots)
-        fc[s : s + chunk] = ok
-    return fc.reshape(len(X), n_samples).mean(axis=1)
+        fc[s : s + chunk] = closing_force_closure(res, sdf, mu, n_edges)
+        env[s : s + chunk] = enveloping(res, hand.distal_slots)
+    shape = (len(X), n_samples)
+    return fc.reshape(shape).mean(axis=1), (fc & env).reshape(shape).mean(axis=1)
+
+
+def force_closure_probabilities(
+    hand: HandModel,
+    mesh,
+    X_OG,
+    n_samples: int = 16,
+    sigma_pos: float = DEFAULT_SIGMA_POS,
+    sigma_rot: float = DEFAULT_SIGMA_ROT,
+    rng=None,
+    mu: float = DEFAULT_MU,
+    n_edges: int = DEFAULT_EDGES,
+    chunk: int = 512,
+    approach_travel: float = 0.02,
+    preshape=None,
+    support=None,
+    require_enveloping: bool = False,
+) -> np.ndarray:
+    """P(FC) of N grasps X_OG (N, 4, 4), (N,) in [0, 1]; with ``require_enveloping`` the
+    variant P(FC_env). Arguments as in :func:`force_closure_labels`, whose perturbations
+    (drawn from ``rng``) and closings this shares."""
+    pfc, env = force_closure_labels(
+        hand,
+        mesh,
+        X_OG,
+        n_samples,
+        sigma_pos,
+        sigma_rot,
+        rng,
+        mu,
+        n_edges,
+        chunk,
+        approach_travel,
+        preshape,
+        support,
+    )
+    return env if require_enveloping else pfc
 
 
 def force_closure_probability(
