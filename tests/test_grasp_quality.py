@@ -165,17 +165,15 @@ def test_bad_inputs_raise(hand, cube):
 def test_enveloping_needs_a_palm_proximal_or_medial_contact(hand, cube):
     _, sdf = cube
     res = hand.close(sdf, top_grasp(hand, sdf)[None], advance=True, max_travel=0.02)
-    links = np.array(hand.links)
-    assert list(links[hand.distal_slots]) == ["index3", "middle3", "ring3", "pinky3", "thumb2"]
-    tips = res.mask & hand.distal_slots[None]
+    links = np.array(res.links)
+    assert list(links[res.distal]) == ["index3", "middle3", "ring3", "pinky3", "thumb2"]
+    tips = res.mask & res.distal[None]
     assert tips.any()  # the closing touches with fingertips ...
-    assert q.enveloping(res, hand.distal_slots)[0] == bool((res.mask & ~tips).any())
-    only_tips = dataclasses.replace(res, mask=tips)
-    assert not q.enveloping(only_tips, hand.distal_slots)[0]  # ... which alone do not envelop
+    assert q.enveloping(res)[0] == bool((res.mask & ~tips).any())
+    assert not q.enveloping(dataclasses.replace(res, mask=tips))[0]  # ... which alone do not
     with_palm = dataclasses.replace(res, mask=tips | (links == "palm0")[None])
-    assert q.enveloping(with_palm, hand.distal_slots)[0]
-    with pytest.raises(ValueError, match="distal_slots"):
-        q.enveloping(res, hand.distal_slots[:-1])
+    assert q.enveloping(with_palm)[0]
+    assert not q.enveloping(dataclasses.replace(with_palm, valid=np.zeros(1, bool)))[0]
 
 
 def test_enveloping_label_counts_a_subset_of_the_closures(hand, cube):

@@ -78,6 +78,8 @@ def sphere_scene(index: int, name: str, radius: float, n_cand: int, lattice: int
         epsilon=rng.uniform(0, 0.1, n_cand).astype(np.float32),
         pfc=pfc,
         k_fc=np.rint(pfc * 16).astype(np.uint8),
+        pfc_env=(pfc / 2).astype(np.float32),
+        k_fc_env=np.rint(pfc * 8).astype(np.uint8),
         scene_index=np.full(n_cand, index, np.int32),
     )
 

@@ -71,6 +71,17 @@ class ClosingResult:
     def num_contacts(self) -> np.ndarray:
         return np.sum(self.mask & self.valid[:, None], axis=1)
 
+    @property
+    def distal(self) -> np.ndarray:
+        """(C,) bool: which slots lie on a distal segment (a digit's last segment: a fingertip
+        or the thumb's tip); the palm slots are not distal."""
+        stems = [n.rstrip("0123456789") for n in self.links]
+        parts = [(d, int(n[len(d) :])) for d, n in zip(stems, self.links, strict=True)]
+        last: dict[str, int] = {}
+        for digit, k in parts:
+            last[digit] = max(last.get(digit, 0), k)
+        return np.array([digit != "palm" and k == last[digit] for digit, k in parts])
+
 
 def check_poses(name: str, X) -> np.ndarray:
     X = np.asarray(X, dtype=float)

@@ -168,11 +168,6 @@ class HandModel:
         self.links: tuple[str, ...] = tuple(
             f"{d.name}{k + 1}" for d in self.digits for k in range(d.n_joints)
         ) + tuple(f"palm{k}" for k in range(self.max_palm_contacts))
-        # (C,) bool: which contact slots lie on a distal segment (a fingertip or the thumb's tip)
-        self.distal_slots = np.array(
-            [k == d.n_joints - 1 for d in self.digits for k in range(d.n_joints)]
-            + [False] * self.max_palm_contacts
-        )
 
     @staticmethod
     def _digit(name, names, jmap, g, radius, tp, shorten) -> Digit:

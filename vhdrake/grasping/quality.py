@@ -234,17 +234,10 @@ def batch_wrenches(
     return W.reshape(len(points), -1, 6)
 
 
-def enveloping(result: ClosingResult, distal_slots) -> np.ndarray:
+def enveloping(result: ClosingResult) -> np.ndarray:
     """(B,) whether each closed hand touches the object with the palm or a proximal or
-    medial segment, not only with distal segments. ``distal_slots``: (C,) bool over the
-    contact slots (``HandModel.distal_slots``)."""
-    distal = np.asarray(distal_slots, dtype=bool)
-    if distal.shape != result.mask.shape[1:]:
-        raise ValueError(
-            f"distal_slots: expected {result.mask.shape[1]} flags (one per contact slot), "
-            f"got shape {distal.shape}"
-        )
-    return np.any(result.mask & result.valid[:, None] & ~distal[None, :], axis=1)
+    medial segment, not only with distal segments (``ClosingResult.distal``)."""
+    return np.any(result.mask & result.valid[:, None] & ~result.distal[None, :], axis=1)
 
 
 def closing_force_closure(
@@ -352,7 +345,7 @@ def force_closure_labels(
             support=support,
         )
         fc[s : s + chunk] = closing_force_closure(res, sdf, mu, n_edges)
-        env[s : s + chunk] = enveloping(res, hand.distal_slots)
+        env[s : s + chunk] = enveloping(res)
     shape = (len(X), n_samples)
     return fc.reshape(shape).mean(axis=1), (fc & env).reshape(shape).mean(axis=1)
 
