@@ -41,6 +41,7 @@ import numpy as np
 
 from vhdrake import objects
 from vhdrake.core import cli
+from vhdrake.experiments.execution_worker import resolve_grasp_objects
 from vhdrake.experiments.runner import run_tasks, task_key
 from vhdrake.experiments.tasks import ExecutionTask
 
@@ -66,34 +67,6 @@ DEFAULT_PLACEMENTS = 5
 def variant_name(close: str, rater: str, num_touches: int) -> str:
     """Name of a variant, e.g. ``coordinated/epsilon/1 touch``."""
     return f"{close}/{rater}/{num_touches} touch{'' if num_touches == 1 else 'es'}"
-
-
-def resolve_objects(names: list[str]) -> list[str]:
-    """Task objects: robot-validation labels (``objects.ROBOT_VALIDATION_SET``), the sets
-    ``validation`` and ``test`` (the 12 test objects), primitive or YCB names (library mass);
-    duplicates dropped, order kept. Raises ValueError naming an unknown entry."""
-    out: list[str] = []
-    labels = list(objects.ROBOT_VALIDATION_SET)
-    for raw in names:
-        name = raw.strip()
-        if name == "validation":
-            out += labels
-        elif name == "test":
-            out += list(objects.TEST_SET_YCB)
-        elif name in objects.ROBOT_VALIDATION_SET:
-            out.append(name)
-        elif name.lower() in objects.PRIMITIVES:
-            out.append(name.lower())
-        else:
-            try:
-                out.append(objects.resolve_ycb_name(name))
-            except ValueError:
-                raise ValueError(
-                    f"unknown object {raw!r}: expected a robot-validation label {labels}, "
-                    f"'validation', 'test', a primitive {list(objects.PRIMITIVES)} or a YCB "
-                    "name, id or short name"
-                ) from None
-    return list(dict.fromkeys(out))
 
 
 def _mean(values):
@@ -341,7 +314,7 @@ def main(argv=None):
     if not (math.isfinite(args.max_time) and args.max_time > 0):
         parser.error(f"--max_time: expected a positive simulated time in s, got {args.max_time}")
     try:
-        names = resolve_objects(args.objects or ["validation"])
+        names = resolve_grasp_objects(args.objects or ["validation"])
     except ValueError as err:
         parser.error(f"--objects: {err}")
     if not names:

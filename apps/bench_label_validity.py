@@ -39,34 +39,13 @@ import numpy as np
 
 from vhdrake import objects
 from vhdrake.core import cli
+from vhdrake.experiments.execution_worker import resolve_grasp_objects
 from vhdrake.experiments.label_validity import summarize
 from vhdrake.experiments.runner import run_tasks, task_key
 from vhdrake.experiments.tasks import EXECUTION_CLOSE, LabelTask
 
 QUICK_OBJECTS = ("multimeter", "spray_bottle")
 TOP_ANGLE = 60.0  # deg: "top grasp" = approach within this angle of straight down
-
-
-def resolve_objects(names: list[str]) -> list[str]:
-    """Robot-validation labels, ``validation`` (all of them) or library names; duplicates
-    dropped, order kept. Raises ValueError naming an unknown entry."""
-    out: list[str] = []
-    for raw in names:
-        name = raw.strip()
-        if name == "validation":
-            out += list(objects.ROBOT_VALIDATION_SET)
-        elif name in objects.ROBOT_VALIDATION_SET or name.lower() in objects.PRIMITIVES:
-            out.append(name if name in objects.ROBOT_VALIDATION_SET else name.lower())
-        else:
-            try:
-                out.append(objects.resolve_ycb_name(name))
-            except ValueError:
-                raise ValueError(
-                    f"unknown object {raw!r}: expected a robot-validation label "
-                    f"{list(objects.ROBOT_VALIDATION_SET)}, 'validation', a primitive "
-                    f"{list(objects.PRIMITIVES)} or a YCB name"
-                ) from None
-    return list(dict.fromkeys(out))
 
 
 def report(results: list[dict], names: list[str]) -> dict:
@@ -168,7 +147,9 @@ def main(argv=None) -> int:
     )
     p.add_argument("--json", type=cli.output_file(".json", make_parents=True), required=True)
     p.add_argument("--quick", action="store_true", help="2 objects × 1 placement × 4 grasps")
-    p.add_argument("--objects", nargs="+", default=None, help="labels, 'validation' or names")
+    p.add_argument(
+        "--objects", nargs="+", default=None, help="labels, 'validation', 'test' or names"
+    )
     p.add_argument("--placements", type=cli.positive_int, default=None, help="per object (5)")
     p.add_argument("--per_placement", type=cli.positive_int, default=None, help="grasps (8)")
     p.add_argument("--close", choices=EXECUTION_CLOSE, default="coordinated")
@@ -185,7 +166,7 @@ def main(argv=None) -> int:
     )
     args = p.parse_args(argv)
     try:
-        names = resolve_objects(
+        names = resolve_grasp_objects(
             args.objects or list(QUICK_OBJECTS if args.quick else objects.ROBOT_VALIDATION_SET)
         )
     except ValueError as err:

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from vhdrake.experiments.execution_worker import resolve_grasp_objects
 from vhdrake.experiments.tasks import ExecutionTask
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -112,17 +113,17 @@ def test_thesis_table_matches_the_validation_set():
     assert attempts.count(1) == 3 and attempts.count(2) == 5
 
 
-def test_resolve_objects():
-    labels = bench.resolve_objects(["validation"])
+def test_resolve_grasp_objects():
+    labels = resolve_grasp_objects(["validation"])
     assert len(labels) == 8 and labels[0] == "aluminum_profile"
-    assert len(bench.resolve_objects(["test"])) == 12
-    assert bench.resolve_objects(["hammer", "Cylinder", "hammer", "master_chef_can"]) == [
+    assert len(resolve_grasp_objects(["test"])) == 12
+    assert resolve_grasp_objects(["hammer", "Cylinder", "hammer", "master_chef_can"]) == [
         "hammer",
         "cylinder",
         "002_master_chef_can",
     ]
     with pytest.raises(ValueError, match="unknown object 'spanner'"):
-        bench.resolve_objects(["spanner"])
+        resolve_grasp_objects(["spanner"])
 
 
 def test_execution_task_round_trip_and_checks():

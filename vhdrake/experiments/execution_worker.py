@@ -64,6 +64,35 @@ def placement(seed: int, index: int, base_xy) -> Placement:
     )
 
 
+def resolve_grasp_objects(names: list[str]) -> list[str]:
+    """The objects of grasp tasks: robot-validation labels (``objects.ROBOT_VALIDATION_SET``),
+    the sets ``validation`` and ``test`` (the 12 test objects), primitive or YCB names
+    (library mass); duplicates dropped, order kept. Raises ValueError naming an unknown
+    entry."""
+    out: list[str] = []
+    labels = list(objects.ROBOT_VALIDATION_SET)
+    for raw in names:
+        name = raw.strip()
+        if name == "validation":
+            out += labels
+        elif name == "test":
+            out += list(objects.TEST_SET_YCB)
+        elif name in objects.ROBOT_VALIDATION_SET:
+            out.append(name)
+        elif name.lower() in objects.PRIMITIVES:
+            out.append(name.lower())
+        else:
+            try:
+                out.append(objects.resolve_ycb_name(name))
+            except ValueError:
+                raise ValueError(
+                    f"unknown object {raw!r}: expected a robot-validation label {labels}, "
+                    f"'validation', 'test', a primitive {list(objects.PRIMITIVES)} or a YCB "
+                    "name, id or short name"
+                ) from None
+    return list(dict.fromkeys(out))
+
+
 def task_scenario(name: str, base: Scenario | None = None) -> Scenario:
     """The main app's scenario (``grasp.yaml``) with the object ``name`` (a robot-validation
     label or a library name, :func:`~vhdrake.station.grasp_pipeline.set_grasp_object`)
