@@ -180,13 +180,11 @@ def test_enveloping_label_counts_a_subset_of_the_closures(hand, cube):
     _, sdf = cube
     X = np.stack([top_grasp(hand, sdf, xy) for xy in [(0.0, 0.0), (0.02, 0.0), (0.0, 0.02)]])
     kw = dict(n_samples=16, sigma_pos=0.01)
-    p = q.force_closure_probabilities(hand, sdf, X, rng=np.random.default_rng(5), **kw)
-    env = q.force_closure_probabilities(
-        hand, sdf, X, rng=np.random.default_rng(5), require_enveloping=True, **kw
-    )
+    p, env = q.force_closure_labels(hand, sdf, X, rng=np.random.default_rng(5), **kw)
     assert np.all(env <= p) and np.all(env >= 0)
-    both = q.force_closure_labels(hand, sdf, X, rng=np.random.default_rng(5), **kw)
-    np.testing.assert_array_equal(both[0], p)  # one closing gives both labels
-    np.testing.assert_array_equal(both[1], env)
+    # P(FC) alone is the first label, from the same perturbations
+    np.testing.assert_array_equal(
+        q.force_closure_probabilities(hand, sdf, X, rng=np.random.default_rng(5), **kw), p
+    )
     # Moved in until the palm touches the cube's top, every closure there envelops it.
     assert env[0] == p[0] > 0.5

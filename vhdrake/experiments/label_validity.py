@@ -37,7 +37,7 @@ from vhdrake.grasping.candidates import (
     plan_candidates,
 )
 from vhdrake.grasping.hand import HandModel
-from vhdrake.grasping.quality import force_closure_probabilities
+from vhdrake.grasping.quality import force_closure_labels, force_closure_probabilities
 from vhdrake.grasping.sdf import MeshSdf
 from vhdrake.grasping.support import SupportPlane
 from vhdrake.learning.metrics import roc_auc
@@ -181,28 +181,26 @@ class LabelValidityWorker:
         return plan
 
     def relabel(
-        self, task: LabelTask, plan: dict, i: int, n_samples: int, require_enveloping=False
+        self, task: LabelTask, plan: dict, i: int, n_samples: int, enveloping=False
     ) -> float:
         """P(FC) of candidate ``i`` again, with ``n_samples`` perturbations from its own
         generator (seeded by the task's seed and placement, ``i`` and the variant), and with
-        ``require_enveloping`` the P(FC_env) variant
-        (:func:`~vhdrake.grasping.quality.force_closure_probabilities`)."""
+        ``enveloping`` the P(FC_env) variant
+        (:func:`~vhdrake.grasping.quality.force_closure_labels`)."""
         ex = self.execution(task)
         info, top = ex.station.info, ex.scenario.table.top_height
         c = plan["candidates"][i]
-        stream = 3 if require_enveloping else 2
-        return float(
-            force_closure_probabilities(
-                self._hand,
-                self._sdf(info.object_model),
-                candidate_poses([c], "O"),
-                n_samples,
-                rng=np.random.default_rng([task.seed, task.placement, i, stream, n_samples]),
-                preshape=candidate_preshapes([c]),
-                support=SupportPlane.table(top).in_frame(plan["X_WO"].GetAsMatrix4()),
-                require_enveloping=require_enveloping,
-            )[0]
+        stream = 3 if enveloping else 2
+        labels = force_closure_labels(
+            self._hand,
+            self._sdf(info.object_model),
+            candidate_poses([c], "O"),
+            n_samples,
+            rng=np.random.default_rng([task.seed, task.placement, i, stream, n_samples]),
+            preshape=candidate_preshapes([c]),
+            support=SupportPlane.table(top).in_frame(plan["X_WO"].GetAsMatrix4()),
         )
+        return float(labels[1 if enveloping else 0][0])
 
     def _sdf(self, model) -> MeshSdf:
         if self._sdf_cache[0] is not model:
@@ -241,7 +239,7 @@ class LabelValidityWorker:
         )
         record["candidate"].update(
             pfc_expected=self.relabel(task, plan, i, EXPECTED_SAMPLES),
-            pfc_enveloping=self.relabel(task, plan, i, task.n_samples, require_enveloping=True),
+            pfc_enveloping=self.relabel(task, plan, i, task.n_samples, enveloping=True),
         )
         ex = self.execution(task)
         result = ex.run(

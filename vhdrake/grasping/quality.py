@@ -350,41 +350,10 @@ def force_closure_labels(
     return fc.reshape(shape).mean(axis=1), (fc & env).reshape(shape).mean(axis=1)
 
 
-def force_closure_probabilities(
-    hand: HandModel,
-    mesh,
-    X_OG,
-    n_samples: int = 16,
-    sigma_pos: float = DEFAULT_SIGMA_POS,
-    sigma_rot: float = DEFAULT_SIGMA_ROT,
-    rng=None,
-    mu: float = DEFAULT_MU,
-    n_edges: int = DEFAULT_EDGES,
-    chunk: int = 512,
-    approach_travel: float = 0.02,
-    preshape=None,
-    support=None,
-    require_enveloping: bool = False,
-) -> np.ndarray:
-    """P(FC) of N grasps X_OG (N, 4, 4), (N,) in [0, 1]; with ``require_enveloping`` the
-    variant P(FC_env). Arguments as in :func:`force_closure_labels`, whose perturbations
-    (drawn from ``rng``) and closings this shares."""
-    pfc, env = force_closure_labels(
-        hand,
-        mesh,
-        X_OG,
-        n_samples,
-        sigma_pos,
-        sigma_rot,
-        rng,
-        mu,
-        n_edges,
-        chunk,
-        approach_travel,
-        preshape,
-        support,
-    )
-    return env if require_enveloping else pfc
+def force_closure_probabilities(hand: HandModel, mesh, X_OG, *args, **kwargs) -> np.ndarray:
+    """P(FC) of N grasps X_OG (N, 4, 4), (N,) in [0, 1]: the first label of
+    :func:`force_closure_labels` (same arguments, same perturbations drawn from ``rng``)."""
+    return force_closure_labels(hand, mesh, X_OG, *args, **kwargs)[0]
 
 
 def force_closure_probability(
