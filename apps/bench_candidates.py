@@ -30,7 +30,6 @@ import argparse
 import json
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -50,36 +49,6 @@ INPUTS = {
     "standin": "~100 visual points (visible side of the ground-truth mesh, 1 mm noise) + 1 "
     "touch on the back (geometric stand-ins, vhdrake.station.grasp_scene.make_scene)",
 }
-
-
-OBJECT_SETS = {
-    "test": lambda: list(objects.TEST_SET_YCB),
-    "training": lambda: list(objects.TRAINING_SET_YCB),
-    "primitives": lambda: list(objects.PRIMITIVES),
-}
-
-
-def resolve_objects(names: list[str]) -> list[str]:
-    """Object names for the tasks: library names (primitives, YCB full names, ids or short
-    names), mesh files (``.obj/.stl/.ply``, kept as absolute paths) or the set names
-    ``test``, ``training``, ``primitives``; duplicates dropped, order kept. Raises ValueError
-    (FileNotFoundError for a missing mesh file) naming the entry."""
-    out: list[str] = []
-    for raw in names:
-        if raw in OBJECT_SETS:
-            out += OBJECT_SETS[raw]()
-        elif raw.lower().endswith(objects.MESH_SUFFIXES) or "/" in raw:
-            path = Path(raw).expanduser()
-            if not path.is_file():
-                raise FileNotFoundError(f"mesh file not found: {raw!r}")
-            if path.suffix.lower() not in objects.MESH_SUFFIXES:
-                raise ValueError(f"{raw!r}: expected a mesh file ending in {objects.MESH_SUFFIXES}")
-            out.append(str(path.resolve()))
-        elif raw.strip().lower() in objects.PRIMITIVES:
-            out.append(raw.strip().lower())
-        else:
-            out.append(objects.resolve_ycb_name(raw))
-    return list(dict.fromkeys(out))
 
 
 def summarise(records: list[dict], eps_threshold: float) -> dict:
@@ -230,11 +199,11 @@ def main(argv=None):
         default=None,
         help="PlannerParams overrides as JSON, e.g. '{\"aim_offsets\": [[0.05, 0]]}'",
     )
-    cli.add_standard_arguments(parser, objects, keywords=tuple(OBJECT_SETS))
+    cli.add_standard_arguments(parser, objects, keywords=tuple(objects.OBJECT_SETS))
     args = parser.parse_args(argv)
 
     try:
-        names = resolve_objects(args.objects or ["test"])
+        names = objects.resolve_object_names(args.objects or ["test"])
     except (ValueError, FileNotFoundError) as err:
         parser.error(f"--objects: {err}")
     for flag in ("orientations", "num_candidates"):

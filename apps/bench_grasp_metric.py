@@ -22,7 +22,14 @@ defined (precision and failure rate: only objects with something selected; the J
 ``per_object`` says which). The bar plot of the failure rates (like Fig 4.7; "none" marks a
 metric that selected nothing, the number over a bar is how many it selected) goes to
 ``<json>.png``, the per-scene records to ``<json>.jsonl`` (``vhdrake.experiments.runner``;
-``--workers`` Ray actors, 0 = in-process). ``--quick``: 1 orientation × 200 candidates.
+``--workers`` Ray actors, 0 = in-process; ``--resume`` continues an interrupted run, also one
+with more orientations or objects than the first). ``--quick``: 1 orientation × 200 candidates.
+
+``--touch_sweep`` (Table 4.5): every orientation is made ``--max_touches`` + 1 times, with
+exactly 0, 1, … S2 touches (same yaw, same sensing seeds); per touch count, as the mean of
+objects, the top-1 success of each metric and the mean true P(FC) of the top-1 candidates
+(JSON ``touch_table``, a second markdown table, a line plot ``<json>.touches.png``). The
+Fig 4.7 figures then pool all touch counts.
 
 Example: ``python apps/bench_grasp_metric.py --quick --workers 0 --json results/x.json``.
 """
@@ -36,12 +43,12 @@ import time
 from pathlib import Path
 
 import numpy as np
-from scipy.stats import rankdata
 
 from vhdrake import objects
 from vhdrake.core import cli
 from vhdrake.experiments.grasp_metric_eval import MetricEvalTask
 from vhdrake.experiments.runner import run_tasks, task_key
+from vhdrake.learning import metrics
 
 THRESHOLD_PFC = 0.8  # a grasp succeeds above this ground-truth P(FC)
 SELECT = {"baseline": ("epsilon", 0.0), "learned": ("p_g", 0.95)}  # score key, select above
@@ -56,36 +63,11 @@ METRICS = (
 )
 
 
-def resolve_objects(names: list[str]) -> list[str]:
-    """Library names (primitives, YCB full names, ids or short names) or mesh files (kept as
-    absolute paths); duplicates dropped. Raises ValueError naming the entry."""
-    out = []
-    for raw in names:
-        key = raw.strip()
-        if key.lower().endswith(objects.MESH_SUFFIXES) or "/" in key:
-            path = Path(key).expanduser()
-            if not path.is_file() or path.suffix.lower() not in objects.MESH_SUFFIXES:
-                raise ValueError(f"{raw!r}: expected a mesh file {objects.MESH_SUFFIXES}")
-            out.append(str(path.resolve()))
-        elif key.lower() in objects.PRIMITIVES:
-            out.append(key.lower())
-        else:
-            try:
-                out.append(objects.resolve_ycb_name(key))
-            except (KeyError, ValueError) as err:
-                msg = f"{raw!r}: expected a library name (python -m vhdrake.objects) or a mesh file"
-                raise ValueError(msg) from err
-    return list(dict.fromkeys(out))
-
-
 def roc_auc(score: np.ndarray, good: np.ndarray) -> float | None:
-    """Area under the ROC curve of ``score`` for ``good`` (Mann–Whitney U, ties halved);
-    None when a class is empty."""
-    n_pos, n_neg = int(good.sum()), int((~good).sum())
-    if n_pos == 0 or n_neg == 0:
-        return None
-    ranks = rankdata(score)
-    return float((ranks[good].sum() - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg))
+    """ROC AUC of ``score`` for ``good`` (:func:`vhdrake.learning.metrics.roc_auc`); None
+    when a class is empty."""
+    auc = metrics.roc_auc(score, good)
+    return None if np.isnan(auc) else auc
 
 
 def rater_metrics(scenes: list[dict], key: str, threshold: float) -> dict:
@@ -138,6 +120,69 @@ def summarise(results: list[dict], names: list[str]) -> dict:
         ]
         mean[rater]["min_fraction_selected"] = min(fr) if fr else None
     return dict(per_object=per_object, mean_of_objects=mean)
+
+
+def touch_table(results: list[dict], names: list[str], max_touches: int) -> list[dict]:
+    """Table 4.5: per requested touch count 0…``max_touches``, the scenes, the touches made
+    (mean), and per metric the top-1 success and top-1 mean true P(FC), mean of objects."""
+    rows = []
+    for k in range(max_touches + 1):
+        scenes = [r for r in results if r["n_touches"] == k]
+        row = dict(
+            touches=k,
+            scenes=len(scenes),
+            touches_made=_mean(r["num_touches"] for r in scenes),
+        )
+        for rater, (key, threshold) in SELECT.items():
+            per = [
+                rater_metrics([r for r in scenes if r["object"] == n], key, threshold)
+                for n in names
+            ]
+            row[rater] = {m: _mean(x[m] for x in per) for m in ("top1_success", "top1_mean_pfc")}
+        rows.append(row)
+    return rows
+
+
+def print_touch_table(rows: list[dict]) -> None:
+    print(
+        "| touches | scenes | touches made | top-1 success ε / learned | top-1 P(FC) ε / learned |"
+    )
+    print("|---|---|---|---|---|")
+    for r in rows:
+        b, lr = r["baseline"], r["learned"]
+        made = "—" if r["touches_made"] is None else f"{r['touches_made']:.1f}"
+        print(
+            f"| {r['touches']} | {r['scenes']} | {made} | {_fmt(b['top1_success'])} / "
+            f"{_fmt(lr['top1_success'])} | {_fmt(b['top1_mean_pfc'], False)} / "
+            f"{_fmt(lr['top1_mean_pfc'], False)} |"
+        )
+
+
+def plot_touch_table(rows: list[dict], path: Path) -> None:
+    """Top-1 success against the number of touches, baseline vs learned (Table 4.5), to
+    ``path``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(4.8, 3.6))
+    for rater, label, style in (
+        ("baseline", "ε > 0 (baseline)", "o-"),
+        ("learned", "learned", "s-"),
+    ):
+        pts = [(r["touches"], r[rater]["top1_success"]) for r in rows]
+        pts = [(k, 100 * v) for k, v in pts if v is not None]
+        ax.plot([k for k, _ in pts], [v for _, v in pts], style, label=label)
+    ax.set_xlabel("S2 touches")
+    ax.set_ylabel("top-1 success, % (mean of objects)")
+    ax.set_ylim(0, 105)
+    n = max((r["scenes"] for r in rows), default=0)
+    ax.set_title(f"top-rated grasp vs touches (≤ {n} scenes per count)", fontsize=9)
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
 
 
 def plot(summary: dict, path: Path) -> None:
@@ -215,20 +260,31 @@ def main(argv=None) -> int:
     )
     p.add_argument("--json", type=cli.output_file(make_parents=True), required=True)
     p.add_argument("--quick", action="store_true", help="1 orientation × 200 candidates")
-    p.add_argument("--objects", nargs="+", default=None, help="library names or mesh files")
+    p.add_argument(
+        "--objects",
+        nargs="+",
+        default=None,
+        help="library names, mesh files or sets (test, training, primitives)",
+    )
     p.add_argument("--orientations", type=cli.positive_int, default=None, help="5 (quick: 1)")
     p.add_argument("--num_candidates", type=cli.positive_int, default=None, help="800 (200)")
     p.add_argument("--max_touches", type=cli.nonnegative_int, default=5, help="S2: 0…this")
+    p.add_argument(
+        "--touch_sweep",
+        action="store_true",
+        help="Table 4.5: each orientation with exactly 0…max_touches touches",
+    )
     p.add_argument("--workers", type=cli.nonnegative_int, default=2, help="Ray actors (0: none)")
     p.add_argument("--seed", type=cli.nonnegative_int, default=0)
     p.add_argument("--weights", default=None, help="network weights (default: the shipped)")
+    p.add_argument("--resume", action="store_true", help="continue <json>.jsonl")
     p.add_argument("--no_progress", action="store_true")
     cli.add_debug_argument(p)
-    cli.add_standard_arguments(p, objects)
+    cli.add_standard_arguments(p, objects, keywords=tuple(objects.OBJECT_SETS))
     args = p.parse_args(argv)
     try:
-        names = resolve_objects(args.objects or list(objects.TEST_SET_YCB))
-    except ValueError as err:
+        names = objects.resolve_object_names(args.objects or ["test"])
+    except (ValueError, FileNotFoundError) as err:
         p.error(f"--objects: {err}")
     if args.weights is not None and not Path(args.weights).is_file():
         p.error(f"--weights: file not found: {args.weights!r}")
@@ -241,16 +297,21 @@ def main(argv=None) -> int:
             seed=args.seed,
             num_candidates=n_cand,
             max_touches=args.max_touches,
+            touches=t,
         )
         for n in names
         for k in range(n_orient)
+        for t in (range(args.max_touches + 1) if args.touch_sweep else [None])
     ]
+    jsonl = args.json.with_suffix(".jsonl")
+    cli.check_resume(p, jsonl, tasks, dict(weights=args.weights), resume=args.resume)
     t0 = time.perf_counter()
     records = run_tasks(
         tasks,
         "vhdrake.experiments.grasp_metric_eval:GraspMetricEvalWorker",
-        args.json.with_suffix(".jsonl"),
+        jsonl,
         worker_kwargs=dict(weights=args.weights),
+        resume=args.resume,
         num_workers=args.workers,
         desc="scenes",
         progress=not args.no_progress,
@@ -262,18 +323,22 @@ def main(argv=None) -> int:
     errors = [dict(task=r["task"], error=r["error"]) for r in records if "error" in r]
     same = all(len(r["p_g"]) == len(r["epsilon"]) == len(r["pfc"]) for r in results)
     summary = summarise(results, names)
+    if args.touch_sweep:
+        summary["touch_table"] = touch_table(results, names, args.max_touches)
     out = dict(
         config=dict(
             objects=names,
             orientations=n_orient,
             num_candidates=n_cand,
             max_touches=args.max_touches,
+            touch_sweep=args.touch_sweep,
             n_samples=16,
             pfc_threshold=THRESHOLD_PFC,
             selection={r: f"{k} > {v}" for r, (k, v) in SELECT.items()},
             workers=args.workers,
             seed=args.seed,
             quick=args.quick,
+            resumed=args.resume,  # wall_s then counts only what this run computed
             weights=args.weights or "shipped",
             wall_s=wall,
         ),
@@ -285,6 +350,9 @@ def main(argv=None) -> int:
     cli.write_text_atomic(args.json, json.dumps(out, indent=1))
     plot(summary, Path(f"{args.json}.png"))
     print_table(summary)
+    if args.touch_sweep:
+        plot_touch_table(summary["touch_table"], Path(f"{args.json}.touches.png"))
+        print_touch_table(summary["touch_table"])
     if errors:
         print(f"{len(errors)} scenes failed; see {args.json}")
     print(f"wrote {args.json} and {args.json}.png ({wall:.0f} s)")

@@ -44,6 +44,11 @@ def test_bench_grasp_metric_rates_the_same_candidates(tmp_path):
         assert m["top1_mean_pfc"] == pytest.approx(top)
         assert m["top1_success"] == float(top > 0.8)
         assert set(data["mean_of_objects"][rater]) >= {"precision", "roc_auc", "top1_success"}
+    # --resume finds the scene done: the same figures without running it again
+    subprocess.run(cmd + ["--resume"], check=True, capture_output=True, text=True, timeout=300)
+    again = json.loads(out.read_text())
+    assert again["per_object"] == data["per_object"]
+    assert len(out.with_suffix(".jsonl").read_text().splitlines()) == 1  # not run twice
 
 
 def test_bench_grasp_metric_refuses_bad_input(tmp_path):
@@ -51,10 +56,62 @@ def test_bench_grasp_metric_refuses_bad_input(tmp_path):
     r = subprocess.run(cmd + ["--json", str(tmp_path / "x.json")], capture_output=True, text=True)
     assert r.returncode == 2 and "Traceback" not in r.stderr
     errors = [line for line in r.stderr.splitlines() if "error:" in line]
-    assert len(errors) == 1 and "--objects: 'no_such_object_xyz'" in errors[0]
+    assert len(errors) == 1 and "--objects: unknown object 'no_such_object_xyz'" in errors[0]
 
 
 def test_generator_still_refuses_the_evaluation_objects():
     task = scene_task(MetricEvalTask(object=objects.TEST_SET_YCB[0], orientation=0, seed=0))
     with pytest.raises(ValueError, match="never trained"):
         GraspDataWorker().run(dict(task.to_dict(), out="/nonexistent"))
+
+
+def test_touch_sweep_scenes_share_the_orientation_and_fix_the_touch_count():
+    base = dict(object=objects.TEST_SET_YCB[0], orientation=2, seed=0)
+    drawn = scene_task(MetricEvalTask(**base))
+    swept = [scene_task(MetricEvalTask(**base, touches=k)) for k in range(4)]
+    assert [s.n_touches for s in swept] == [0, 1, 2, 3]
+    assert {s.yaw for s in swept} == {drawn.yaw}
+    assert {s.index for s in swept} == {drawn.index}
+    assert "touches" not in MetricEvalTask(**base).to_dict()  # old records keep their keys
+    with pytest.raises(ValueError, match="touches"):
+        MetricEvalTask(**base, touches=-1)
+
+
+def _bench_module():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench_grasp_metric", APP)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_touch_table_is_the_top1_per_touch_count_mean_of_objects(tmp_path):
+    bench = _bench_module()
+
+    def scene(obj, k, pfc, eps, p_g):
+        return dict(
+            object=obj,
+            n_touches=k,
+            num_touches=k,
+            num_candidates=len(pfc),
+            pfc=pfc,
+            epsilon=eps,
+            p_g=p_g,
+        )
+
+    results = [
+        scene("a", 0, [0.9, 0.1], [0.2, 0.5], [0.99, 0.1]),  # ε picks 0.1, learned 0.9
+        scene("b", 0, [0.9, 0.1], [0.5, 0.2], [0.1, 0.99]),  # ε picks 0.9, learned 0.1
+        scene("a", 1, [0.9, 0.1], [0.5, 0.2], [0.99, 0.1]),
+        scene("b", 1, [0.5, 0.95], [0.0, 0.1], [0.2, 0.97]),
+    ]
+    rows = bench.touch_table(results, ["a", "b"], max_touches=2)
+    assert [r["touches"] for r in rows] == [0, 1, 2] and [r["scenes"] for r in rows] == [2, 2, 0]
+    assert rows[0]["baseline"]["top1_success"] == pytest.approx(0.5)
+    assert rows[0]["learned"]["top1_mean_pfc"] == pytest.approx(0.5)
+    assert rows[1]["baseline"]["top1_success"] == pytest.approx(1.0)
+    assert rows[1]["learned"]["top1_mean_pfc"] == pytest.approx((0.9 + 0.95) / 2)
+    assert rows[2]["baseline"]["top1_success"] is None and rows[2]["touches_made"] is None
+    bench.plot_touch_table(rows, tmp_path / "t.png")  # a count without scenes is left out
+    assert (tmp_path / "t.png").stat().st_size > 1000

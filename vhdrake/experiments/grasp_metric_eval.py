@@ -7,8 +7,10 @@ fused GPIS with the scene priors, the S4 candidates, the ground-truth P(FC) with
 the planner's ε, the 64³ feature lattice), but at the object's nominal scale and without the
 generator's training-split check (the generator's ``run`` keeps refusing non-training
 objects). Its yaw and touch count are drawn from ``default_rng([seed, crc32(object), k, 0])``
-(k: the orientation), its sensing/planning/labels from ``default_rng([seed, index, 1])``
-with ``index = crc32(object) % 2**20 * 64 + k``, so a scene regenerates alone.
+(k: the orientation; ``MetricEvalTask.touches`` fixes the count instead, for Table 4.5), its
+sensing/planning/labels from ``default_rng([seed, index, 1])`` with
+``index = crc32(object) % 2**20 * 64 + k``, so a scene regenerates alone and the scenes of one
+orientation with different touch counts share the yaw and the sensing seeds.
 
 Every candidate is then rated by both metrics: the planner's ε on the estimate (the baseline)
 and P_G of :class:`~vhdrake.learning.rater.LearnedRater` (its ``rate_lattice`` on the scene's
@@ -42,8 +44,14 @@ class MetricEvalTask(Task):
     num_candidates: int = 800  # S4 candidates (count)
     n_samples: int = 16  # pose perturbations per P(FC) label (count)
     max_touches: int = 5  # S2 touches drawn uniformly from 0…max_touches (count)
+    # Exactly this many S2 touches instead (Table 4.5: the same orientation with 0…5 touches);
+    # the yaw and the sensing seeds stay those of the orientation. None: drawn (count)
+    touches: int | None = None
 
     def __post_init__(self):
+        t = self.touches
+        if t is not None and (isinstance(t, bool) or not isinstance(t, int) or t < 0):
+            raise ValueError(f"touches: expected an integer ≥ 0 or None, got {t!r}")
         for name, low in (
             ("orientation", 0),
             ("seed", 0),
@@ -63,6 +71,8 @@ def scene_task(task: MetricEvalTask) -> SceneTask:
     rng = np.random.default_rng([task.seed, tag, task.orientation, 0])
     yaw = float(rng.uniform(0.0, 2 * math.pi))
     n_touches = int(rng.integers(task.max_touches + 1))
+    if task.touches is not None:
+        n_touches = task.touches
     return SceneTask(
         out="",
         index=(tag % 2**20) * 64 + task.orientation,

@@ -51,7 +51,8 @@ with the masses of Table 4.6; :func:`robot_validation_objects`).
 
 Modules: ``registry`` (:func:`load`, :class:`ObjectSpec`, listings), ``model``
 (:class:`ObjectModel`, :class:`Shape`), ``primitives``, ``meshes`` (repair, CoACD), ``ycb``
-(names), ``cache`` (files, locks), ``sdf_export``, ``plant``, ``ground_truth``, ``sets``;
+(names), ``names`` (what a command line names: :func:`resolve_object_names`), ``cache``
+(files, locks), ``sdf_export``, ``plant``, ``ground_truth``, ``sets``;
 ``python -m vhdrake.objects`` is the command line (``__main__``).
 """
 
@@ -59,6 +60,7 @@ from vhdrake.objects.cache import cache_dir
 from vhdrake.objects.ground_truth import closest_points, sample_surface, signed_distance
 from vhdrake.objects.meshes import MESH_SUFFIXES
 from vhdrake.objects.model import DEFAULT_DENSITY, ObjectModel, Shape
+from vhdrake.objects.names import OBJECT_SETS, resolve_object_names
 from vhdrake.objects.plant import add_object_to_plant, resting_pose
 from vhdrake.objects.primitives import PRIMITIVE_DEFAULTS, PRIMITIVES
 from vhdrake.objects.registry import (
@@ -91,6 +93,7 @@ __all__ = [
     "EXPLORATION_SET",
     "MESH_SUFFIXES",
     "OBJECT_BODY_NAME",
+    "OBJECT_SETS",
     "PRIMITIVES",
     "PRIMITIVE_DEFAULTS",
     "ROBOT_VALIDATION_SET",
@@ -105,6 +108,7 @@ __all__ = [
     "list_objects",
     "load",
     "load_spec",
+    "resolve_object_names",
     "resolve_ycb_name",
     "resting_pose",
     "robot_validation_objects",
