@@ -46,15 +46,22 @@ from vhdrake.experiments.tasks import EXECUTION_CLOSE, LabelTask
 
 QUICK_OBJECTS = ("multimeter", "spray_bottle")
 TOP_ANGLE = 60.0  # deg: "top grasp" = approach within this angle of straight down
+APPROACH_BINS = (0.0, 10.0, 30.0, 60.0, 180.0)  # deg from straight down: the by_approach rows
 
 
 def report(results: list[dict], names: list[str]) -> dict:
-    """All, top grasps only and per-object label-validity figures (:func:`summarize`)."""
+    """All, top grasps only, per approach angle (:data:`APPROACH_BINS`, deg from straight
+    down; keys "lo-hi") and per-object label-validity figures (:func:`summarize`)."""
     executed = [r for r in results if r.get("candidate") is not None]
     top = [r for r in executed if r["candidate"]["from_down_deg"] <= TOP_ANGLE]
+    by_approach = {}
+    for lo, hi in zip(APPROACH_BINS[:-1], APPROACH_BINS[1:], strict=True):
+        rows = [r for r in executed if lo <= r["candidate"]["from_down_deg"] < hi]
+        by_approach[f"{lo:.0f}-{hi:.0f}"] = summarize(rows)
     return dict(
         all=summarize(executed),
         top_grasps=summarize(top),
+        by_approach=by_approach,
         per_object={n: summarize([r for r in executed if r["object"] == n]) for n in names},
     )
 
@@ -135,6 +142,14 @@ def print_table(out: dict) -> None:
                     f"| {name} | {label} | {_auc(e['roc_auc'])} | "
                     f"{_pct(e['lift_rate_good'])} of {e['good_candidates']} |"
                 )
+    print()
+    print("| approach from straight down | executed | lifted | lifted, P(FC) > 0.8 |")
+    print("|---|---|---|---|")
+    for name, s in out["by_approach"].items():
+        print(
+            f"| {name}° | {s['candidates']} | {_pct(s['lift_rate'])} | "
+            f"{_pct(s['lift_rate_good'])} of {s['good_candidates']} |"
+        )
 
 
 def _auc(v) -> str:

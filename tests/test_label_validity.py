@@ -16,15 +16,6 @@ from vhdrake.station.grasp_execution import EXECUTION_FAILURES, GraspExecution
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# The side grasp of the grasp_cylinder.yaml cylinder of tests/test_station.py (planned by the
-# kinematic hand with the table, "open" pre-shape, P(FC) = 1): TCP pose in the object frame, m.
-_X_OT_SIDE = [
-    [0.7064, 0.0062, 0.7078, 0.0248],
-    [0.7078, -0.0076, -0.7064, 0.0106],
-    [0.0011, 1.0, -0.0098, 0.0526],
-    [0.0, 0.0, 0.0, 1.0],
-]
-
 
 @pytest.fixture(scope="module")
 def cylinder_execution():
@@ -32,35 +23,33 @@ def cylinder_execution():
 
 
 def _world_grasp(ex, X_OT):
-    X_OT = np.array(X_OT)
-    U, _, Vt = np.linalg.svd(X_OT[:3, :3])  # re-orthonormalise the rounded rotation
-    X_OT[:3, :3] = U @ Vt
+    """The TCP pose X_OT (4, 4) in the object frame as a grasp pose in W."""
     plant = ex.station.plant()
     X_WO = plant.EvalBodyPoseInWorld(plant.CreateDefaultContext(), ex.station.info.object_body)
     return X_WO.GetAsMatrix4() @ X_OT
 
 
-def test_good_side_grasp_lifts_the_cylinder(cylinder_execution):
+def test_good_side_grasp_lifts_the_cylinder(cylinder_execution, cylinder_side_grasp):
     ex = cylinder_execution
-    r = ex.run(_world_grasp(ex, _X_OT_SIDE), (0.0, 0.0))
+    r = ex.run(_world_grasp(ex, cylinder_side_grasp), (0.0, 0.0))
     assert r.lifted and r.failure == "none", r
     assert r.reach_error_m < 0.01 and r.shift_before_close_m < 0.005 and r.rise_m > 0.08
     assert r.sim_time == pytest.approx(0.5 + 4.5 + 1.0 + 1.0, abs=0.02)
     assert r.to_dict()["lifted"] is True
 
 
-def test_grasp_beside_the_object_lifts_nothing(cylinder_execution):
+def test_grasp_beside_the_object_lifts_nothing(cylinder_execution, cylinder_side_grasp):
     """The same grasp 15 cm to the side: the hand closes on air and lifts without it."""
     ex = cylinder_execution
-    X = _world_grasp(ex, _X_OT_SIDE)
+    X = _world_grasp(ex, cylinder_side_grasp)
     X[1, 3] += 0.15
     r = ex.run(X, (0.0, 0.0))
     assert not r.lifted and r.failure == "not grasped" and r.rise_m < 0.005, r
 
 
-def test_unreachable_grasp_is_not_simulated(cylinder_execution):
+def test_unreachable_grasp_is_not_simulated(cylinder_execution, cylinder_side_grasp):
     ex = cylinder_execution
-    X = _world_grasp(ex, _X_OT_SIDE)
+    X = _world_grasp(ex, cylinder_side_grasp)
     X[:3, 3] += [1.5, -1.0, 0.0]  # far outside the arm's reach
     assert ex.arm_positions(X) is None
     r = ex.run(X, (0.0, 0.0))
@@ -133,6 +122,11 @@ def test_bench_label_validity_app(tmp_path):
     assert data["all"]["expected_label"]["samples"] == 256
     assert 0.0 <= r["candidate"]["pfc_enveloping"] <= 1.0
     assert data["all"]["enveloping_label"]["calibration"]
+    bins = data["by_approach"]  # one executed candidate: in the bin of its approach angle
+    assert list(bins) == ["0-10", "10-30", "30-60", "60-180"]
+    assert sum(b["candidates"] for b in bins.values()) == 1
+    lo, hi = next(k for k, b in bins.items() if b["candidates"]).split("-")
+    assert float(lo) <= r["candidate"]["from_down_deg"] < float(hi)
     assert out.with_suffix(".png").stat().st_size > 5000
     bad = subprocess.run(
         [*cmd[:4], "--objects", "no_such_thing"], capture_output=True, text=True, timeout=120
@@ -140,7 +134,7 @@ def test_bench_label_validity_app(tmp_path):
     assert bad.returncode == 2 and "--objects" in bad.stderr and "Traceback" not in bad.stderr
 
 
-def test_motor_force_limit_sets_what_the_hand_can_hold():
+def test_motor_force_limit_sets_what_the_hand_can_hold(cylinder_side_grasp):
     """The scenario's hand.max_motor_force reaches both hand motors, and it decides what the
     reference side grasp of the training cylinder holds: at 96 N (the default) it lifts a
     1.2 kg cylinder, the heaviest object the thesis robot lifted (Table 4.6); at 48 N it does
@@ -155,5 +149,5 @@ def test_motor_force_limit_sets_what_the_hand_can_hold():
         ex = GraspExecution(s)
         hand = ex.station.GetSubsystemByName("hand_actuator")
         assert hand.finger_motor.max_motor_force == hand.thumb_motor.max_motor_force == force
-        lifted[force] = ex.run(_world_grasp(ex, _X_OT_SIDE), (0.0, 0.0)).lifted
+        lifted[force] = ex.run(_world_grasp(ex, cylinder_side_grasp), (0.0, 0.0)).lifted
     assert lifted == {48.0: False, 96.0: True}
