@@ -17,8 +17,9 @@ the estimate) and the success of each variant; the mean of objects; simulated an
 per mode (s, mean per run).
 
 Ablations (each adds variants, run on the same placements): ``--close`` the coordinated
-closing of §4.5.4 or the naive one (close, then lift), ``--rater`` the ε baseline or P(FC)
-on the estimate (``robust``; ``learned`` waits for trained weights), ``--touches_ablation``
+closing of §4.5.4 or the naive one (close, then lift), ``--rater`` the ε baseline, P(FC) on
+the estimate (``robust``), its P(FC_env) variant (``robust_env``) or the shipped network
+(``learned``), ``--touches_ablation``
 0 touches (vision only) beside ``--touches``.
 
 Runs on Ray actors via ``vhdrake.experiments.runner`` (``--workers``; 0 = in-process), one
@@ -59,7 +60,7 @@ THESIS_TABLE_4_6 = {
 }
 MODES = ("look", "touch", "fuse", "plan", "rate", "filter", "approach", "descend", "grasp")
 MODES += ("lift", "hold", "done")
-RATERS = ("epsilon", "robust", "learned")  # "both": the first two, "all": all three
+RATERS = ("epsilon", "robust", "learned", "robust_env")  # "both": the first two, "all": all
 CLOSINGS = ("coordinated", "naive")
 DEFAULT_PLACEMENTS = 5
 
@@ -277,7 +278,9 @@ def main(argv=None):
     )
     parser.add_argument("--close", default="coordinated", help="coordinated, naive or both")
     parser.add_argument(
-        "--rater", default="epsilon", help="epsilon, robust, learned, both (ε and robust) or all"
+        "--rater",
+        default="epsilon",
+        help="epsilon, robust, learned, robust_env, both (ε and robust) or all",
     )
     parser.add_argument("--max_time", type=float, default=120.0, help="simulated s per run")
     parser.add_argument("--num_candidates", type=int, default=500, help="S4 grasp candidates")
@@ -288,6 +291,12 @@ def main(argv=None):
         "--any_approach",
         action="store_true",
         help="offer every candidate to the arm (default: top grasps only, as on the robot)",
+    )
+    parser.add_argument(
+        "--min_tilt",
+        type=cli.float_between(0.0, 90.0),
+        default=None,
+        help="deg: also drop grasps within this angle of straight down (default: keep them)",
     )
     cli.add_standard_arguments(
         parser,
@@ -339,6 +348,7 @@ def main(argv=None):
             max_time=float(args.max_time),
             num_candidates=args.num_candidates,
             top_only=not args.any_approach,
+            min_tilt=args.min_tilt,
         )
         for name in names
         for rater in raters
@@ -373,6 +383,8 @@ def main(argv=None):
             reference_variant=reference,
             max_time_s=args.max_time,
             num_candidates=args.num_candidates,
+            top_only=not args.any_approach,
+            min_tilt=args.min_tilt,
             workers=args.workers,
             seed=args.seed,
             quick=args.quick,

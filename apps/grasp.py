@@ -129,6 +129,12 @@ def main(argv=None) -> int:
         help="offer every candidate to the arm (default: top grasps only, as on the robot)",
     )
     parser.add_argument(
+        "--min_tilt",
+        type=cli.float_between(0.0, 90.0),
+        default=None,
+        help="deg: also drop grasps within this angle of straight down (default: keep them)",
+    )
+    parser.add_argument(
         "--priors", action="store_true", help="scene priors in S2 and the GPIS (not in the thesis)"
     )
     parser.add_argument(
@@ -164,7 +170,7 @@ def main(argv=None) -> int:
             scenario,
             rater=rater,
             key_points=key_points,
-            params=GraspSupervisorParams(top_only=not args.any_approach),
+            params=GraspSupervisorParams(top_only=not args.any_approach, min_tilt=args.min_tilt),
             priors=args.priors,
             meshcat=meshcat,
         )

@@ -373,11 +373,17 @@ def test_cli_validators_refuse(validator, text):
 
 
 def test_cli_validators_accept_good_values(tmp_path):
+    import argparse
+
     from vhdrake.core import cli
 
     assert cli.positive_int("3") == 3 and cli.nonnegative_int("0") == 0
     assert cli.nonnegative_float("0") == 0.0 and cli.positive_duration("inf") == float("inf")
     assert cli.int_in_range(4, 256)("4") == 4 and cli.port("7000") == 7000
+    assert cli.float_between(0.0, 90.0)("10") == 10.0
+    for text in ("0", "90", "nan", "x"):
+        with pytest.raises(argparse.ArgumentTypeError, match=f"expected a number in .*'{text}'"):
+            cli.float_between(0.0, 90.0)(text)
     assert cli.output_file(".json")(str(tmp_path / "a.json")) == tmp_path / "a.json"
     assert cli.output_file(make_parents=True)(str(tmp_path / "new" / "dir" / "a.json"))
 

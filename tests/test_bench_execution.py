@@ -130,6 +130,10 @@ def test_execution_task_round_trip_and_checks():
     t = ExecutionTask(object="hammer", placement=2, seed=1, rater="robust", attempts=1)
     assert t.to_dict() == dict(object="hammer", placement=2, seed=1, rater="robust", attempts=1)
     assert ExecutionTask.from_dict(t.to_dict()) == t
+    tilted = ExecutionTask(object="hammer", placement=2, seed=1, min_tilt=10.0)
+    assert (
+        tilted.to_dict()["min_tilt"] == 10.0 and ExecutionTask.from_dict(tilted.to_dict()) == tilted
+    )
     for bad, match in (
         (dict(close="slow"), "close"),
         (dict(rater="best"), "rater"),
@@ -137,6 +141,7 @@ def test_execution_task_round_trip_and_checks():
         (dict(num_touches=-1), "num_touches"),
         (dict(max_time=0.0), "max_time"),
         (dict(placement=-1), "placement"),
+        (dict(min_tilt=90.0), "min_tilt"),
     ):
         with pytest.raises(ValueError, match=match):
             ExecutionTask(**{"object": "box", "placement": 0, "seed": 0, **bad})
@@ -162,7 +167,7 @@ def test_placements_are_seeded_and_within_3_cm():
     [
         (["--placements", "0"], "--placements: expected an integer ≥ 1"),
         (["--objects", "spanner"], "--objects: unknown object 'spanner'"),
-        (["--rater", "best"], "--rater: expected one of epsilon, robust, learned, both, all"),
+        (["--rater", "best"], "--rater: expected one of epsilon, robust, learned, robust_env"),
         (["--close", "fast"], "--close: expected one of coordinated, naive, both"),
         (["--touches", "-1"], "--touches: expected an integer ≥ 0"),
         (["--max_time", "nan"], "--max_time: expected a positive simulated time"),

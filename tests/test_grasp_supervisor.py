@@ -17,7 +17,7 @@ from vhdrake.control.grasp_trajectory import COORDINATED_KEY_POINTS, grasp_traje
 from vhdrake.control.reach import RightArmReach
 from vhdrake.grasping.candidates import PlannerParams, plan_candidates
 from vhdrake.grasping.hand import HandModel
-from vhdrake.grasping.quality import force_closure_probabilities
+from vhdrake.grasping.quality import force_closure_labels
 from vhdrake.grasping.rating import EpsilonRater, RobustnessRater
 from vhdrake.grasping.sdf import MeshSdf
 from vhdrake.robot import armar6 as A
@@ -91,11 +91,10 @@ def test_rating_system_rejects_bad_raters_and_bad_scores(ball):
         dut.scores_output_port().Eval(ctx)
 
 
-def test_robustness_rater_is_pfc_on_the_estimate(ball):
-    est, cands = ball
-    rater = RobustnessRater(support_z=TABLE_Z, n_samples=8, seed=4)
-    scores = rater(est, cands)
-    pfc = force_closure_probabilities(
+def _labels_on_estimate(rater, est, cands):
+    """(P(FC), P(FC_env)) of ``cands`` on the estimate's mesh, as the rater (8 samples, seed 4)
+    should compute them."""
+    return force_closure_labels(
         rater.hand,
         MeshSdf.from_mesh(est.mesh),
         np.stack([c.X_WT for c in cands]),
@@ -104,6 +103,13 @@ def test_robustness_rater_is_pfc_on_the_estimate(ball):
         preshape=np.stack([c.preshape_tendon for c in cands]),
         support=rater.support,
     )
+
+
+def test_robustness_rater_is_pfc_on_the_estimate(ball):
+    est, cands = ball
+    rater = RobustnessRater(support_z=TABLE_Z, n_samples=8, seed=4)
+    scores = rater(est, cands)
+    pfc, _ = _labels_on_estimate(rater, est, cands)
     eps = np.array([c.epsilon for c in cands])
     np.testing.assert_allclose(scores, pfc + 1e-3 * eps)
     assert np.all((scores >= 0) & (scores <= 1.001)) and np.ptp(pfc) > 0
@@ -112,6 +118,16 @@ def test_robustness_rater_is_pfc_on_the_estimate(ball):
         rater(GpisEstimate(), cands)
     with pytest.raises(ValueError, match="n_samples"):
         RobustnessRater(n_samples=0)
+
+
+def test_enveloping_robustness_rater_is_pfc_env_on_the_estimate(ball):
+    est, cands = ball
+    rater = RobustnessRater(support_z=TABLE_Z, n_samples=8, seed=4, enveloping=True)
+    assert rater.name == "robust_env" and RobustnessRater().name == "robust"
+    pfc, pfc_env = _labels_on_estimate(rater, est, cands)
+    eps = np.array([c.epsilon for c in cands])
+    np.testing.assert_allclose(rater(est, cands), pfc_env + 1e-3 * eps)
+    assert np.all(pfc_env <= pfc) and np.any(pfc_env > 0)
 
 
 def test_full_pose_ik(robot):
@@ -137,10 +153,10 @@ def test_judge_lift():
     assert judge_lift(0.08, 0.0, False) == (False, "no hand contact")
 
 
-def _supervisor(plant, reach, est, cands, scores):
+def _supervisor(plant, reach, est, cands, scores, **params):
     """The supervisor alone in a Simulator, every input fixed (the arm 'at' the nominal TCP
-    pose, no contacts, the wrench constant)."""
-    dut = GraspSupervisor(plant, reach, GraspSupervisorParams(move_timeout=0.5))
+    pose, no contacts, the wrench constant); ``params``: GraspSupervisorParams fields."""
+    dut = GraspSupervisor(plant, reach, GraspSupervisorParams(move_timeout=0.5, **params))
     sim = Simulator(dut)
     ctx = sim.get_mutable_context()
     pctx = plant.CreateDefaultContext()
@@ -254,6 +270,30 @@ def test_supervisor_keeps_only_top_grasps_by_default(robot, ball):
     s = dut.status_output_port().Eval(ctx)
     assert s.order == (1,) and s.chosen == 1  # the better side grasp is not offered
     assert "1 top grasps" in next(c.note for c in s.log if c.entered is GraspMode.FILTER)
+
+
+def test_supervisor_drops_grasps_near_straight_down_with_min_tilt(robot, ball):
+    plant, reach = robot
+    est, cands = ball
+    R = reach.pose(reach.q_nominal).rotation() @ RotationMatrix.MakeXRotation(np.radians(20))
+    top = RigidTransform(R, CENTRE + [0, 0, 0.1])
+    tilt = np.degrees(np.arccos(-top.rotation().col(2)[2]))  # its approach from down, deg
+    assert 15.0 < tilt < 25.0
+    down = RigidTransform(RotationMatrix(np.diag([1.0, -1.0, -1.0])), CENTRE + [0, 0, 0.1])
+    cands = [
+        replace(cands[0], X_WT=down.GetAsMatrix4()),
+        replace(cands[1], X_WT=top.GetAsMatrix4()),
+    ]
+    for min_tilt, order in ((None, (0, 1)), (tilt - 2.0, (1,)), (tilt + 2.0, ())):
+        dut, sim, ctx = _supervisor(plant, reach, est, cands, [0.9, 0.1], min_tilt=min_tilt)
+        dut.GetInputPort("touch_status").FixValue(
+            ctx, AbstractValue.Make(SupervisorStatus(mode="done"))
+        )
+        dut.GetInputPort("planner_status").FixValue(ctx, AbstractValue.Make("ok"))
+        sim.AdvanceTo(0.3)
+        assert dut.status_output_port().Eval(ctx).order == order
+    with pytest.raises(ValueError, match="min_tilt"):
+        GraspSupervisorParams(min_tilt=90.0)
 
 
 def test_supervisor_fails_clearly_without_candidates(robot, ball):

@@ -1,13 +1,11 @@
 """The table as an obstacle of the kinematic hand (planning and labels), and object names of
 the candidate benchmark."""
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 import trimesh
 
+from vhdrake import objects
 from vhdrake.core.transforms import pose_inverse
 from vhdrake.experiments.candidate_worker import planner_params
 from vhdrake.experiments.tasks import CandidateTask
@@ -102,25 +100,17 @@ def test_table_only_lowers_pfc(hand, sdf):
     assert p_table <= p_free
 
 
-def _bench():
-    path = Path(__file__).parents[1] / "apps" / "bench_candidates.py"
-    spec = importlib.util.spec_from_file_location("bench_candidates", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_bench_objects_take_names_sets_and_mesh_files(tmp_path):
-    bench = _bench()
+def test_object_names_take_library_names_sets_and_mesh_files(tmp_path):
+    resolve = objects.resolve_object_names
     mesh = tmp_path / "my_box.stl"
     trimesh.creation.box((0.05, 0.06, 0.07)).export(mesh)
-    names = bench.resolve_objects(["banana", "Box", str(mesh), "011_banana"])
+    names = resolve(["banana", "Box", str(mesh), "011_banana"])
     assert names == ["011_banana", "box", str(mesh.resolve())]
-    assert len(bench.resolve_objects(["test"])) == 12
+    assert len(resolve(["test"])) == 12
     with pytest.raises(ValueError, match="nope"):
-        bench.resolve_objects(["nope"])
+        resolve(["nope"])
     with pytest.raises(FileNotFoundError):
-        bench.resolve_objects([str(tmp_path / "missing.stl")])
+        resolve([str(tmp_path / "missing.stl")])
 
 
 def test_candidate_task_planner_overrides():

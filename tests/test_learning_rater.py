@@ -112,9 +112,10 @@ def test_raters_by_name():
     from vhdrake.grasping.rating import EpsilonRater, RobustnessRater
     from vhdrake.learning.rater import RATER_NAMES, rater_by_name
 
-    assert RATER_NAMES == ("epsilon", "robust", "learned")
+    assert RATER_NAMES == ("epsilon", "robust", "learned", "robust_env")
     assert isinstance(rater_by_name("epsilon"), EpsilonRater)
     assert isinstance(rater_by_name("robust", 0.85), RobustnessRater)
+    assert rater_by_name("robust_env", 0.85).enveloping is True
     assert isinstance(rater_by_name("learned"), LearnedRater)  # the shipped weights
     with pytest.raises(ValueError, match="rater: expected one of epsilon, robust, learned"):
         rater_by_name("best")

@@ -39,6 +39,7 @@ __all__ = [
     "check_resume",
     "configure_logging",
     "finite_float",
+    "float_between",
     "int_in_range",
     "nonnegative_float",
     "nonnegative_int",
@@ -125,6 +126,20 @@ def int_in_range(lo: int, hi: int | None = None) -> Callable[[str], int]:
         return value
 
     check.__name__ = f"int_in_range_{lo}_{hi}"
+    return check
+
+
+def float_between(lo: float, hi: float) -> Callable[[str], float]:
+    """A validator for a number in the open interval (lo, hi), e.g. an angle in deg."""
+    what = f"a number in ({lo:g}, {hi:g})"
+
+    def check(text: str) -> float:
+        value = _number(text, float, what)
+        if not lo < value < hi:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
+        return value
+
+    check.__name__ = f"float_between_{lo:g}_{hi:g}"
     return check
 
 

@@ -159,6 +159,7 @@ class ExecutionWorker:
         """The cached diagram for the task's (object, rater, close, candidates) and its build
         time (s; 0 when cached)."""
         key = (task.object, task.rater, task.close, task.num_candidates, task.top_only)
+        key += (task.min_tilt,)
         if key in self._cache:
             self._cache.move_to_end(key)
             return self._cache[key], 0.0
@@ -171,7 +172,7 @@ class ExecutionWorker:
             rater=rater,
             key_points=KEY_POINTS[task.close],
             num_candidates=task.num_candidates,
-            params=GraspSupervisorParams(top_only=task.top_only),
+            params=GraspSupervisorParams(top_only=task.top_only, min_tilt=task.min_tilt),
         )
         self._cache[key] = grasping
         while len(self._cache) > CACHE_SIZE:
@@ -212,6 +213,7 @@ class ExecutionWorker:
             close=task.close,
             rater=task.rater,
             top_only=task.top_only,
+            min_tilt=task.min_tilt,
             num_touches=task.num_touches,
             build_s=build_s,
             lifted_within_2=any(r["lifted"] for r in runs[:2]) if task.attempts >= 2 else None,

@@ -99,7 +99,7 @@ class CandidateTask(Task):
 
 
 EXECUTION_CLOSE = ("coordinated", "naive")
-EXECUTION_RATERS = ("epsilon", "robust", "learned")
+EXECUTION_RATERS = ("epsilon", "robust", "learned", "robust_env")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -111,16 +111,21 @@ class ExecutionTask(Task):
     placement: int  # index of the random placement (xy offset, yaw; no unit)
     seed: int  # with ``placement`` seeds the placement and each attempt's run (no unit)
     close: str = "coordinated"  # grasp trajectory: "coordinated" or "naive" key points
-    rater: str = "epsilon"  # "epsilon" (ε baseline), "robust" (P(FC) on estimate) or "learned"
+    rater: str = "epsilon"  # "epsilon" (ε baseline), "robust" (P(FC) on the estimate),
+    # "robust_env" (its P(FC_env)) or "learned"
     num_touches: int = 1  # S2 touches on the unseen back (count)
     attempts: int = 2  # runs at most, a fresh one (next seed) after a failed lift (count)
     max_time: float = 120.0  # simulated time per run (s)
     num_candidates: int = 500  # S4 grasp candidates (count)
     top_only: bool = True  # only top grasps are offered to the arm, as on the robot (§4.5.6)
+    min_tilt: float | None = None  # deg: also drop grasps this close to straight down
 
     def __post_init__(self):
         if not isinstance(self.top_only, bool):
             raise ValueError(f"top_only: expected a bool, got {self.top_only!r}")
+        t = self.min_tilt
+        if t is not None and not (isinstance(t, int | float) and 0 < t < 90):
+            raise ValueError(f"min_tilt: expected an angle in (0, 90) deg or None, got {t!r}")
         if self.close not in EXECUTION_CLOSE:
             raise ValueError(f"close: expected one of {EXECUTION_CLOSE}, got {self.close!r}")
         if self.rater not in EXECUTION_RATERS:

@@ -5,8 +5,11 @@ a better grasp; the pipeline executes the best-scored reachable candidate. The c
 baseline (thesis Fig 4.6) is :class:`EpsilonRater`: the planner's Ferrari–Canny ε on the
 estimate. :class:`RobustnessRater` rates by the candidates' P(FC) on the estimate (the
 label's pose perturbations, closed on the estimate's mesh instead of the ground truth): a
-stronger analytic baseline, not in the thesis. A learned metric implements the same protocol
-(numpy in, numpy out), so a rating system can hold any of them, and tests can pass a stub.
+stronger analytic baseline, not in the thesis; with ``enveloping`` it rates by the P(FC_env)
+variant instead (force closure with a palm, proximal or medial contact), the label that
+predicts a physical lift of the underactuated hand better (README, "Label validity"). A
+learned metric implements the same protocol (numpy in, numpy out), so a rating system can
+hold any of them, and tests can pass a stub.
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ import numpy as np
 
 from vhdrake.grasping.candidates import GraspCandidate, candidate_poses, candidate_preshapes
 from vhdrake.grasping.hand import HandModel
-from vhdrake.grasping.quality import force_closure_probabilities
+from vhdrake.grasping.quality import force_closure_labels
 from vhdrake.grasping.sdf import MeshSdf
 from vhdrake.grasping.support import SupportPlane
 from vhdrake.surface.estimate import GpisEstimate
@@ -47,9 +50,8 @@ class EpsilonRater:
 class RobustnessRater:
     """P(FC) of each candidate on the estimate's mesh (``n_samples`` pose perturbations as
     in the labels, the hand closed on the estimate, the table ``support_z`` m as an
-    obstacle), plus 10⁻³ × ε to order ties. Seeded, so one estimate gives one rating."""
-
-    name = "robust"
+    obstacle), or with ``enveloping`` its P(FC_env), plus 10⁻³ × ε to order ties. Seeded, so
+    one estimate gives one rating. ``name``: "robust" or "robust_env"."""
 
     def __init__(
         self,
@@ -57,6 +59,7 @@ class RobustnessRater:
         support_z: float | None = None,
         n_samples: int = 16,
         seed: int = 0,
+        enveloping: bool = False,
     ):
         if not (isinstance(n_samples, int | np.integer) and n_samples >= 1):
             raise ValueError(f"n_samples: expected an integer ≥ 1, got {n_samples!r}")
@@ -65,6 +68,8 @@ class RobustnessRater:
         self.hand = hand or HandModel()
         self.support = None if support_z is None else SupportPlane.table(float(support_z))
         self.n_samples, self.seed = int(n_samples), int(seed)
+        self.enveloping = bool(enveloping)
+        self.name = "robust_env" if self.enveloping else "robust"
 
     def __call__(self, estimate: GpisEstimate, candidates: Sequence[GraspCandidate]) -> np.ndarray:
         eps = EpsilonRater()(estimate, candidates)
@@ -72,7 +77,7 @@ class RobustnessRater:
             return eps
         if estimate.mesh is None:
             raise ValueError(f"estimate: expected a mesh to rate on ({estimate.status})")
-        pfc = force_closure_probabilities(
+        labels = force_closure_labels(
             self.hand,
             MeshSdf.from_mesh(estimate.mesh),
             candidate_poses(list(candidates), "W"),
@@ -81,7 +86,7 @@ class RobustnessRater:
             preshape=candidate_preshapes(list(candidates)),
             support=self.support,
         )
-        return pfc + 1e-3 * eps
+        return labels[1 if self.enveloping else 0] + 1e-3 * eps
 
 
 def best_candidates(scores, k: int | None = None) -> np.ndarray:

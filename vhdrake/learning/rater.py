@@ -174,18 +174,18 @@ def _default_or_error() -> Path:
         raise ValueError(f"grasp metric weights: models folder not found ({err})") from err
 
 
-RATER_NAMES = ("epsilon", "robust", "learned")  # what ``rater_by_name`` builds
+RATER_NAMES = ("epsilon", "robust", "learned", "robust_env")  # what ``rater_by_name`` builds
 
 
 def rater_by_name(name: str, support_z: float | None = None):
     """The rater an app or benchmark names: ``"epsilon"`` (the planner's ε, the thesis's
-    baseline), ``"robust"`` (P(FC) on the estimate, the table at ``support_z`` m) or
-    ``"learned"`` (the shipped network, :meth:`LearnedRater.load`). Raises ValueError for
-    another name or missing weights."""
+    baseline), ``"robust"`` (P(FC) on the estimate, the table at ``support_z`` m),
+    ``"robust_env"`` (its P(FC_env) variant) or ``"learned"`` (the shipped network,
+    :meth:`LearnedRater.load`). Raises ValueError for another name or missing weights."""
     if name == "epsilon":
         return EpsilonRater()
-    if name == "robust":
-        return RobustnessRater(support_z=support_z)
+    if name in ("robust", "robust_env"):
+        return RobustnessRater(support_z=support_z, enveloping=name == "robust_env")
     if name == "learned":
         return LearnedRater.load()
     raise ValueError(f"rater: expected one of {', '.join(RATER_NAMES)}, got {name!r}")

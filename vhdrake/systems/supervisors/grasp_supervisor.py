@@ -6,9 +6,9 @@ Modes (:class:`~vhdrake.systems.supervisors.grasp_status.GraspMode`), in order:
   S1 cloud and S2 touches; this system waits for it and forwards its arm command.
 * FUSE — latch the GPIS once it includes every contact; offer it to the ``GraspPlanner``.
 * PLAN (S4), RATE (S5) — the planner's candidates, the ``GraspRating`` scores.
-* FILTER — the top grasps (``top_only``, as on the robot, §4.5.6) by decreasing score: the
-  first whose pre-grasp, trajectory start and grasp poses the right arm reaches (IK within
-  joint limits; IK only until one passes, so 500 candidates do not cost 500 IK solves).
+* FILTER — the top grasps (``top_only``, as on the robot, §4.5.6; ``min_tilt`` drops those
+  near straight down) by decreasing score: the first whose pre-grasp, trajectory start and
+  grasp poses the right arm reaches (IK within joint limits; IK only until one passes).
 * APPROACH — up, across and down to the pre-grasp pose (``pregrasp_distance`` behind the
   trajectory's start pose), holding the candidate's pre-shape.
 * DESCEND — along the approach until the wrist F/T feels contact (‖F − F0‖ > ΔF, eq 4.8, F0
@@ -72,6 +72,9 @@ class GraspSupervisorParams:
     # approach within top_angle of straight down. False: every candidate.
     top_only: bool = True
     top_angle: float = 60.0  # deg
+    # deg: also drop grasps within this angle of straight down (None: keep them; executed,
+    # they almost never lift: README, "Label validity")
+    min_tilt: float | None = None
     fuse_timeout: float = 5.0  # s for the GPIS to include every contact
     plan_timeout: float = 5.0  # s for the planner to answer
     grasp_timeout: float = 3.0  # s beyond the trajectory's duration
@@ -84,6 +87,9 @@ class GraspSupervisorParams:
             v = getattr(self, f.name)
             if f.type == "float" and not (np.isfinite(v) and v > 0):
                 raise ValueError(f"GraspSupervisorParams.{f.name}: expected > 0, got {v!r}")
+        if self.min_tilt is not None and not (0.0 < self.min_tilt < 90.0):
+            msg = f"expected an angle in (0, 90) deg or None, got {self.min_tilt!r}"
+            raise ValueError(f"GraspSupervisorParams.min_tilt: {msg}")
         if self.max_ik_candidates < 1:
             raise ValueError(
                 f"GraspSupervisorParams.max_ik_candidates: expected ≥ 1, "
@@ -306,12 +312,15 @@ class GraspSupervisor(LeafSystem):
     def _on_rate(self, context, s):
         scores = np.asarray(self._scores.Eval(context), dtype=float)
         order = best_candidates(scores)
-        p, note = self._params, ""
+        p, kind, tilted = self._params, "", ""
+        down = [-float(c.X_WT[2, 2]) for c in self._candidates.Eval(context)]  # cos from down
         if p.top_only:
-            down = np.cos(np.radians(p.top_angle))
-            cands = self._candidates.Eval(context)
-            order = [i for i in order if -float(cands[i].X_WT[2, 2]) >= down]  # TCP z: approach
-            note = f"{len(order)} top grasps, "
+            order = [i for i in order if down[i] >= np.cos(np.radians(p.top_angle))]
+            kind = "top "
+        if p.min_tilt is not None:
+            order = [i for i in order if down[i] <= np.cos(np.radians(p.min_tilt))]
+            tilted = f" tilted ≥ {p.min_tilt:g}°"
+        note = f"{len(order)} {kind}grasps{tilted}, " if kind or tilted else ""
         return self._enter(
             context,
             s,
