@@ -4,6 +4,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -21,3 +22,21 @@ def run_app():
         return out.stdout
 
     return run
+
+
+@pytest.fixture
+def cylinder_side_grasp():
+    """A side grasp of the ``grasp_cylinder.yaml`` cylinder, planned by the kinematic hand with
+    the table (``plan_candidates``, seed 0, "open" pre-shape, P(FC) = 1): the TCP pose in the
+    object frame, (4, 4), m, its rounded rotation re-orthonormalised."""
+    X_OT = np.array(
+        [
+            [0.7064, 0.0062, 0.7078, 0.0248],
+            [0.7078, -0.0076, -0.7064, 0.0106],
+            [0.0011, 1.0, -0.0098, 0.0526],
+            [0.0, 0.0, 0.0, 1.0],
+        ]
+    )
+    U, _, Vt = np.linalg.svd(X_OT[:3, :3])
+    X_OT[:3, :3] = U @ Vt
+    return X_OT

@@ -265,19 +265,10 @@ def test_system_applies_the_preshape_input_as_a_lower_bound():
         dut.thumb_command_output_port().Eval(fresh)
 
 
-# A side grasp of the grasp_cylinder.yaml cylinder planned by the kinematic hand with the
-# table (``plan_candidates``, seed 0, "open" pre-shape), the one of tests/test_station.py:
-# TCP pose in the object frame, m.
-_X_OT_SIDE = [
-    [0.7064, 0.0062, 0.7078, 0.0248],
-    [0.7078, -0.0076, -0.7064, 0.0106],
-    [0.0011, 1.0, -0.0098, 0.0526],
-    [0.0, 0.0, 0.0, 1.0],
-]
 _PRESHAPE = (0.0, 0.0)
 
 
-def test_coordinated_grasp_lifts_cylinder_on_station():
+def test_coordinated_grasp_lifts_cylinder_on_station(cylinder_side_grasp):
     """The coordinated trajectory (thesis key points, the candidate's pre-shape as the lower
     bound of the commands) lifts the cylinder 10 cm; its P(FC) is checked again."""
     from vhdrake.grasping.hand import HandModel
@@ -292,10 +283,7 @@ def test_coordinated_grasp_lifts_cylinder_on_station():
     station = builder.AddSystem(MakeVhStation(s))
     plant, body = station.plant(), station.info.object_body
     X_WO = plant.EvalBodyPoseInWorld(plant.CreateDefaultContext(), body).GetAsMatrix4()
-    X_OT = np.array(_X_OT_SIDE)
-    U, _, Vt = np.linalg.svd(X_OT[:3, :3])  # re-orthonormalise the rounded rotation
-    X_OT[:3, :3] = U @ Vt
-    X_WT = X_WO @ X_OT
+    X_WT = X_WO @ cylinder_side_grasp
     mesh_W = station.info.object_model.mesh.copy()
     mesh_W.apply_transform(X_WO)
     p_fc = force_closure_probabilities(

@@ -405,17 +405,6 @@ def test_top_grasp_lifts_cylinder():
     assert np.linalg.norm(w[:3]) == pytest.approx((m_hand + m_obj) * 9.81, rel=0.1)
 
 
-# A side grasp of the grasp_cylinder.yaml cylinder planned by the kinematic hand with the
-# table (``plan_candidates``, seed 0, "open" pre-shape, P(FC) = 1): TCP pose in the object
-# frame, m.
-_X_OT_SIDE = [
-    [0.7064, 0.0062, 0.7078, 0.0248],
-    [0.7078, -0.0076, -0.7064, 0.0106],
-    [0.0011, 1.0, -0.0098, 0.0526],
-    [0.0, 0.0, 0.0, 1.0],
-]
-
-
 def _hand_contacts(station, ctx, X_fix):
     """Drake contact points of the right hand on the object per kinematic link name
     (``index1``, …, ``palm``), mapped by X_fix (4, 4) into the object's initial pose."""
@@ -434,7 +423,7 @@ def _hand_contacts(station, ctx, X_fix):
     return out
 
 
-def test_planned_grasp_executes_as_planned():
+def test_planned_grasp_executes_as_planned(cylinder_side_grasp):
     """A kinematic candidate with P(FC) ≥ 0.8 (table included) executed on the station: the
     pre-shape is the tendon command (``fix_station_inputs(preshape=...)``), pre-grasp 9 cm
     back, grasp pose, close, lift 10 cm. The hand reaches the pose, the pre-shape matches the
@@ -460,9 +449,7 @@ def test_planned_grasp_executes_as_planned():
     hand = HandModel()
     table = SupportPlane.table(s.table.top_height)
     pre = (0.0, 0.0)
-    X_OT = np.array(_X_OT_SIDE)
-    U, _, Vt = np.linalg.svd(X_OT[:3, :3])  # re-orthonormalise the rounded rotation
-    X_OT[:3, :3] = U @ Vt
+    X_OT = cylinder_side_grasp
     X_WT = X_WO @ X_OT
     assert (
         force_closure_probabilities(hand, sdf, X_WT, 16, rng=0, preshape=pre, support=table)[0]
