@@ -120,7 +120,7 @@ def print_table(out: dict) -> None:
     for name, s in rows:
         fails = ", ".join(f"{k} {v}" for k, v in s["failures"].items() if v and k != "none")
         print(
-            f"| {name} | {s['candidates']} | {_pct(s['lift_rate'])} | {_auc(s['roc_auc'])} | "
+            f"| {name} | {s['candidates']} | {_pct(s['lift_rate'])} | {_decimal(s['roc_auc'])} | "
             f"{_pct(s['lift_rate_good'])} of {s['good_candidates']} | "
             f"{_pct(s['lift_rate_not_good'])} | {fails or '—'} |"
         )
@@ -129,7 +129,7 @@ def print_table(out: dict) -> None:
     print("|---|---|---|---|")
     for name, s in rows[:2]:
         print(
-            f"| {name} | P(FC), 16 samples | {_auc(s['roc_auc'])} | "
+            f"| {name} | P(FC), 16 samples | {_decimal(s['roc_auc'])} | "
             f"{_pct(s['lift_rate_good'])} of {s['good_candidates']} |"
         )
         for key, label in (
@@ -139,7 +139,7 @@ def print_table(out: dict) -> None:
             e = s[key]
             if e is not None:
                 print(
-                    f"| {name} | {label} | {_auc(e['roc_auc'])} | "
+                    f"| {name} | {label} | {_decimal(e['roc_auc'])} | "
                     f"{_pct(e['lift_rate_good'])} of {e['good_candidates']} |"
                 )
     print()
@@ -150,9 +150,22 @@ def print_table(out: dict) -> None:
             f"| {name}° | {s['candidates']} | {_pct(s['lift_rate'])} | "
             f"{_pct(s['lift_rate_good'])} of {s['good_candidates']} |"
         )
+    c = out["all"]["contacts"]
+    if c is not None:
+        print()
+        print(
+            f"Kinematic vs simulated hand, {c['executions']} executions: the simulated hand "
+            f"touches nothing in {_pct(c['untouched'])}; link sets' mean Jaccard "
+            f"{c['mean_jaccard']:.2f} ({_decimal(c['mean_jaccard_touching'])} where it touches); "
+            f"thumb touches {_pct(c['thumb_kinematic'])} kinematic, "
+            f"{_pct(c['thumb_physical'])} simulated (agree {_pct(c['thumb_agreement'])}); "
+            f"finger opposed by thumb or palm {_pct(c['opposed_kinematic'])} kinematic, "
+            f"{_pct(c['opposed_physical'])} simulated (lifted {_pct(c['lift_rate_opposed'])} "
+            f"of those, {_pct(c['lift_rate_not_opposed'])} of the others)"
+        )
 
 
-def _auc(v) -> str:
+def _decimal(v) -> str:
     return "—" if v is None else f"{v:.2f}"
 
 

@@ -9,7 +9,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vhdrake.experiments.label_validity import PFC_BINS, stratified_sample, summarize
+from vhdrake.experiments.label_validity import (
+    PFC_BINS,
+    contact_agreement,
+    stratified_sample,
+    summarize,
+)
 from vhdrake.experiments.tasks import LabelTask
 from vhdrake.station import SCENARIO_DIR, load_scenario
 from vhdrake.station.grasp_execution import EXECUTION_FAILURES, GraspExecution
@@ -36,6 +41,11 @@ def test_good_side_grasp_lifts_the_cylinder(cylinder_execution, cylinder_side_gr
     assert r.reach_error_m < 0.01 and r.shift_before_close_m < 0.005 and r.rise_m > 0.08
     assert r.sim_time == pytest.approx(0.5 + 4.5 + 1.0 + 1.0, abs=0.02)
     assert r.to_dict()["lifted"] is True
+    # Closed at the grasp pose, fingers hold the cylinder against the thumb or the palm.
+    touching = set(r.contacts)
+    assert touching & {"index3", "middle3", "ring3", "pinky3", "index2", "middle2", "ring2"}
+    assert touching & {"thumb1", "thumb2", "palm"}, r.contacts
+    assert all(f > 0.0 for f in r.contacts.values()) and sum(r.contacts.values()) > 1.0
 
 
 def test_grasp_beside_the_object_lifts_nothing(cylinder_execution, cylinder_side_grasp):
@@ -45,6 +55,7 @@ def test_grasp_beside_the_object_lifts_nothing(cylinder_execution, cylinder_side
     X[1, 3] += 0.15
     r = ex.run(X, (0.0, 0.0))
     assert not r.lifted and r.failure == "not grasped" and r.rise_m < 0.005, r
+    assert r.contacts == {}
 
 
 def test_unreachable_grasp_is_not_simulated(cylinder_execution, cylinder_side_grasp):
@@ -100,6 +111,26 @@ def test_summary_of_the_low_noise_label():
     assert summarize(records)["enveloping_label"] is None  # no P(FC_env) in these records
 
 
+def test_contact_agreement_compares_kinematic_and_simulated_links():
+    kinematic = [["index3", "thumb2", "palm0", "palm3"], ["index3", "middle3"], []]
+    physical = [{"index3": 2.0, "palm": 5.0}, {}, {}]
+    c = contact_agreement(kinematic, physical, [True, False, False])
+    # {index3, thumb2, palm} vs {index3, palm}: 2/3; {index3, middle3} vs {}: 0; both empty: 1
+    assert c["executions"] == 3 and c["mean_jaccard"] == pytest.approx((2 / 3 + 0 + 1) / 3)
+    assert c["untouched"] == pytest.approx(2 / 3) and c["mean_jaccard_touching"] == 2 / 3
+    assert c["thumb_kinematic"] == pytest.approx(1 / 3) and c["thumb_physical"] == 0.0
+    assert c["thumb_agreement"] == pytest.approx(2 / 3)
+    assert c["opposed_kinematic"] == pytest.approx(1 / 3)  # a finger against thumb or palm
+    assert c["opposed_physical"] == pytest.approx(1 / 3)
+    assert c["lift_rate_opposed"] == 1.0 and c["lift_rate_not_opposed"] == 0.0
+    assert c["links"]["palm"] == dict(kinematic=1 / 3, physical=1 / 3, both=1 / 3)
+    assert c["links"]["middle3"] == dict(kinematic=1 / 3, physical=0.0, both=0.0)
+    assert contact_agreement([], [], []) is None
+    # records from before the simulated contacts were kept: no comparison
+    old_record = dict(candidate=dict(pfc=1.0), lifted=True, failure="none")
+    assert summarize([old_record])["contacts"] is None
+
+
 def test_label_task_validates_its_fields():
     with pytest.raises(ValueError, match="slot"):
         LabelTask(object="multimeter", placement=0, seed=0, slot=3, per_placement=3)
@@ -122,6 +153,7 @@ def test_bench_label_validity_app(tmp_path):
     assert data["all"]["expected_label"]["samples"] == 256
     assert 0.0 <= r["candidate"]["pfc_enveloping"] <= 1.0
     assert data["all"]["enveloping_label"]["calibration"]
+    assert isinstance(r["contacts"], dict) and data["all"]["contacts"]["executions"] == 1
     bins = data["by_approach"]  # one executed candidate: in the bin of its approach angle
     assert list(bins) == ["0-10", "10-30", "30-60", "60-180"]
     assert sum(b["candidates"] for b in bins.values()) == 1

@@ -310,4 +310,69 @@ def summarize(records: list[dict], good: float = GOOD_PFC) -> dict:
         failures={k: failures.get(k, 0) for k in EXECUTION_FAILURES},
         expected_label=variant("pfc_expected", EXPECTED_SAMPLES),
         enveloping_label=variant("pfc_enveloping", None),
+        contacts=contact_agreement(
+            [r["candidate"]["kinematic_contacts"] for r in rows if "contacts" in r],
+            [r["contacts"] for r in rows if "contacts" in r],
+            lifted[[("contacts" in r) for r in rows]],
+        ),
+    )
+
+
+def _digit_links(links) -> set[str]:
+    """Contact slot names with the palm's sample slots (``palm0`` …) as one ``"palm"``."""
+    return {"palm" if name.startswith("palm") else name for name in links}
+
+
+def _opposed(links: set[str]) -> bool:
+    """Whether a contact set opposes a finger with the thumb or the palm."""
+    finger = any(n[:-1] in ("index", "middle", "ring", "pinky") for n in links)
+    return finger and any(n == "palm" or n.startswith("thumb") for n in links)
+
+
+def contact_agreement(kinematic, physical, lifted) -> dict | None:
+    """Do the planning hand's contacts (the label's unperturbed kinematic closing) happen
+    in physics? ``kinematic``: per execution the slot names that closing touches with;
+    ``physical``: per execution the links touching the object when the simulated hand is
+    closed at the grasp pose (``ExecutionResult.contacts``); ``lifted``: per execution.
+    Returns the mean Jaccard index of the two link sets (over all executions and over those
+    where the simulated hand touches at all), how often it touches nothing, how often the
+    thumb contact agrees,
+    per link the fraction of executions touching kinematically, physically and both, and how
+    often each closing opposes a finger with the thumb or the palm (with the lift rate when
+    physics does and when it does not); None without executions."""
+    kin = [_digit_links(k) for k in kinematic]
+    phys = [_digit_links(p) for p in physical]
+    lifted = np.asarray(lifted, dtype=bool)
+    n = len(kin)
+    if n == 0:
+        return None
+    jaccard = [len(k & p) / len(k | p) if k | p else 1.0 for k, p in zip(kin, phys, strict=True)]
+    thumb = (
+        [any(x.startswith("thumb") for x in s) for s in kin],
+        [any(x.startswith("thumb") for x in s) for s in phys],
+    )
+    touching = [j for j, p in zip(jaccard, phys, strict=True) if p]
+    names = sorted(set().union(*kin, *phys))
+    links = {
+        name: dict(
+            kinematic=sum(name in k for k in kin) / n,
+            physical=sum(name in p for p in phys) / n,
+            both=sum(name in k and name in p for k, p in zip(kin, phys, strict=True)) / n,
+        )
+        for name in names
+    }
+    opposed = np.array([_opposed(p) for p in phys], dtype=bool)
+    return dict(
+        executions=n,
+        mean_jaccard=float(np.mean(jaccard)),
+        untouched=1.0 - len(touching) / n,
+        mean_jaccard_touching=float(np.mean(touching)) if touching else None,
+        thumb_agreement=float(np.mean(np.equal(*thumb))),
+        thumb_kinematic=float(np.mean(thumb[0])),
+        thumb_physical=float(np.mean(thumb[1])),
+        opposed_kinematic=float(np.mean([_opposed(k) for k in kin])),
+        opposed_physical=float(opposed.mean()),
+        lift_rate_opposed=float(lifted[opposed].mean()) if opposed.any() else None,
+        lift_rate_not_opposed=float(lifted[~opposed].mean()) if (~opposed).any() else None,
+        links=links,
     )

@@ -39,6 +39,7 @@ from vhdrake.station.build import MakeVhStation
 from vhdrake.station.lift_judge import (
     PUSHED,
     SLIP_RISE,
+    hand_object_contacts,
     hand_touches_object,
     judge_lift,
     object_heights,
@@ -64,7 +65,9 @@ class ExecutionResult:
     ``failure`` (one of :data:`EXECUTION_FAILURES`), how far the object moved before the hand
     was commanded closed (``shift_before_close_m``) and while it closed (``shift_closing_m``),
     its tilt before the lift (rad), highest rise (m), the TCP's distance from the grasp pose
-    when the hand was closed (m), simulated and wall time (s)."""
+    when the hand was closed (m), the hand links touching the object then (``contacts``: link
+    named as the planning hand's slots → contact force, N;
+    :func:`~vhdrake.station.lift_judge.hand_object_contacts`), simulated and wall time (s)."""
 
     lifted: bool
     outcome: str
@@ -74,6 +77,7 @@ class ExecutionResult:
     tilt_rad: float
     rise_m: float
     reach_error_m: float
+    contacts: dict[str, float]
     sim_time: float
     wall_s: float
 
@@ -170,6 +174,7 @@ class GraspExecution:
                 tilt_rad=0.0,
                 rise_m=0.0,
                 reach_error_m=float("nan"),
+                contacts={},
                 sim_time=0.0,
                 wall_s=time.perf_counter() - t_wall,
             )
@@ -214,6 +219,7 @@ class GraspExecution:
         shift_closing = float(np.linalg.norm(object_position(station, context) - p_close))
         X_tcp = station.info.tcp_frame.CalcPoseInWorld(pctx)
         reach_error = float(np.linalg.norm(X_tcp.translation() - X.translation()))
+        contacts = hand_object_contacts(station, context)
         R_O = plant.EvalBodyPoseInWorld(pctx, station.info.object_body).rotation().matrix()
         tilt = _tilt(X_WO0[:3, :3], R_O)
         advance(t0 + kp.lift_end)
@@ -240,6 +246,7 @@ class GraspExecution:
             tilt_rad=tilt,
             rise_m=rise,
             reach_error_m=reach_error,
+            contacts=contacts,
             sim_time=float(sim.get_context().get_time()),
             wall_s=time.perf_counter() - t_wall,
         )

@@ -51,31 +51,49 @@ def object_heights(station: VhStation, context: Context) -> tuple[float, float]:
     return lowest - station.info.scenario.table.top_height, float(X_WO[2, 3] - z_tcp)
 
 
-def hand_touches_object(station: VhStation, context: Context) -> bool:
-    """Whether a body of the right hand is in contact with the object (point or
-    hydroelastic contact)."""
+def hand_object_contacts(station: VhStation, context: Context) -> dict[str, float]:
+    """The right hand's links in contact with the object: link → magnitude of the contact
+    force on it, N (point and hydroelastic contacts summed). Links are named as the planning
+    hand's contact slots (:class:`~vhdrake.grasping.hand.HandModel`): ``"index1"`` …
+    ``"thumb2"``, and ``"palm"``."""
     plant = station.plant()
     results = station.GetOutputPort("plant.contact_results").Eval(
         station.GetMyContextFromRoot(context)
     )
     obj = int(station.info.object_body.index())
     hand = {
-        int(b)
+        int(b): _slot_name(plant.get_body(b).name())
         for b in plant.GetBodyIndices(station.info.robot_instance)
         if plant.get_body(b).name().startswith("HandR_")
     }
+    forces: dict[str, float] = {}
+
+    def add(bodies, force):
+        if obj in bodies:
+            for b in bodies & hand.keys():
+                forces[hand[b]] = forces.get(hand[b], 0.0) + float(np.linalg.norm(force))
+
     for k in range(results.num_point_pair_contacts()):
         info = results.point_pair_contact_info(k)
-        pair = {int(info.bodyA_index()), int(info.bodyB_index())}
-        if obj in pair and pair & hand:
-            return True
+        add({int(info.bodyA_index()), int(info.bodyB_index())}, info.contact_force())
     inspector = station.scene_graph().model_inspector()
     for k in range(results.num_hydroelastic_contacts()):
-        s = results.hydroelastic_contact_info(k).contact_surface()
+        info = results.hydroelastic_contact_info(k)
+        s = info.contact_surface()
         bodies = {
             int(plant.GetBodyFromFrameId(inspector.GetFrameId(g)).index())
             for g in (s.id_M(), s.id_N())
         }
-        if obj in bodies and bodies & hand:
-            return True
-    return False
+        add(bodies, info.F_Ac_W().translational())
+    return dict(sorted(forces.items()))
+
+
+def _slot_name(body: str) -> str:
+    """``"HandR_Index3_link"`` → ``"index3"``, ``"HandR_palm"`` → ``"palm"``."""
+    return body.removeprefix("HandR_").removesuffix("_link").lower()
+
+
+def hand_touches_object(station: VhStation, context: Context) -> bool:
+    """Whether a body of the right hand is in contact with the object (point or
+    hydroelastic contact)."""
+    return bool(hand_object_contacts(station, context))
