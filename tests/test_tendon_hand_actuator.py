@@ -83,6 +83,7 @@ def build(obstacles=(), gravity=False, thumb_touches_fingers=True):
 
 
 def simulate(parts, finger_cmd, thumb_cmd, T, record=None):
+    """Final positions and, every ``record`` s, a trace row: t, the tendon state, positions."""
     diagram, plant, inst, act = parts
     sim = Simulator(diagram)
     ctx = sim.get_mutable_context()
@@ -100,7 +101,8 @@ def simulate(parts, finger_cmd, thumb_cmd, T, record=None):
     else:
         for t in np.arange(record, T + 1e-9, record):
             sim.AdvanceTo(t)
-            trace.append((t, *act.tendon_state_output_port().Eval(actx)))
+            tendon_state = act.tendon_state_output_port().Eval(actx)
+            trace.append((t, *tendon_state, *plant.GetPositions(pctx)))
     return plant.GetPositions(pctx), np.array(trace)
 
 
@@ -167,6 +169,28 @@ def test_free_closing_matches_quasi_static(free_hand, cmd):
     assert np.degrees(np.abs(th - expected)).max() < 3.0, (th, expected)
     if 0.1 < cmd < 0.9:  # the solution is not trivial (all joints moved, none at a limit)
         assert np.all((expected > 0.05) & (expected < np.pi / 2 - 0.05))
+
+
+def test_free_thumb_closes_along_the_quasi_static_curve(free_hand):
+    """Not only where it settles: while the thumb closes (a step command, so as fast as its
+    motor goes) its joints stay within 3° of the quasi-static solution for the closure reached,
+    proximal joint first. So where the simulated thumb curls distal first at an object, the
+    contact did it, not the actuation."""
+    plant = free_hand[1]
+    _, trace = simulate(free_hand, 0.0, 1.0, 0.6, record=0.05)
+    q = trace[:, trace.shape[1] - plant.num_positions() :]
+    p = tendon.thumb_params()
+    checked = 0
+    for row in q:
+        th = angles(plant, row, A.thumb_joint_names())
+        fraction = float(tendon.closure_fraction(th, p))
+        if fraction > 0.3:  # at first the distal segment, of lower inertia, leads by a few °
+            expected = tendon.quasi_static_closing(fraction, p)
+            assert np.degrees(np.abs(th - expected)).max() < 3.0, (fraction, th, expected)
+            checked += 1
+    assert checked >= 8
+    mid = angles(plant, q[4], A.thumb_joint_names())  # t = 0.25 s, about half closed
+    assert mid[0] > mid[1] + np.radians(15), np.degrees(mid)
 
 
 def test_blocked_proximal_medial_and_distal_keep_closing():
