@@ -41,6 +41,7 @@ from vhdrake.grasping.quality import force_closure_labels, force_closure_probabi
 from vhdrake.grasping.sdf import MeshSdf
 from vhdrake.grasping.support import SupportPlane
 from vhdrake.learning.metrics import roc_auc
+from vhdrake.robot import armar6 as A
 from vhdrake.station.grasp_execution import EXECUTION_FAILURES, GraspExecution
 from vhdrake.station.scenario import SCENARIO_DIR, load_scenario
 
@@ -313,7 +314,7 @@ def summarize(records: list[dict], good: float = GOOD_PFC) -> dict:
         contacts=contact_agreement(
             [r["candidate"]["kinematic_contacts"] for r in rows if "contacts" in r],
             [r["contacts"] for r in rows if "contacts" in r],
-            lifted[[("contacts" in r) for r in rows]],
+            [bool(r["lifted"]) for r in rows if "contacts" in r],
         ),
     )
 
@@ -323,10 +324,17 @@ def _digit_links(links) -> set[str]:
     return {"palm" if name.startswith("palm") else name for name in links}
 
 
+_FINGERS = tuple(name.lower() for name in A.FINGER_NAMES)  # the slot names' digit part
+
+
+def _has_thumb(links: set[str]) -> bool:
+    return any(n.startswith("thumb") for n in links)
+
+
 def _opposed(links: set[str]) -> bool:
     """Whether a contact set opposes a finger with the thumb or the palm."""
-    finger = any(n[:-1] in ("index", "middle", "ring", "pinky") for n in links)
-    return finger and any(n == "palm" or n.startswith("thumb") for n in links)
+    finger = any(n[:-1] in _FINGERS for n in links)
+    return finger and ("palm" in links or _has_thumb(links))
 
 
 def contact_agreement(kinematic, physical, lifted) -> dict | None:
@@ -336,10 +344,10 @@ def contact_agreement(kinematic, physical, lifted) -> dict | None:
     closed at the grasp pose (``ExecutionResult.contacts``); ``lifted``: per execution.
     Returns the mean Jaccard index of the two link sets (over all executions and over those
     where the simulated hand touches at all), how often it touches nothing, how often the
-    thumb contact agrees,
-    per link the fraction of executions touching kinematically, physically and both, and how
-    often each closing opposes a finger with the thumb or the palm (with the lift rate when
-    physics does and when it does not); None without executions."""
+    thumb contact agrees, per link the fraction of executions touching kinematically,
+    physically and both, and how often each closing opposes a finger with the thumb or the
+    palm (with the lift rate when physics does and when it does not); None without
+    executions."""
     kin = [_digit_links(k) for k in kinematic]
     phys = [_digit_links(p) for p in physical]
     lifted = np.asarray(lifted, dtype=bool)
@@ -347,10 +355,7 @@ def contact_agreement(kinematic, physical, lifted) -> dict | None:
     if n == 0:
         return None
     jaccard = [len(k & p) / len(k | p) if k | p else 1.0 for k, p in zip(kin, phys, strict=True)]
-    thumb = (
-        [any(x.startswith("thumb") for x in s) for s in kin],
-        [any(x.startswith("thumb") for x in s) for s in phys],
-    )
+    thumb = ([_has_thumb(k) for k in kin], [_has_thumb(p) for p in phys])
     touching = [j for j, p in zip(jaccard, phys, strict=True) if p]
     names = sorted(set().union(*kin, *phys))
     links = {
