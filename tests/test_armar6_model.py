@@ -169,3 +169,24 @@ def test_default_weld_faces_world_x(model):
     assert isinstance(X_WP, RigidTransform)
     # Model y (forward) maps to world +x.
     assert X_WP.rotation().matrix()[:, 1] == pytest.approx([1, 0, 0], abs=1e-12)
+
+
+def test_elbow_and_forearm_constants_match_the_model():
+    """A.UPPER_ARM_RADIUS and A.FOREARM_CAPSULE (the reach IK keeps them above the table) are
+    the collision capsules of the generated model."""
+    from vhdrake.grasping.hand import _generator
+
+    links = {link.name: link for link in _generator().build()[0]}
+
+    def capsule(name):
+        (geo,) = [g for g in links[name].geos if g.collide and g.kind == "capsule"]
+        return geo
+
+    upper = capsule("ArmR4_Sho3_link")
+    assert upper.size[0] == pytest.approx(A.UPPER_ARM_RADIUS)
+    forearm = capsule("ArmR6_Elb2_link")
+    radius, z0, z1 = A.FOREARM_CAPSULE
+    assert forearm.size[0] == pytest.approx(radius)
+    assert forearm.xyz[2] - forearm.size[1] / 2 == pytest.approx(z0, abs=1e-3)
+    assert forearm.xyz[2] + forearm.size[1] / 2 == pytest.approx(z1, abs=1e-3)
+    assert np.allclose(forearm.xyz[:2], 0.0) and np.allclose(forearm.rpy, 0.0)  # on z

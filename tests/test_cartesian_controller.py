@@ -10,6 +10,7 @@ from vhdrake.control.cartesian import (
     CartesianGains,
     bounded_twist,
     damped_pseudo_inverse,
+    feedforward_twist,
     joint_limit_avoidance_velocity,
     joint_velocity_command,
     normalized_limit_distance,
@@ -67,6 +68,19 @@ def test_pose_error_and_bounded_twist():
     assert V[:3] == pytest.approx([0, 0, 0.6])  # 3 × 0.2, under the 1 rad/s bound
     with pytest.raises(ValueError, match="kp_position"):
         CartesianGains(kp_position=0.0)
+
+
+def test_feedforward_twist_is_the_targets_motion_and_ignores_jumps():
+    g = CartesianGains()
+    X0 = RigidTransform(RollPitchYaw(0, 0, 0), [0.5, 0.0, 1.0])
+    X1 = RigidTransform(RollPitchYaw(0, 0, 0.002), [0.5, 0.0, 1.0 - 0.0004])
+    assert feedforward_twist(X0, X1, 0.01, g) == pytest.approx([0, 0, 0.2, 0, 0, -0.04])
+    jump = RigidTransform(RollPitchYaw(0, 0, 0), [0.5, 0.0, 0.9])  # 10 m/s: a new target
+    assert np.all(feedforward_twist(X0, jump, 0.01, g) == 0.0)
+    V = bounded_twist(X1, X1, g, feedforward_twist(X0, X1, 0.01, g))  # on target: follow it
+    assert V == pytest.approx([0, 0, 0.2, 0, 0, -0.04])
+    with pytest.raises(ValueError, match="dt"):
+        feedforward_twist(X0, X1, 0.0, g)
 
 
 def test_limit_avoidance_eq_4_5():
@@ -205,6 +219,37 @@ def test_leaf_system_unit(arm):
     assert V[5] == pytest.approx(0.15)  # kp 3/s × 0.05 m
     with pytest.raises(ValueError, match="q must have shape"):
         dut.set_initial_command(ctx, np.zeros(3))
+
+
+@pytest.mark.parametrize("feedforward", [True, False])
+def test_leaf_system_follows_a_moving_target_without_lag(arm, feedforward):
+    """A target descending at 4 cm/s (the grasp trajectory's advance) with ideal joint
+    tracking: with feed-forward the TCP stays on it; without, v / kp = 13 mm behind."""
+    plant, kin, q0 = arm
+    gains = CartesianGains(feedforward=feedforward)
+    dut = CartesianNullspaceController(
+        plant, A.arm_joint_names("right"), plant.GetFrameByName("right_tcp"), gains, period=0.01
+    )
+    ctx = dut.CreateDefaultContext()
+    kin.set_positions(q0)
+    X0 = kin.pose()
+    q = q0.copy()
+    lag = []
+    for k in range(150):
+        X_D = RigidTransform(X0.rotation(), X0.translation() - [0.0, 0.0, 0.04 * k * 0.01])
+        dut.X_WG_desired_input_port().FixValue(ctx, AbstractValue.Make(X_D))
+        dut.plant_state_input_port().FixValue(
+            ctx, np.concatenate([q, np.zeros(plant.num_velocities())])
+        )
+        ctx.get_mutable_discrete_state().SetFrom(dut.EvalUniquePeriodicDiscreteUpdate(ctx))
+        q[kin.q_indices] = dut.desired_state_output_port().Eval(ctx)[:8]
+        kin.set_positions(q)
+        lag.append(kin.pose().translation()[2] - X_D.translation()[2])
+    steady = np.array(lag[100:])
+    if feedforward:
+        assert np.abs(steady).max() < 5e-4
+    else:
+        assert steady == pytest.approx(0.04 / gains.kp_position, abs=1.5e-3)  # discrete: ≈
 
 
 def test_torso_can_join_the_chain(arm):

@@ -7,6 +7,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from pydrake.common.eigen_geometry import Quaternion
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
@@ -142,6 +143,31 @@ def test_full_pose_ik(robot):
     lower, upper = reach.arm_limits
     assert np.all(q >= lower - 1e-6) and np.all(q <= upper + 1e-6)
     assert reach.solve_tcp(RigidTransform([1.8, -0.2, 1.0])) is None  # out of reach
+
+
+@pytest.mark.parametrize(
+    "quaternion, reachable",
+    [((-0.2274, 0.7725, 0.3066, 0.5076), False), ((-0.5826, 0.783, -0.2093, 0.0605), True)],
+)
+def test_full_pose_ik_keeps_the_forearm_out_of_the_table(robot, quaternion, reachable):
+    """Two grasp poses 5 cm above the table that IK without the table reaches with the
+    forearm in it (22 and 3 cm deep): with the table the first has no solution, the second
+    one with the forearm above it."""
+    _, reach = robot
+    free = RightArmReach(
+        SimpleNamespace(posture="nominal", joint_positions={}), reach.touching_part
+    )
+    q_unit = np.asarray(quaternion) / np.linalg.norm(quaternion)
+    X = RigidTransform(RotationMatrix(Quaternion(q_unit)), [0.62, -0.2, TABLE_Z + 0.05])
+    q_free = free.solve_tcp(X)
+    assert q_free is not None and reach.arm_clearance(q_free) < 0.0
+    q = reach.solve_tcp(X)
+    if reachable:
+        assert q is not None and reach.arm_clearance(q) >= 0.02 - 1e-6  # table_margin
+    else:
+        assert q is None
+    with pytest.raises(ValueError, match="no table"):
+        free.arm_clearance(q_free)
 
 
 def test_judge_lift():

@@ -4,7 +4,9 @@ Three layers, as on ARMAR-6 (eqs 4.2–4.7):
 
 1. Cartesian position controller: the pose error between the actual end-effector pose ``X_WE``
    and the target ``X_WD`` gives a bounded Cartesian twist ``V_WE = [ω; v]`` (world frame,
-   rad/s and m/s): proportional gains, then the angular and linear parts are clipped in norm.
+   rad/s and m/s): proportional gains, plus (optionally) the target's own twist as velocity
+   feed-forward, then the angular and linear parts are clipped in norm. Without feed-forward a
+   target moving at speed v is followed ``v / kp`` behind (1.3 cm at 4 cm/s and 3/s).
 2. Cartesian velocity controller: ``θ̇ = J⁺ V`` with the damped pseudo-inverse
    ``J⁺ = Jᵀ (J Jᵀ + λ² I)⁻¹`` of the 6×n arm Jacobian (eq 4.2).
 3. Null-space controller: the joint-limit avoidance velocity ``θ̇ᵃ_i = cos(π (θ_i − θ⁻_i) /
@@ -39,6 +41,9 @@ class CartesianGains:
     # rad (m): a joint this close to a position limit that the solution drives into it leaves
     # the Jacobian (see joint_velocity_command); None: never (the arm stalls at the limit)
     limit_margin: float | None = 0.01
+    # add the target's twist (feedforward_twist) to the proportional term, so that a moving
+    # target is followed without the v / kp lag; False: the proportional law alone
+    feedforward: bool = True
 
     def __post_init__(self):
         for name in ("kp_position", "kp_rotation", "max_linear_speed", "max_angular_speed"):
@@ -63,13 +68,40 @@ def pose_error(X_WE: RigidTransform, X_WD: RigidTransform) -> np.ndarray:
     return np.concatenate([e_rot, e_pos])
 
 
-def bounded_twist(
-    X_WE: RigidTransform, X_WD: RigidTransform, gains: CartesianGains = CartesianGains()
+def feedforward_twist(
+    X_WD_before: RigidTransform,
+    X_WD: RigidTransform,
+    dt: float,
+    gains: CartesianGains = CartesianGains(),
 ) -> np.ndarray:
-    """Cartesian position controller: twist V_WE = [ω; v] (rad/s, m/s) towards X_WD."""
+    """The target's twist [ω; v] (world frame, rad/s and m/s) from its pose ``dt`` s ago to
+    now; zero when it moved faster than the speed bounds of ``gains`` allow (a jump to a new
+    target, which the proportional term alone approaches)."""
+    if not dt > 0:
+        raise ValueError(f"dt: expected a time step > 0 s, got {dt!r}")
+    V = pose_error(X_WD_before, X_WD) / dt
+    if (
+        np.linalg.norm(V[:3]) > gains.max_angular_speed
+        or np.linalg.norm(V[3:]) > gains.max_linear_speed
+    ):
+        return np.zeros(6)
+    return V
+
+
+def bounded_twist(
+    X_WE: RigidTransform,
+    X_WD: RigidTransform,
+    gains: CartesianGains = CartesianGains(),
+    feedforward: np.ndarray | None = None,
+) -> np.ndarray:
+    """Cartesian position controller: twist V_WE = [ω; v] (rad/s, m/s) towards X_WD, plus the
+    ``feedforward`` twist [ω; v] of a moving target (:func:`feedforward_twist`; None: none)."""
     e = pose_error(X_WE, X_WD)
     w = gains.kp_rotation * e[:3]
     v = gains.kp_position * e[3:]
+    if feedforward is not None:
+        w = w + np.asarray(feedforward[:3], dtype=float)
+        v = v + np.asarray(feedforward[3:], dtype=float)
     nw, nv = np.linalg.norm(w), np.linalg.norm(v)
     if nw > gains.max_angular_speed:
         w *= gains.max_angular_speed / nw

@@ -179,6 +179,13 @@ class RightArmReach:
         self._lower = np.where(continuous, q0_arm - np.pi, lower + limit_margin)
         self._upper = np.where(continuous, q0_arm + np.pi, upper - limit_margin)
         self._tcp = plant.GetFrameByName("right_tcp", instance)
+        # Elbow and forearm (frame, point, collision radius m), kept above the table.
+        r, z0, z1 = A.FOREARM_CAPSULE
+        elbow = plant.GetFrameByName("ArmR5_Elb1_link", instance)
+        forearm = plant.GetFrameByName("ArmR6_Elb2_link", instance)
+        self._arm_spheres = [(elbow, [0.0, 0.0, 0.0], A.UPPER_ARM_RADIUS)] + [
+            (forearm, [0.0, 0.0, z], r) for z in np.linspace(z0, z1, 4)
+        ]
         self._tips = [
             (plant.GetFrameByName("HandR_Thumb2_link", instance), [A.THUMB_SEGMENTS[1], 0, 0]),
             (
@@ -220,6 +227,20 @@ class RightArmReach:
         q[self._arm] = q_arm
         self._plant.SetPositions(self._ctx, q)
         return self._tcp.CalcPoseInWorld(self._ctx)
+
+    def arm_clearance(self, q_arm) -> float:
+        """Height (m) of the elbow's and the forearm's collision geometry above the table at
+        arm positions ``q_arm`` (8,); negative: the arm is in the table."""
+        if self._table is None:
+            raise ValueError("arm_clearance: this RightArmReach has no table (table_z=None)")
+        q = self._q0.copy()
+        q[self._arm] = q_arm
+        self._plant.SetPositions(self._ctx, q)
+        heights = [
+            frame.CalcPoseInWorld(self._ctx).multiply(np.asarray(point))[2] - radius
+            for frame, point, radius in self._arm_spheres
+        ]
+        return float(min(heights) - self._table)
 
     def solve(
         self, p_WT, direction_W, q_seed=None, descent: float = 0.0, normal=None
@@ -265,8 +286,9 @@ class RightArmReach:
         position within ``position_tol`` m, its orientation within ``angle_tol`` rad, default
         the class's), within the shrunk joint limits and closest to the nominal posture;
         tried from ``q_seed`` (8,) first, then the nominal and perturbed seeds. None when
-        every attempt fails. The table is not checked here: grasp candidates are planned
-        with it."""
+        every attempt fails. Given ``table_z``, the elbow and the forearm keep
+        ``table_margin`` m above the table (the hand is not checked here: grasp candidates are
+        planned with the table)."""
         X = X_WG if isinstance(X_WG, RigidTransform) else RigidTransform(np.asarray(X_WG))
         plant, W = self._plant, self._plant.world_frame()
         tol = self._angle_tol if angle_tol is None else float(angle_tol)
@@ -284,6 +306,10 @@ class RightArmReach:
             prog.AddBoundingBoxConstraint(self._lower, self._upper, q[self._arm])
             ik.AddPositionConstraint(self._tcp, [0, 0, 0], W, p - position_tol, p + position_tol)
             ik.AddOrientationConstraint(self._tcp, RotationMatrix(), W, X.rotation(), tol)
+            if self._table is not None:
+                for frame, point, radius in self._arm_spheres:
+                    low = [-np.inf, -np.inf, self._table + self._table_margin + radius]
+                    ik.AddPositionConstraint(frame, point, W, low, [np.inf] * 3)
             prog.AddQuadraticErrorCost(np.eye(len(self._arm)), self._q0[self._arm], q[self._arm])
             prog.SetInitialGuess(q, seed)
             result = Solve(prog)

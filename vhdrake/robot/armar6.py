@@ -54,6 +54,11 @@ FINGER_SEGMENTS = {  # m, proximal/medial/distal
 }
 THUMB_SEGMENTS = (0.044, 0.045)  # m
 HAND_JOINT_LIMITS = (0.0, np.pi / 2)  # rad
+# Collision geometry of the arm at and below the elbow (models/armar6/generate_armar6.py), m:
+# the upper-arm capsule's radius (it ends at the elbow, the origin of the Elb1 link) and the
+# forearm capsule on the z axis of the Elb2 link, (radius, z of its axis's two ends).
+UPPER_ARM_RADIUS = 0.058
+FOREARM_CAPSULE = (0.05, 0.05, 0.314)
 
 
 def _side_letter(side: str) -> str:

@@ -327,6 +327,7 @@ def _add_arm_controller(builder: DiagramBuilder, plant: MultibodyPlant, robot, s
         damping=s.controller.damping,
         p_N=s.controller.p_N,
         limit_margin=s.controller.limit_margin,
+        feedforward=s.controller.feedforward,
     )
     controller = builder.AddSystem(
         CartesianNullspaceController(plant, arm_names, tcp, gains, period=s.controller.period)

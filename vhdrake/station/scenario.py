@@ -118,6 +118,8 @@ class ControllerConfig:
     # rad: a joint this close to its limit and driven into it leaves the Jacobian; None: never
     limit_margin: float | None = 0.01
     include_torso: bool = False  # also drive the prismatic torso (9 joints, 3-D null space)
+    # add the target pose's twist to the proportional term (no v / kp lag behind a moving target)
+    feedforward: bool = True
 
 
 @dataclass(kw_only=True)

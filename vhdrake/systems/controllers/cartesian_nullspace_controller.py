@@ -6,12 +6,17 @@ from collections.abc import Sequence
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.math import RigidTransform
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, JacobianWrtVariable
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
-from vhdrake.control.cartesian import CartesianGains, bounded_twist, joint_velocity_command
+from vhdrake.control.cartesian import (
+    CartesianGains,
+    bounded_twist,
+    feedforward_twist,
+    joint_velocity_command,
+)
 
 
 class ArmKinematics:
@@ -63,7 +68,9 @@ class CartesianNullspaceController(LeafSystem):
     prismatic torso in front: then 9 joints and a 3-D null space).
 
     Every ``period`` seconds: the measured pose of the end-effector frame E (from the plant
-    state) and ``X_WG_desired`` give a bounded twist, which the damped pseudo-inverse of the arm
+    state) and ``X_WG_desired`` give a bounded twist (with ``gains.feedforward`` plus the target's
+    twist since the previous update, so a moving target is tracked without lag), which the
+    damped pseudo-inverse of the arm
     Jacobian turns into joint velocities, plus ``p_N`` × the projection of the joint-limit
     avoidance velocity onto the Jacobian's kernel; the velocities are scaled into the joints'
     velocity limits and integrated into a joint position command ``q_cmd`` (clipped to the
@@ -85,7 +92,8 @@ class CartesianNullspaceController(LeafSystem):
             ``joint_names`` order.
         twist_command: vector [ω (rad/s); v (m/s)], the last commanded Cartesian twist.
     State:
-        discrete: q_cmd (n, rad), v_cmd (n, rad/s), twist (6), initialised (1: 0 or 1).
+        discrete: q_cmd (n, rad), v_cmd (n, rad/s), twist (6), initialised (1: 0 or 1), the
+        target at the previous update (12: rotation matrix row-major, translation in m).
         Until the first update after initialisation q_cmd is the context's default (set
         with :meth:`set_initial_command` or the ``q_initial`` constructor argument).
     """
@@ -120,7 +128,7 @@ class CartesianNullspaceController(LeafSystem):
             "X_WG_desired", AbstractValue.Make(RigidTransform())
         )
         self._state_port = self.DeclareVectorInputPort("plant_state", self._nx)
-        init = np.concatenate([q_initial, np.zeros(n), np.zeros(6), [0.0]])
+        init = np.concatenate([q_initial, np.zeros(n), np.zeros(6), [0.0], np.zeros(12)])
         self._xd = self.DeclareDiscreteState(init)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self._desired_port = self.DeclareVectorOutputPort(
@@ -177,10 +185,17 @@ class CartesianNullspaceController(LeafSystem):
         kin = self._kin
         kin.set_positions(q_full)
         q_meas = q_full[kin.q_indices]
-        if x[-1] < 0.5:  # first update: start commanding from the measured posture
+        flag = 2 * n + 6
+        ff = None
+        if x[flag] < 0.5:  # first update: start commanding from the measured posture
             x[:n] = q_meas
-            x[-1] = 1.0
-        V = bounded_twist(kin.pose(), X_WD, self._gains)
+            x[flag] = 1.0
+        elif self._gains.feedforward:
+            before = x[flag + 1 :]
+            X_before = RigidTransform(RotationMatrix(before[:9].reshape(3, 3)), before[9:])
+            ff = feedforward_twist(X_before, X_WD, self._period, self._gains)
+        x[flag + 1 :] = np.concatenate([X_WD.rotation().matrix().ravel(), X_WD.translation()])
+        V = bounded_twist(kin.pose(), X_WD, self._gains, ff)
         qdot = joint_velocity_command(
             kin.jacobian(), V, q_meas, kin.lower, kin.upper, kin.velocity_limit, self._gains
         )
