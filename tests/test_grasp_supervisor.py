@@ -168,6 +168,8 @@ def test_full_pose_ik_keeps_the_forearm_out_of_the_table(robot, quaternion, reac
         assert q is None
     with pytest.raises(ValueError, match="no table"):
         free.arm_clearance(q_free)
+    with pytest.raises(ValueError, match="q_arm: expected 8"):
+        reach.arm_clearance(np.zeros(3))
 
 
 def test_judge_lift():

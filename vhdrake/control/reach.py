@@ -222,10 +222,19 @@ class RightArmReach:
         ``normals`` (K, 3), W (:meth:`ReachCone.directions`)."""
         return self.cone.directions(points, normals, self.p_W_shoulder, self.x_nominal)
 
-    def pose(self, q_arm) -> RigidTransform:
+    def _set_arm(self, q_arm) -> None:
+        """The scratch context at the nominal posture with the arm at ``q_arm`` (8,), rad."""
+        q_arm = np.asarray(q_arm, dtype=float)
+        if q_arm.shape != (len(self._arm),):
+            raise ValueError(
+                f"q_arm: expected {len(self._arm)} arm joint positions, got shape {q_arm.shape}"
+            )
         q = self._q0.copy()
         q[self._arm] = q_arm
         self._plant.SetPositions(self._ctx, q)
+
+    def pose(self, q_arm) -> RigidTransform:
+        self._set_arm(q_arm)
         return self._tcp.CalcPoseInWorld(self._ctx)
 
     def arm_clearance(self, q_arm) -> float:
@@ -233,9 +242,7 @@ class RightArmReach:
         arm positions ``q_arm`` (8,); negative: the arm is in the table."""
         if self._table is None:
             raise ValueError("arm_clearance: this RightArmReach has no table (table_z=None)")
-        q = self._q0.copy()
-        q[self._arm] = q_arm
-        self._plant.SetPositions(self._ctx, q)
+        self._set_arm(q_arm)
         heights = [
             frame.CalcPoseInWorld(self._ctx).multiply(np.asarray(point))[2] - radius
             for frame, point, radius in self._arm_spheres
