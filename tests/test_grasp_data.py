@@ -141,6 +141,19 @@ def test_atomic_write_and_corrupt_files_are_named(tmp_path, monkeypatch):
     assert sorted(done) == [3]
     assert sorted(p.name for p, _ in corrupt) == [trunc.name, flipped.name, partial.name]
     assert not list((tmp_path / "scenes").glob("*.tmp"))
+    # A temporary file of another writer that still runs is left alone; a dead one's goes.
+    live = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    try:
+        for proc in (live, dead):
+            (tmp_path / "scenes" / f".scene_000008.{proc.pid}.tmp").write_bytes(b"PK partial")
+        store.scan(tmp_path, verify=False)
+        left = [p.name for p in (tmp_path / "scenes").glob("*.tmp")]
+        assert left == [f".scene_000008.{live.pid}.tmp"]
+    finally:
+        live.kill()
+        live.wait()
     with zipfile.ZipFile(path) as z:  # really a numpy zip: a CRC per member
         assert z.testzip() is None
 

@@ -168,18 +168,38 @@ def read_scene(path, keys=None) -> dict:
     return out
 
 
+def _writer_alive(tmp: Path) -> bool:
+    """Whether the process that names the temporary file ``.<stem>.<pid>.tmp`` (see
+    :func:`write_scene`) still runs on this machine: its file may be mid-write."""
+    try:
+        pid = int(tmp.name.split(".")[-2])
+    except (IndexError, ValueError):
+        return False
+    if pid == os.getpid():
+        return False  # this process writes one scene at a time, and is scanning now
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True  # it runs, under another user
+    return True
+
+
 def scan(out, verify: bool = True) -> tuple[dict[int, dict], list[tuple[Path, str]]]:
     """The finished scenes of a dataset: ``({index: meta}, [(corrupt file, message)])``.
 
     ``verify`` reads every member (all CRCs); otherwise only ``meta``. Leftover temporary
-    files of a killed writer are deleted. Corrupt files are reported, not deleted."""
+    files of a killed writer are deleted (those of a writer still running are left alone).
+    Corrupt files are reported, not deleted."""
     folder = Path(out) / "scenes"
     done: dict[int, dict] = {}
     bad: list[tuple[Path, str]] = []
     if not folder.is_dir():
         return done, bad
     for tmp in folder.glob(".scene_*.tmp"):
-        tmp.unlink(missing_ok=True)
+        if not _writer_alive(tmp):
+            tmp.unlink(missing_ok=True)
     for path in sorted(folder.glob(SCENE_GLOB)):
         try:
             index = int(path.stem.split("_")[1])
