@@ -20,7 +20,9 @@ Ablations (each adds variants, run on the same placements): ``--close`` the coor
 closing of §4.5.4 or the naive one (close, then lift), ``--rater`` the ε baseline, P(FC) on
 the estimate (``robust``), its P(FC_env) variant (``robust_env``) or the shipped network
 (``learned``), ``--touches_ablation``
-0 touches (vision only) beside ``--touches``.
+0 touches (vision only) beside ``--touches``. Options that change every run: ``--priors`` (the
+scene priors in S2 and the GPIS), ``--descend_to_contact`` (descend through the grasp pose
+until the wrist F/T feels contact and grasp there), ``--min_tilt``, ``--any_approach``.
 
 Runs on Ray actors via ``vhdrake.experiments.runner`` (``--workers``; 0 = in-process), one
 :class:`~vhdrake.experiments.tasks.ExecutionTask` per placement and variant; records go to
@@ -287,17 +289,7 @@ def main(argv=None):
     parser.add_argument("--workers", type=int, default=1, help="Ray actors (0: in-process)")
     parser.add_argument("--seed", type=int, default=0, help="seeds placements and runs")
     parser.add_argument("--resume", action="store_true", help="continue <json>.jsonl")
-    parser.add_argument(
-        "--any_approach",
-        action="store_true",
-        help="offer every candidate to the arm (default: top grasps only, as on the robot)",
-    )
-    parser.add_argument(
-        "--min_tilt",
-        type=cli.float_between(0.0, 90.0),
-        default=None,
-        help="deg: also drop grasps within this angle of straight down (default: keep them)",
-    )
+    cli.add_grasp_selection_arguments(parser)
     cli.add_standard_arguments(
         parser,
         objects,
@@ -349,6 +341,8 @@ def main(argv=None):
             num_candidates=args.num_candidates,
             top_only=not args.any_approach,
             min_tilt=args.min_tilt,
+            priors=args.priors,
+            descend_to_contact=args.descend_to_contact,
         )
         for name in names
         for rater in raters
@@ -385,6 +379,8 @@ def main(argv=None):
             num_candidates=args.num_candidates,
             top_only=not args.any_approach,
             min_tilt=args.min_tilt,
+            priors=args.priors,
+            descend_to_contact=args.descend_to_contact,
             workers=args.workers,
             seed=args.seed,
             quick=args.quick,

@@ -123,20 +123,7 @@ def main(argv=None) -> int:
     parser.add_argument(
         "--seed", type=cli.nonnegative_int, default=0, help="sensor noise and planners"
     )
-    parser.add_argument(
-        "--any_approach",
-        action="store_true",
-        help="offer every candidate to the arm (default: top grasps only, as on the robot)",
-    )
-    parser.add_argument(
-        "--min_tilt",
-        type=cli.float_between(0.0, 90.0),
-        default=None,
-        help="deg: also drop grasps within this angle of straight down (default: keep them)",
-    )
-    parser.add_argument(
-        "--priors", action="store_true", help="scene priors in S2 and the GPIS (not in the thesis)"
-    )
+    cli.add_grasp_selection_arguments(parser)
     parser.add_argument(
         "--max_time", type=cli.positive_float, default=150.0, help="simulated s (%(default)s)"
     )
@@ -170,7 +157,11 @@ def main(argv=None) -> int:
             scenario,
             rater=rater,
             key_points=key_points,
-            params=GraspSupervisorParams(top_only=not args.any_approach, min_tilt=args.min_tilt),
+            params=GraspSupervisorParams(
+                top_only=not args.any_approach,
+                min_tilt=args.min_tilt,
+                descend_to_contact=args.descend_to_contact,
+            ),
             priors=args.priors,
             meshcat=meshcat,
         )

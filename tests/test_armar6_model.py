@@ -190,3 +190,14 @@ def test_elbow_and_forearm_constants_match_the_model():
     assert forearm.xyz[2] - forearm.size[1] / 2 == pytest.approx(z0, abs=1e-3)
     assert forearm.xyz[2] + forearm.size[1] / 2 == pytest.approx(z1, abs=1e-3)
     assert np.allclose(forearm.xyz[:2], 0.0) and np.allclose(forearm.rpy, 0.0)  # on z
+
+
+def test_head_box_matches_the_model():
+    """A.HEAD_BOX (the reach IK keeps the arm out of it) is the head's collision box."""
+    from vhdrake.grasping.hand import _generator
+
+    links = {link.name: link for link in _generator().build()[0]}
+    (box,) = [g for g in links["Neck_2_Pitch_link"].geos if g.collide and g.kind == "box"]
+    centre, size = A.HEAD_BOX
+    assert box.xyz == pytest.approx(centre) and box.size == pytest.approx(size)
+    assert np.allclose(box.rpy, 0.0)

@@ -130,9 +130,11 @@ def test_execution_task_round_trip_and_checks():
     t = ExecutionTask(object="hammer", placement=2, seed=1, rater="robust", attempts=1)
     assert t.to_dict() == dict(object="hammer", placement=2, seed=1, rater="robust", attempts=1)
     assert ExecutionTask.from_dict(t.to_dict()) == t
-    tilted = ExecutionTask(object="hammer", placement=2, seed=1, min_tilt=10.0)
+    variant = dict(min_tilt=10.0, priors=True, descend_to_contact=0.02)
+    tilted = ExecutionTask(object="hammer", placement=2, seed=1, **variant)
     assert (
-        tilted.to_dict()["min_tilt"] == 10.0 and ExecutionTask.from_dict(tilted.to_dict()) == tilted
+        tilted.to_dict() == dict(object="hammer", placement=2, seed=1, **variant)
+        and ExecutionTask.from_dict(tilted.to_dict()) == tilted
     )
     for bad, match in (
         (dict(close="slow"), "close"),
@@ -142,6 +144,8 @@ def test_execution_task_round_trip_and_checks():
         (dict(max_time=0.0), "max_time"),
         (dict(placement=-1), "placement"),
         (dict(min_tilt=90.0), "min_tilt"),
+        (dict(priors=1), "priors"),
+        (dict(descend_to_contact=-0.01), "descend_to_contact"),
     ):
         with pytest.raises(ValueError, match=match):
             ExecutionTask(**{"object": "box", "placement": 0, "seed": 0, **bad})
@@ -172,6 +176,7 @@ def test_placements_are_seeded_and_within_3_cm():
         (["--touches", "-1"], "--touches: expected an integer ≥ 0"),
         (["--max_time", "nan"], "--max_time: expected a positive simulated time"),
         (["--attempts", "3"], "--attempts: expected 1 or 2"),
+        (["--descend_to_contact", "-1"], "--descend_to_contact: expected a number in (0, 0.2)"),
     ],
 )
 def test_bad_input_is_a_clear_error(tmp_path, args, message):

@@ -15,6 +15,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from vhdrake.control.grasp_trajectory import COORDINATED_KEY_POINTS, grasp_trajectory_at
+from vhdrake.control.motion_profile import trapezoid_duration, trapezoid_travel
 from vhdrake.control.reach import RightArmReach
 from vhdrake.grasping.candidates import PlannerParams, plan_candidates
 from vhdrake.grasping.hand import HandModel
@@ -143,6 +144,25 @@ def test_full_pose_ik(robot):
     lower, upper = reach.arm_limits
     assert np.all(q >= lower - 1e-6) and np.all(q <= upper + 1e-6)
     assert reach.solve_tcp(RigidTransform([1.8, -0.2, 1.0])) is None  # out of reach
+
+
+def test_full_pose_ik_keeps_the_arm_away_from_the_head():
+    """The arm configuration with which the station's Cartesian controller reached a grasp
+    pose in bench_execution (training screwdriver) with the upper arm against the head, which
+    the wrist F/T felt as contact: its clearance is under 1 cm; IK without the head check
+    reaches the pose 1.4 cm from the head, with it 5 cm or more away or not at all."""
+    torso = SimpleNamespace(posture="nominal", joint_positions={"TorsoJoint": -0.1})
+    part = None  # solve_tcp and head_clearance do not use the touching part
+    reach = RightArmReach(torso, part, TABLE_Z)
+    loose = RightArmReach(torso, part, TABLE_Z, head_margin=-np.inf)
+    q_station = [0.0768, -2.2855, -0.1693, 2.5762, 1.6437, -1.3676, -0.2583, -1.3872]
+    assert reach.head_clearance(q_station) < 0.01
+    assert reach.head_clearance(reach.q_nominal) > 0.2
+    X = reach.pose(q_station)
+    q_loose = loose.solve_tcp(X)
+    assert q_loose is not None and reach.head_clearance(q_loose) < 0.05
+    q = reach.solve_tcp(X)
+    assert q is None or reach.head_clearance(q) >= 0.05
 
 
 @pytest.mark.parametrize(
@@ -343,3 +363,58 @@ def test_supervisor_params_are_checked():
         GraspSupervisorParams(descend_speed=0.0)
     with pytest.raises(ValueError, match="max_ik_candidates"):
         GraspSupervisorParams(max_ik_candidates=0)
+    with pytest.raises(ValueError, match="descend_to_contact"):
+        GraspSupervisorParams(descend_to_contact=-0.01)
+
+
+@pytest.mark.parametrize(
+    ("to_contact", "contact_after", "shift"),
+    [
+        # Today's rule: a contact 3 cm before the start pose starts the trajectory there.
+        (None, 0.09 - 0.03, -0.03),
+        (None, None, 0.0),  # no contact: the grasp stays where it was planned
+        # Descending to contact: the grasp moves to where the open hand felt it, 1 cm past
+        # the planned grasp pose (the start pose lies the trajectory's 4 cm advance before it).
+        (0.02, 0.09 + 0.04 + 0.01, 0.01),
+        (0.02, 0.09 + 0.04 - 0.03, -0.03),  # … or 3 cm before it
+        (0.02, None, 0.02),  # no contact: the descent's end, 2 cm past the grasp pose
+    ],
+)
+def test_descent_moves_the_grasp_to_the_felt_contact(robot, ball, to_contact, contact_after, shift):
+    plant, reach = robot
+    est, cands = ball
+    X_grasp = RigidTransform(reach.pose(reach.q_nominal).rotation(), CENTRE + [0, 0, 0.1])
+    dut, sim, ctx = _supervisor(plant, reach, est, cands[:1], [1.0], descend_to_contact=to_contact)
+    X_start = grasp_trajectory_at(COORDINATED_KEY_POINTS, X_grasp, 0.0).X_WD
+    u = X_start.rotation().col(2)  # the descent's direction
+    X_end = backed_off(X_start, -(0.0 if to_contact is None else 0.04 + to_contact))
+    state = GraspStatus(
+        mode=GraspMode.DESCEND,
+        chosen=0,
+        X_grasp=X_grasp,
+        X_pre=backed_off(X_start, 0.09),
+        X_descent=X_end,
+        F_free=np.zeros(3),
+        t_mode=0.0,
+    )
+    ctx.get_mutable_abstract_state(0).set_value(state)
+    p = GraspSupervisorParams()
+    length = 0.09 if to_contact is None else 0.09 + 0.04 + to_contact
+    t = np.linspace(0.0, trapezoid_duration(length, p.descend_speed, p.descend_accel), 4001)
+    travel = [trapezoid_travel(x, length, p.descend_speed, p.descend_accel) for x in t]
+    if contact_after is not None:
+        sim.AdvanceTo(t[np.searchsorted(travel, contact_after)] - 1e-3)
+        assert dut.status_output_port().Eval(ctx).mode is GraspMode.DESCEND
+        dut.GetInputPort("wrench").FixValue(ctx, [0.0, 0.0, 5.0, 0.0, 0.0, 0.0])  # ΔF 5 N
+    else:  # a 20 ms jolt of the arm is not a contact
+        sim.AdvanceTo(0.5)
+        dut.GetInputPort("wrench").FixValue(ctx, [0.0, 0.0, 6.0, 0.0, 0.0, 0.0])
+        sim.AdvanceTo(0.52)
+        dut.GetInputPort("wrench").FixValue(ctx, np.zeros(6))
+    sim.AdvanceTo(t[-1] + 1.5)  # past the descent and its timeout
+    s = dut.status_output_port().Eval(ctx)
+    entered = next(c for c in s.log if c.entered is GraspMode.GRASP)
+    assert ("contact felt" in entered.note) == (contact_after is not None)
+    moved = s.X_grasp.translation() - X_grasp.translation()
+    np.testing.assert_allclose(moved, shift * u, atol=p.descend_speed * 0.01 + 1e-9)  # 1 update
+    np.testing.assert_allclose(s.X_grasp.rotation().matrix(), X_grasp.rotation().matrix())

@@ -152,6 +152,7 @@ class RightArmReach:
         angle_tol: float = 0.02,
         max_row_tilt: float = 0.4,
         table_margin: float = 0.02,
+        head_margin: float = 0.05,
         limit_margin: float = 0.1,
         extra_seeds: int = 2,
         row_tol: float = 0.3,
@@ -166,6 +167,7 @@ class RightArmReach:
         self._plant, self._part, self._angle_tol = plant, part, float(angle_tol)
         self._max_row_tilt, self._table = float(max_row_tilt), table_z
         self._table_margin, self._row_tol = float(table_margin), float(row_tol)
+        self._head_margin = float(head_margin)
         self._q0 = plant.GetDefaultPositions()
         self._arm = np.array(A.joint_position_indices(plant, instance, A.arm_joint_names("right")))
         # Joint limits shrunk by ``limit_margin`` rad: a solution at a limit stalls the
@@ -186,6 +188,9 @@ class RightArmReach:
         self._arm_spheres = [(elbow, [0.0, 0.0, 0.0], A.UPPER_ARM_RADIUS)] + [
             (forearm, [0.0, 0.0, z], r) for z in np.linspace(z0, z1, 4)
         ]
+        # The upper arm runs from the Sho3 link's origin (the shoulder) to the elbow.
+        self._shoulder = plant.GetFrameByName("ArmR4_Sho3_link", instance)
+        self._elbow, self._head = elbow, plant.GetFrameByName("Neck_2_Pitch_link", instance)
         self._tips = [
             (plant.GetFrameByName("HandR_Thumb2_link", instance), [A.THUMB_SEGMENTS[1], 0, 0]),
             (
@@ -249,6 +254,28 @@ class RightArmReach:
         ]
         return float(min(heights) - self._table)
 
+    def head_clearance(self, q_arm) -> float:
+        """Distance (m) between the arm's collision capsules (upper arm and forearm) and the
+        head's box (:data:`~vhdrake.robot.armar6.HEAD_BOX`, the head at the posture) at arm
+        positions ``q_arm`` (8,); ≤ 0: the arm is in the head. The head turns right and looks
+        down, and an arm that brushes it shakes the wrist F/T like a contact."""
+        self._set_arm(q_arm)
+        X_HW = self._head.CalcPoseInWorld(self._ctx).inverse()
+        a = self._shoulder.CalcPoseInWorld(self._ctx).translation()
+        b = self._elbow.CalcPoseInWorld(self._ctx).translation()
+        s = np.linspace(0.0, 1.0, 6)[:, None]
+        points = [(a + s * (b - a), A.UPPER_ARM_RADIUS)] + [
+            (frame.CalcPoseInWorld(self._ctx).multiply(np.asarray(p))[None, :], r)
+            for frame, p, r in self._arm_spheres[1:]
+        ]
+        centre, size = (np.asarray(v) for v in A.HEAD_BOX)
+        gaps = []
+        for p_W, radius in points:
+            q = np.abs(X_HW.multiply(p_W.T).T - centre) - size / 2  # box signed distance
+            d = np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)
+            gaps.append(d - radius)
+        return float(np.concatenate(gaps).min())
+
     def solve(
         self, p_WT, direction_W, q_seed=None, descent: float = 0.0, normal=None
     ) -> tuple[RigidTransform, np.ndarray] | None:
@@ -295,7 +322,8 @@ class RightArmReach:
         tried from ``q_seed`` (8,) first, then the nominal and perturbed seeds. None when
         every attempt fails. Given ``table_z``, the elbow and the forearm keep
         ``table_margin`` m above the table (the hand is not checked here: grasp candidates are
-        planned with the table)."""
+        planned with the table); the arm keeps ``head_margin`` m from the head
+        (:meth:`head_clearance`, checked on each solution)."""
         X = X_WG if isinstance(X_WG, RigidTransform) else RigidTransform(np.asarray(X_WG))
         plant, W = self._plant, self._plant.world_frame()
         tol = self._angle_tol if angle_tol is None else float(angle_tol)
@@ -321,7 +349,9 @@ class RightArmReach:
             prog.SetInitialGuess(q, seed)
             result = Solve(prog)
             if result.is_success():
-                return result.GetSolution(q)[self._arm]
+                q_arm = result.GetSolution(q)[self._arm]
+                if self.head_clearance(q_arm) >= self._head_margin:
+                    return q_arm
         return None
 
 

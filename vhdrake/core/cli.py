@@ -284,6 +284,33 @@ class _VerboseAction(argparse.Action):
         configure_logging(verbose=True)
 
 
+def add_grasp_selection_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--any_approach``, ``--min_tilt`` (deg), ``--descend_to_contact`` (m) and ``--priors``:
+    the grasp supervisor's choices and the scene priors, shared by the apps that run the
+    whole grasp pipeline (``apps/grasp.py``, ``apps/bench_execution.py``)."""
+    parser.add_argument(
+        "--any_approach",
+        action="store_true",
+        help="offer every candidate to the arm (default: top grasps only, as on the robot)",
+    )
+    parser.add_argument(
+        "--min_tilt",
+        type=float_between(0.0, 90.0),
+        default=None,
+        help="deg: also drop grasps within this angle of straight down (default: keep them)",
+    )
+    parser.add_argument(
+        "--descend_to_contact",
+        type=float_between(0.0, 0.2),
+        default=None,
+        help="m: descend through the grasp pose until the wrist F/T feels contact, at most this "
+        "far beyond it, and grasp there (default: the descent ends at the trajectory's start)",
+    )
+    parser.add_argument(
+        "--priors", action="store_true", help="scene priors in S2 and the GPIS (not in the thesis)"
+    )
+
+
 def add_verbose_argument(parser: argparse.ArgumentParser) -> None:
     """``--verbose``: log at DEBUG instead of INFO (set while the arguments are parsed)."""
     parser.add_argument(

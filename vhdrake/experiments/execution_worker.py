@@ -142,7 +142,7 @@ def _run_record(result: GraspRunResult, seed: int, wall: float) -> dict:
 
 
 class ExecutionWorker:
-    """Builds and caches one :class:`StationGrasping` per (object, rater, close); runs tasks.
+    """Builds and caches one :class:`StationGrasping` per (object, rater, close, …); runs tasks.
 
     A task's record: object, placement (xy, yaw), the variant, ``lifted`` (ground truth, first
     attempt), ``verdict`` (wrist F/T: held / dropped / failed), outcome, reason, the chosen
@@ -159,7 +159,7 @@ class ExecutionWorker:
         """The cached diagram for the task's (object, rater, close, candidates) and its build
         time (s; 0 when cached)."""
         key = (task.object, task.rater, task.close, task.num_candidates, task.top_only)
-        key += (task.min_tilt,)
+        key += (task.min_tilt, task.priors, task.descend_to_contact)
         if key in self._cache:
             self._cache.move_to_end(key)
             return self._cache[key], 0.0
@@ -172,7 +172,12 @@ class ExecutionWorker:
             rater=rater,
             key_points=KEY_POINTS[task.close],
             num_candidates=task.num_candidates,
-            params=GraspSupervisorParams(top_only=task.top_only, min_tilt=task.min_tilt),
+            params=GraspSupervisorParams(
+                top_only=task.top_only,
+                min_tilt=task.min_tilt,
+                descend_to_contact=task.descend_to_contact,
+            ),
+            priors=task.priors,
         )
         self._cache[key] = grasping
         while len(self._cache) > CACHE_SIZE:
@@ -214,6 +219,8 @@ class ExecutionWorker:
             rater=task.rater,
             top_only=task.top_only,
             min_tilt=task.min_tilt,
+            priors=task.priors,
+            descend_to_contact=task.descend_to_contact,
             num_touches=task.num_touches,
             build_s=build_s,
             lifted_within_2=any(r["lifted"] for r in runs[:2]) if task.attempts >= 2 else None,

@@ -119,10 +119,21 @@ class ExecutionTask(Task):
     num_candidates: int = 500  # S4 grasp candidates (count)
     top_only: bool = True  # only top grasps are offered to the arm, as on the robot (§4.5.6)
     min_tilt: float | None = None  # deg: also drop grasps this close to straight down
+    # S2 and the fused estimate with the scene priors (StationGrasping(priors=True), as
+    # bench_fusion --priors)
+    priors: bool = False
+    # m: the descent goes on through the grasp pose until the wrist F/T feels contact, at
+    # most this far beyond it (GraspSupervisorParams.descend_to_contact); None: it ends at
+    # the trajectory's start pose
+    descend_to_contact: float | None = None
 
     def __post_init__(self):
-        if not isinstance(self.top_only, bool):
-            raise ValueError(f"top_only: expected a bool, got {self.top_only!r}")
+        d = self.descend_to_contact
+        if d is not None and not (isinstance(d, int | float) and 0 <= d < float("inf")):
+            raise ValueError(f"descend_to_contact: expected a distance ≥ 0 m or None, got {d!r}")
+        for name in ("top_only", "priors"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name}: expected a bool, got {getattr(self, name)!r}")
         t = self.min_tilt
         if t is not None and not (isinstance(t, int | float) and 0 < t < 90):
             raise ValueError(f"min_tilt: expected an angle in (0, 90) deg or None, got {t!r}")

@@ -59,6 +59,8 @@ HAND_JOINT_LIMITS = (0.0, np.pi / 2)  # rad
 # forearm capsule on the z axis of the Elb2 link, (radius, z of its axis's two ends).
 UPPER_ARM_RADIUS = 0.058
 FOREARM_CAPSULE = (0.05, 0.05, 0.314)
+# The head's collision box in the Neck_2_Pitch link frame, m: (centre, size).
+HEAD_BOX = ((0.0, 0.09, 0.13), (0.20, 0.22, 0.22))
 
 
 def _side_letter(side: str) -> str:

@@ -75,6 +75,7 @@ class GraspStatus:
     t_settle: float | None = None  # s, when the pre-grasp was reached
     F_free: np.ndarray | None = None
     X_descent: RigidTransform | None = None
+    t_contact: float | None = None  # s, since when the descent's ΔF has been above threshold
 
     def __deepcopy__(self, memo):
         return self  # immutable

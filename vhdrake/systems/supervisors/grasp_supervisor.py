@@ -11,9 +11,13 @@ Modes (:class:`~vhdrake.systems.supervisors.grasp_status.GraspMode`), in order:
   grasp poses the right arm reaches (IK within joint limits; IK only until one passes).
 * APPROACH — up, across and down to the pre-grasp pose (``pregrasp_distance`` behind the
   trajectory's start pose), holding the candidate's pre-shape.
-* DESCEND — along the approach until the wrist F/T feels contact (‖F − F0‖ > ΔF, eq 4.8, F0
+* DESCEND — along the approach (``descend_speed``, starting and stopping at ``descend_accel``)
+  until the wrist F/T feels contact (‖F − F0‖ > ΔF, eq 4.8, F0
   taken at the pre-grasp) or the start pose is reached; a contact moves the grasp back by
-  the distance not travelled.
+  the distance not travelled. With ``descend_to_contact`` the descent goes on through the
+  grasp pose until contact (at most that far beyond it), and the grasp pose becomes the pose
+  where the open hand felt it (the planner's grasp pose is where the open hand touches the
+  estimate; the touch corrects it along the approach).
 * GRASP, LIFT (S6) — the :class:`~vhdrake.systems.controllers.coordinated_grasp_trajectory.
   CoordinatedGraspTrajectory`, with the pre-shape as the lower bound of its tendon commands.
 * HOLD — keep still for ``hold_time``, weigh the object with the wrist F/T: "held" when the
@@ -42,6 +46,7 @@ from vhdrake.control.grasp_trajectory import (
     GraspKeyPoints,
     grasp_trajectory_at,
 )
+from vhdrake.control.motion_profile import trapezoid_duration, trapezoid_travel
 from vhdrake.control.reach import RightArmReach, pose_error, pose_reached, safe_waypoints
 from vhdrake.grasping.candidates import GraspCandidate
 from vhdrake.grasping.rating import best_candidates
@@ -61,7 +66,18 @@ class GraspSupervisorParams:
 
     pregrasp_distance: float = 0.09  # m, pre-grasp behind the trajectory's start pose
     descend_speed: float = 0.04  # m/s, along the approach from the pre-grasp
+    # m/s², the descent's acceleration and braking (a velocity step shakes the hand: the wrist
+    # F/T read 3.9 N at the start of a 4 cm/s step, above contact_threshold)
+    descend_accel: float = 0.1
     contact_threshold: float = 3.0  # N, ΔF of eq 4.8 while descending
+    # s ΔF must stay above the threshold to count as contact (a jolt of the arm, e.g. the
+    # upper arm brushing the head, read 6 N for 20 ms)
+    contact_hold: float = 0.05
+    # m: None: the descent ends at the trajectory's start pose (an early contact moves the
+    # grasp back by the distance not travelled). A distance: it goes on through the grasp
+    # pose, at most this far beyond it, until contact, and the grasp moves to where the open
+    # hand felt it (or to the descent's end)
+    descend_to_contact: float | None = None
     clearance: float = 0.10  # m, transit height above the estimate's top
     waypoint_tolerance: float = 0.01  # m, intermediate waypoint reached
     pregrasp_tolerance: float = 0.005  # m (and 10 × this in rad), pre-grasp reached
@@ -87,6 +103,12 @@ class GraspSupervisorParams:
             v = getattr(self, f.name)
             if f.type == "float" and not (np.isfinite(v) and v > 0):
                 raise ValueError(f"GraspSupervisorParams.{f.name}: expected > 0, got {v!r}")
+        d = self.descend_to_contact
+        if d is not None and not (isinstance(d, int | float) and np.isfinite(d) and d >= 0):
+            raise ValueError(
+                f"GraspSupervisorParams.descend_to_contact: expected a distance ≥ 0 m or None, "
+                f"got {d!r}"
+            )
         if self.min_tilt is not None and not (0.0 < self.min_tilt < 90.0):
             msg = f"expected an angle in (0, 90) deg or None, got {self.min_tilt!r}"
             raise ValueError(f"GraspSupervisorParams.min_tilt: {msg}")
@@ -364,7 +386,7 @@ class GraspSupervisor(LeafSystem):
                 chosen=i,
                 X_grasp=X_grasp,
                 X_pre=X_pre,
-                X_descent=X_start,
+                X_descent=backed_off(X_start, -self._descent_beyond_start()),
                 waypoints=tuple(waypoints),
                 tried=tried,
             )
@@ -387,7 +409,9 @@ class GraspSupervisor(LeafSystem):
                 return replace(s, t_settle=t)
             if t - s.t_settle >= p.settle_time:
                 F0 = np.asarray(self._wrench.Eval(context)[:3], dtype=float).copy()
-                return self._enter(context, s, M.DESCEND, "pre-grasp reached", F_free=F0)
+                return self._enter(
+                    context, s, M.DESCEND, "pre-grasp reached", F_free=F0, t_contact=None
+                )
             return s
         if t - s.t_mode > p.move_timeout:
             off, turn = pose_error(self._tcp_pose(context), s.waypoints[0])
@@ -400,13 +424,24 @@ class GraspSupervisor(LeafSystem):
             )
         return s
 
+    def _descent_beyond_start(self) -> float:
+        """m the descent goes on past the trajectory's start pose: 0, or with
+        ``descend_to_contact`` the trajectory's advance (start → grasp pose) plus it."""
+        d = self._params.descend_to_contact
+        return 0.0 if d is None else self._key_points.advance_total + d
+
     def _descent_length(self, s) -> float:
         return float(np.linalg.norm(s.X_descent.translation() - s.X_pre.translation()))
 
-    def _descent_pose(self, context, s) -> RigidTransform:
-        travel = min(
-            self._params.descend_speed * (context.get_time() - s.t_mode), self._descent_length(s)
+    def _descent_travel(self, t: float, s) -> float:
+        """m along the descent at time ``t`` s (a rest-to-rest trapezoidal profile)."""
+        p = self._params
+        return trapezoid_travel(
+            t - s.t_mode, self._descent_length(s), p.descend_speed, p.descend_accel
         )
+
+    def _descent_pose(self, context, s) -> RigidTransform:
+        travel = self._descent_travel(context.get_time(), s)
         R = s.X_pre.rotation()
         return RigidTransform(R, s.X_pre.translation() + travel * R.col(2))
 
@@ -414,25 +449,48 @@ class GraspSupervisor(LeafSystem):
         p, t = self._params, context.get_time()
         force = np.linalg.norm(self._wrench.Eval(context)[:3] - s.F_free)
         length = self._descent_length(s)
-        travel = min(p.descend_speed * (t - s.t_mode), length)
-        if force > p.contact_threshold:
-            short = length - travel
+        to_contact = p.descend_to_contact is not None
+        if force <= p.contact_threshold and s.t_contact is not None:
+            s = replace(s, t_contact=None)  # a jolt, not a contact
+        elif force > p.contact_threshold and s.t_contact is None:
+            return replace(s, t_contact=t)
+        if s.t_contact is not None and t - s.t_contact >= p.contact_hold - 1e-9:
+            # the grasp is moved by the travel at the contact's start
+            travel = self._descent_travel(s.t_contact, s)
+            if to_contact:  # the grasp pose moves to where the open hand felt the contact
+                shift = travel - (length - p.descend_to_contact)
+                side = "beyond" if shift > 0 else "before"
+                note = f"contact felt {100 * abs(shift):.1f} cm {side} the grasp pose"
+            else:  # the trajectory starts where the contact was felt
+                shift = travel - length
+                note = f"contact felt {100 * -shift:.1f} cm early"
             return self._enter(
-                context,
-                s,
-                M.GRASP,
-                f"contact felt {100 * short:.1f} cm early (ΔF {force:.1f} N)",
-                X_grasp=RigidTransform(
-                    s.X_grasp.rotation(),
-                    s.X_grasp.translation() - short * s.X_descent.rotation().col(2),
-                ),
+                context, s, M.GRASP, f"{note} (ΔF {force:.1f} N)", X_grasp=self._moved(s, shift)
             )
-        if travel >= length and (
-            self._reached(context, s.X_descent, p.pregrasp_tolerance)
-            or t - s.t_mode > length / p.descend_speed + 1.0
+        travel = self._descent_travel(t, s)
+        if (
+            s.t_contact is None
+            and travel >= length
+            and (
+                self._reached(context, s.X_descent, p.pregrasp_tolerance)
+                or t - s.t_mode > trapezoid_duration(length, p.descend_speed, p.descend_accel) + 1.0
+            )
         ):
+            if to_contact:
+                note = (
+                    f"no contact within {100 * p.descend_to_contact:.1f} cm beyond the grasp pose"
+                )
+                return self._enter(
+                    context, s, M.GRASP, note, X_grasp=self._moved(s, p.descend_to_contact)
+                )
             return self._enter(context, s, M.GRASP, "start pose reached")
         return s
+
+    @staticmethod
+    def _moved(s, shift: float) -> RigidTransform:
+        """The grasp pose moved ``shift`` m along the descent (negative: back)."""
+        u = s.X_descent.rotation().col(2)
+        return RigidTransform(s.X_grasp.rotation(), s.X_grasp.translation() + shift * u)
 
     def _on_grasp(self, context, s):
         if context.get_time() - s.t_mode >= self._key_points.closing_end:
