@@ -33,7 +33,6 @@ from vhdrake.experiments.tasks import ExecutionTask
 from vhdrake.learning.rater import rater_by_name
 from vhdrake.station.grasp_pipeline import GraspRunResult, StationGrasping, set_grasp_object
 from vhdrake.station.scenario import SCENARIO_DIR, Scenario, load_scenario, validate_scenario
-from vhdrake.systems.supervisors.grasp_supervisor import GraspSupervisorParams
 
 PLACEMENT_XY = 0.03  # m: half-width of the square of random object positions
 CACHE_SIZE = 4  # diagrams kept per worker (one object's 2 raters × 2 closing trajectories)
@@ -172,11 +171,7 @@ class ExecutionWorker:
             rater=rater,
             key_points=KEY_POINTS[task.close],
             num_candidates=task.num_candidates,
-            params=GraspSupervisorParams(
-                top_only=task.top_only,
-                min_tilt=task.min_tilt,
-                descend_to_contact=task.descend_to_contact,
-            ),
+            params=task.supervisor_params(),
             priors=task.priors,
         )
         self._cache[key] = grasping

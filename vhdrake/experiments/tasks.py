@@ -14,6 +14,7 @@ from dataclasses import MISSING, dataclass
 from typing import Any
 
 from vhdrake import exploration as ex
+from vhdrake.systems.supervisors.grasp_supervisor import GraspSupervisorParams
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -128,15 +129,10 @@ class ExecutionTask(Task):
     descend_to_contact: float | None = None
 
     def __post_init__(self):
-        d = self.descend_to_contact
-        if d is not None and not (isinstance(d, int | float) and 0 <= d < float("inf")):
-            raise ValueError(f"descend_to_contact: expected a distance ≥ 0 m or None, got {d!r}")
         for name in ("top_only", "priors"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name}: expected a bool, got {getattr(self, name)!r}")
-        t = self.min_tilt
-        if t is not None and not (isinstance(t, int | float) and 0 < t < 90):
-            raise ValueError(f"min_tilt: expected an angle in (0, 90) deg or None, got {t!r}")
+        self.supervisor_params()  # min_tilt, descend_to_contact: the supervisor's checks
         if self.close not in EXECUTION_CLOSE:
             raise ValueError(f"close: expected one of {EXECUTION_CLOSE}, got {self.close!r}")
         if self.rater not in EXECUTION_RATERS:
@@ -152,6 +148,14 @@ class ExecutionTask(Task):
             raise ValueError(f"num_candidates: expected an integer ≥ 1, got {c!r}")
         if not (isinstance(self.max_time, int | float) and 0 < self.max_time < float("inf")):
             raise ValueError(f"max_time: expected a positive time in s, got {self.max_time!r}")
+
+    def supervisor_params(self) -> GraspSupervisorParams:
+        """The grasp supervisor's parameters of this task."""
+        return GraspSupervisorParams(
+            top_only=self.top_only,
+            min_tilt=self.min_tilt,
+            descend_to_contact=self.descend_to_contact,
+        )
 
 
 @dataclass(frozen=True, kw_only=True)
