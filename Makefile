@@ -28,7 +28,7 @@ browser-test: venv chromium
 	$(PY) -m pytest -m browser --timeout 600 -q
 
 demo: venv
-	$(PY) apps/grasp.py
+	$(PY) apps/grasp.py --priors
 
 bench: venv
 	mkdir -p results
