@@ -30,7 +30,7 @@ from tqdm import tqdm
 
 from vhdrake import objects
 from vhdrake.control.grasp_trajectory import COORDINATED_KEY_POINTS, grasp_trajectory_at
-from vhdrake.control.reach import RightArmReach, pose_error
+from vhdrake.control.reach import RightArmReach, backed_off, pose_error
 from vhdrake.core import cli
 from vhdrake.grasping.candidates import PlannerParams, plan_candidates
 from vhdrake.grasping.support import SupportPlane
@@ -38,7 +38,7 @@ from vhdrake.robot.fingertips import middle_fingertip
 from vhdrake.station import SCENARIO_DIR, MakeVhStation, load_scenario
 from vhdrake.station.build import fix_station_inputs
 from vhdrake.station.grasp_pipeline import set_grasp_object
-from vhdrake.systems.supervisors.grasp_supervisor import GraspSupervisorParams, backed_off
+from vhdrake.systems.supervisors.grasp_supervisor_params import GraspSupervisorParams
 
 CONTROLLERS = {"handoff": 0.01, "stall": None}  # CartesianGains.limit_margin, rad
 POSITION_TOL, ANGLE_TOL = 0.005, 0.05  # m, rad: "reached"

@@ -33,7 +33,7 @@ from vhdrake.learning.rater import RATER_NAMES, rater_by_name
 from vhdrake.station import SCENARIO_DIR, load_scenario
 from vhdrake.station.grasp_pipeline import StationGrasping, set_grasp_object
 from vhdrake.systems.supervisors.grasp_status import GraspMode
-from vhdrake.systems.supervisors.grasp_supervisor import GraspSupervisorParams
+from vhdrake.systems.supervisors.grasp_supervisor_params import GraspSupervisorParams
 from vhdrake.visualization import (
     add_meshcat_arguments,
     draw_legend,

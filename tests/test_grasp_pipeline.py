@@ -13,7 +13,7 @@ from vhdrake.grasping.support import SupportPlane
 from vhdrake.station import SCENARIO_DIR, load_scenario
 from vhdrake.station.grasp_pipeline import StationGrasping
 from vhdrake.systems.supervisors.grasp_status import GraspMode
-from vhdrake.systems.supervisors.grasp_supervisor import GraspSupervisorParams
+from vhdrake.systems.supervisors.grasp_supervisor_params import GraspSupervisorParams
 
 
 class TrueMeshRater:

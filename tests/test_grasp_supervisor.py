@@ -16,7 +16,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from vhdrake.control.grasp_trajectory import COORDINATED_KEY_POINTS, grasp_trajectory_at
 from vhdrake.control.motion_profile import trapezoid_duration, trapezoid_travel
-from vhdrake.control.reach import RightArmReach
+from vhdrake.control.reach import RightArmReach, backed_off
 from vhdrake.grasping.candidates import PlannerParams, plan_candidates
 from vhdrake.grasping.hand import HandModel
 from vhdrake.grasping.quality import force_closure_labels
@@ -29,11 +29,8 @@ from vhdrake.surface.estimate import GpisEstimate, GpisParams, estimate_surface
 from vhdrake.surface.gpis import fibonacci_sphere
 from vhdrake.systems.planners.grasp_rating import GraspRating
 from vhdrake.systems.supervisors.grasp_status import GraspMode, GraspStatus
-from vhdrake.systems.supervisors.grasp_supervisor import (
-    GraspSupervisor,
-    GraspSupervisorParams,
-    backed_off,
-)
+from vhdrake.systems.supervisors.grasp_supervisor import GraspSupervisor
+from vhdrake.systems.supervisors.grasp_supervisor_params import GraspSupervisorParams
 from vhdrake.systems.supervisors.touch_status import SupervisorStatus
 
 TABLE_Z = 0.85

@@ -391,3 +391,9 @@ def safe_waypoints(
     q_now, q_above = np.asarray(q_now, dtype=float), np.asarray(q_above, dtype=float)
     path = [raised(reach.pose(q_now + s * (q_above - q_now))) for s in np.linspace(0, 1, steps)]
     return [raised(X_WG_now)] + path[1:] + [X_WG_pre]
+
+
+def backed_off(X_WG: RigidTransform, distance: float) -> RigidTransform:
+    """``X_WG`` moved ``distance`` m back against its approach axis (TCP z)."""
+    R = X_WG.rotation()
+    return RigidTransform(R, X_WG.translation() - distance * R.col(2))

@@ -14,7 +14,7 @@ from dataclasses import MISSING, dataclass
 from typing import Any
 
 from vhdrake import exploration as ex
-from vhdrake.systems.supervisors.grasp_supervisor import GraspSupervisorParams
+from vhdrake.systems.supervisors.grasp_supervisor_params import GraspSupervisorParams
 
 
 @dataclass(frozen=True, kw_only=True)

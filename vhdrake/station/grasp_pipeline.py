@@ -47,7 +47,8 @@ from vhdrake.systems.controllers.coordinated_grasp_trajectory import Coordinated
 from vhdrake.systems.planners.grasp_planner import AddGraspPlanner
 from vhdrake.systems.planners.grasp_rating import AddGraspRating
 from vhdrake.systems.supervisors.grasp_status import GraspMode, GraspStatus
-from vhdrake.systems.supervisors.grasp_supervisor import GraspSupervisor, GraspSupervisorParams
+from vhdrake.systems.supervisors.grasp_supervisor import GraspSupervisor
+from vhdrake.systems.supervisors.grasp_supervisor_params import GraspSupervisorParams
 from vhdrake.systems.supervisors.touch_status import TouchRecord
 from vhdrake.systems.supervisors.touch_supervisor import TouchSupervisorParams
 

@@ -1,0 +1,69 @@
+"""GraspSupervisorParams: how the :class:`~vhdrake.systems.supervisors.grasp_supervisor.
+GraspSupervisor` sequences one grasp (speeds, thresholds, tolerances, timeouts). Plain
+immutable data, checked on construction; m, s, N, deg.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+
+@dataclass(frozen=True, kw_only=True)
+class GraspSupervisorParams:
+    """Sequencing of one grasp (units in comments)."""
+
+    pregrasp_distance: float = 0.09  # m, pre-grasp behind the trajectory's start pose
+    descend_speed: float = 0.04  # m/s, along the approach from the pre-grasp
+    # m/s², the descent's acceleration and braking (a velocity step shakes the hand: the wrist
+    # F/T read 3.9 N at the start of a 4 cm/s step, above contact_threshold)
+    descend_accel: float = 0.1
+    contact_threshold: float = 3.0  # N, ΔF of eq 4.8 while descending
+    # s ΔF must stay above the threshold to count as contact (a jolt of the arm, e.g. the
+    # upper arm brushing the head, read 6 N for 20 ms)
+    contact_hold: float = 0.05
+    # m: None: the descent ends at the trajectory's start pose (an early contact moves the
+    # grasp back by the distance not travelled). A distance: it goes on through the grasp
+    # pose, at most this far beyond it, until contact, and the grasp moves to where the open
+    # hand felt it (or to the descent's end)
+    descend_to_contact: float | None = None
+    clearance: float = 0.10  # m, transit height above the estimate's top
+    waypoint_tolerance: float = 0.01  # m, intermediate waypoint reached
+    pregrasp_tolerance: float = 0.005  # m (and 10 × this in rad), pre-grasp reached
+    settle_time: float = 0.4  # s, at the pre-grasp before F0 is taken
+    move_timeout: float = 8.0  # s per waypoint: the candidate is given up
+    max_ik_candidates: int = 40  # candidates tried by IK in one FILTER round
+    # Top grasps only, as on the robot (§4.5.6: "filtered to leave only top grasps"): the
+    # approach within top_angle of straight down. False: every candidate.
+    top_only: bool = True
+    top_angle: float = 60.0  # deg
+    # deg: also drop grasps within this angle of straight down (None: keep them; executed,
+    # they almost never lift: README, "Label validity")
+    min_tilt: float | None = None
+    fuse_timeout: float = 5.0  # s for the GPIS to include every contact
+    plan_timeout: float = 5.0  # s for the planner to answer
+    grasp_timeout: float = 3.0  # s beyond the trajectory's duration
+    hold_time: float = 2.0  # s
+    min_weight: float = 1.0  # N, weight gain that counts as holding the object (0.1 kg; a
+    # hand dragging on the table or pressing an object it has not lifted reads up to ~0.9 N)
+
+    def __post_init__(self):
+        for f in fields(self):  # every float is a positive length, time, force or angle
+            v = getattr(self, f.name)
+            if f.type == "float" and not (np.isfinite(v) and v > 0):
+                raise ValueError(f"GraspSupervisorParams.{f.name}: expected > 0, got {v!r}")
+        d = self.descend_to_contact
+        if d is not None and not (isinstance(d, int | float) and np.isfinite(d) and d >= 0):
+            raise ValueError(
+                f"GraspSupervisorParams.descend_to_contact: expected a distance ≥ 0 m or None, "
+                f"got {d!r}"
+            )
+        if self.min_tilt is not None and not (0.0 < self.min_tilt < 90.0):
+            msg = f"expected an angle in (0, 90) deg or None, got {self.min_tilt!r}"
+            raise ValueError(f"GraspSupervisorParams.min_tilt: {msg}")
+        if self.max_ik_candidates < 1:
+            raise ValueError(
+                f"GraspSupervisorParams.max_ik_candidates: expected ≥ 1, "
+                f"got {self.max_ik_candidates!r}"
+            )
