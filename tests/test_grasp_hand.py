@@ -3,7 +3,9 @@
 import numpy as np
 import pytest
 import trimesh
-from pydrake.multibody.plant import MultibodyPlant
+from pydrake.geometry import Capsule
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
+from pydrake.systems.framework import DiagramBuilder
 
 from vhdrake.control.tendon import finger_params, quasi_static_closing
 from vhdrake.core.transforms import pose_inverse
@@ -53,6 +55,42 @@ def test_geometry_matches_drake_model(hand):
             link = plant.GetJointByName(jname, inst).child_body().body_frame()
             X = pose_inverse(X_WP) @ link.CalcPoseInWorld(ctx).GetAsMatrix4()
             np.testing.assert_allclose(F[j], X, atol=1e-9, err_msg=jname)
+        k += d.n_joints
+
+
+def test_segment_capsules_are_the_drake_collision_capsules(hand):
+    """Each planning segment's capsule (axis ends, radius) is its link's collision capsule in
+    armar6.sdf, at random joint angles: a planning hand 9 mm longer per fingertip touched
+    objects that the simulated fingers missed."""
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
+    inst = A.add_armar6(plant, posture="zero")
+    plant.Finalize()
+    inspector = scene_graph.model_inspector()
+    ctx = plant.CreateDefaultContext()
+    theta = np.random.default_rng(5).uniform(0, np.pi / 2, hand.num_joints)
+    for name, q in zip(hand.joint_names, theta, strict=True):
+        plant.GetJointByName(name, inst).set_angle(ctx, q)
+    X_PW = plant.GetBodyByName(A.palm_body_name("right"), inst).EvalPoseInWorld(ctx).inverse()
+    k = 0
+    for d in hand.digits:
+        pts = hand.digit_points(d, theta[k : k + d.n_joints])  # (n, s, 3) in P
+        for j, jname in enumerate(d.joint_names):
+            body = plant.GetJointByName(jname, inst).child_body()
+            (gid,) = [
+                g
+                for g in plant.GetCollisionGeometriesForBody(body)
+                if isinstance(inspector.GetShape(g), Capsule)
+            ]
+            shape = inspector.GetShape(gid)
+            X_PG = X_PW @ body.EvalPoseInWorld(ctx) @ inspector.GetPoseInFrame(gid)
+            half = X_PG.rotation().col(2) * shape.length() / 2
+            ends = [X_PG.translation() - half, X_PG.translation() + half]
+            a, b = pts[j, 0], pts[j, -1]
+            if np.linalg.norm(ends[0] - a) > np.linalg.norm(ends[1] - a):
+                ends = ends[::-1]
+            np.testing.assert_allclose(np.array([a, b]), np.array(ends), atol=1e-9, err_msg=jname)
+            assert shape.radius() == pytest.approx(d.radius), jname
         k += d.n_joints
 
 

@@ -11,7 +11,7 @@ import numpy as np
 from pydrake.geometry import Box, Capsule, Meshcat, Rgba
 from pydrake.math import RigidTransform, RotationMatrix
 
-from vhdrake.grasping.hand import HandModel
+from vhdrake.grasping.hand import HandModel, segment_axes
 from vhdrake.visualization.colors import (
     BAD_RED,
     GOOD_GREEN,
@@ -107,11 +107,12 @@ def draw_hand(
     to_x = RotationMatrix.MakeYRotation(np.pi / 2)  # capsule axis z → link x
     for d in hand.digits:
         F = hand.digit_frames(d, theta[k : k + d.n_joints])
-        for j, L in enumerate(d.lengths):
+        for j, (start, axis) in enumerate(zip(*segment_axes(d), strict=True)):
             name = f"{path}/{d.name}{j + 1}"
-            meshcat.SetObject(name, Capsule(d.radius, L), rgba)
+            meshcat.SetObject(name, Capsule(d.radius, max(axis, 1e-6)), rgba)
             X_PL = RigidTransform(F[j])
-            meshcat.SetTransform(name, T_WP @ X_PL @ RigidTransform(to_x, [L / 2, 0.0, 0.0]))
+            mid = [start + axis / 2, 0.0, 0.0]
+            meshcat.SetTransform(name, T_WP @ X_PL @ RigidTransform(to_x, mid))
         k += d.n_joints
 
 
