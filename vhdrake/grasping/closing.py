@@ -83,6 +83,15 @@ class ClosingResult:
         return np.array([digit != "palm" and k == last[digit] for digit, k in parts])
 
 
+def segment_axes(digit: Digit) -> tuple[np.ndarray, np.ndarray]:
+    """Where each segment's capsule axis starts along the link's x axis (n,) and its length
+    (n,), m: one radius past the joint to one radius short of the segment's length (the
+    capsule, caps included, spans the segment)."""
+    L = np.asarray(digit.lengths, dtype=float)
+    r = np.minimum(digit.radius, L / 2)
+    return r, L - 2 * r
+
+
 def check_poses(name: str, X) -> np.ndarray:
     X = np.asarray(X, dtype=float)
     if X.shape == (4, 4):

@@ -6,9 +6,8 @@ numbers that make ``armar6.sdf``), so the planning hand and the simulated hand a
 * palm frame P (the body ``HandR_palm``): x along the fingers, −y out of the palm face, z from
   the pinky towards the index. The palm is a box; its front face (y = −half depth) is sampled.
 * ``right_tcp`` frame T: z out of the palm face (the approach direction), x along the fingers.
-* four fingers × 3 joints and the thumb × 2 joints; each segment is a capsule along the
-  link's x axis that spans the segment's length from its joint, end caps included (finger
-  radius 9 mm, thumb 10 mm: the collision capsules of ``armar6.sdf``); θ = 0 open, π/2 closed.
+* four fingers × 3 joints and the thumb × 2; each segment is its ``armar6.sdf`` collision
+  capsule on the link's x axis, caps within the segment (radius 9 mm, thumb 10 mm); θ ∈ [0, π/2].
 
 Closing follows the tendon model (:mod:`vhdrake.control.tendon`): at tendon tension F every
 free joint sits at its balance angle θ_i(F) (proximal joints leave their stop first), and a
@@ -49,6 +48,7 @@ from vhdrake.grasping.closing import (
     Digit,
     check_poses,
     farthest_subset,
+    segment_axes,
     slide_on_support,
     support_grid,
 )
@@ -66,15 +66,6 @@ def _generator():
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
-
-
-def segment_axes(digit: Digit) -> tuple[np.ndarray, np.ndarray]:
-    """Where each segment's capsule axis starts along the link's x axis (n,) and its length
-    (n,), m: one radius past the joint to one radius short of the segment's length (the
-    capsule, caps included, spans the segment)."""
-    L = np.asarray(digit.lengths, dtype=float)
-    r = np.minimum(digit.radius, L / 2)
-    return r, L - 2 * r
 
 
 class HandModel:
@@ -225,11 +216,8 @@ class HandModel:
         return out
 
     def digit_points(self, digit: Digit, theta: np.ndarray) -> np.ndarray:
-        """Sample points (..., n, s, 3) along each segment's capsule axis in P (s =
-        samples_per_segment): from one radius past the segment's joint to one radius short of
-        its length, so the capsule spans the segment as armar6.sdf's collision capsule does."""
-        F = self.digit_frames(digit, theta)
-        t = np.linspace(0.0, 1.0, self.samples_per_segment)
+        """Sample points (..., n, s, 3) on each segment's capsule axis (``segment_axes``), in P."""
+        F, t = self.digit_frames(digit, theta), np.linspace(0.0, 1.0, self.samples_per_segment)
         start, axis = segment_axes(digit)
         along = start[:, None, None] + axis[:, None, None] * t[None, :, None]
         return F[..., :3, 3][..., None, :] + F[..., :3, 0][..., None, :] * along

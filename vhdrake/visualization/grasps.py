@@ -11,7 +11,8 @@ import numpy as np
 from pydrake.geometry import Box, Capsule, Meshcat, Rgba
 from pydrake.math import RigidTransform, RotationMatrix
 
-from vhdrake.grasping.hand import HandModel, segment_axes
+from vhdrake.grasping.closing import segment_axes
+from vhdrake.grasping.hand import HandModel
 from vhdrake.visualization.colors import (
     BAD_RED,
     GOOD_GREEN,
