@@ -199,6 +199,28 @@ def test_one_scene_regenerates_alone(reference, tmp_path):
     assert manifest["scenes"] == 3 and manifest["state"] == "complete"
 
 
+def test_the_planning_hand_is_part_of_the_dataset_config(monkeypatch):
+    from vhdrake.experiments import grasp_data
+    from vhdrake.grasping import hand
+
+    config, digest = _config(), grasp_data.label_hand_digest()
+    assert config.to_dict()["hand_model"] == digest and len(digest) == 12
+
+    # Capsule axes from the joint to the segment's end (the planning hand before commit
+    # 4bc3440; armar6.sdf is the same): another label model, so another dataset.
+    def old_axes(digit):
+        lengths = np.asarray(digit.lengths, dtype=float)
+        return 0.0 * lengths, lengths
+
+    monkeypatch.setattr(hand, "segment_axes", old_axes)
+    grasp_data.label_hand_digest.cache_clear()
+    try:
+        assert grasp_data.label_hand_digest() != digest
+        assert _config().hash() != config.hash()
+    finally:
+        grasp_data.label_hand_digest.cache_clear()
+
+
 def test_enveloping_label_is_stored_from_the_same_closings(reference):
     rows = [store.read_scene(store.scene_path(reference, i)) for i in range(3)]
     k, k_env = (np.concatenate([r[key] for r in rows]) for key in ("k_fc", "k_fc_env"))

@@ -22,6 +22,8 @@ any worker (BLAS pinned to one thread).
 from __future__ import annotations
 
 import dataclasses
+import functools
+import hashlib
 import json
 import math
 import time
@@ -106,6 +108,22 @@ def training_pool(names=None) -> tuple[str, ...]:
     return tuple(dict.fromkeys(out))
 
 
+@functools.cache
+def label_hand_digest() -> str:
+    """First 12 hex digits of a SHA-256 over the planning hand the labels close
+    (:class:`~vhdrake.grasping.hand.HandModel`): every digit's capsule-axis samples along its
+    free closing and its radius, the palm and support points, the TCP pose (rounded to 1 µm).
+    It changes when the label model's hand does, also where ``armar6.sdf`` stays the same."""
+    hand = HandModel()
+    parts = [hand.X_PT, hand.palm_points, hand.support_points, hand.support_radii]
+    for d in hand.digits:
+        parts += [d.table_points, [d.radius]]
+    h = hashlib.sha256()
+    for a in parts:
+        h.update((np.round(np.asarray(a, dtype=float), 6) + 0.0).tobytes())  # + 0.0: no −0
+    return h.hexdigest()[:12]
+
+
 @dataclass(frozen=True, kw_only=True)
 class GraspDataConfig:
     """What a dataset is generated with (its hash goes into the manifest; units in comments)."""
@@ -124,6 +142,8 @@ class GraspDataConfig:
     # the robot model the labels close the hand of (armar6.sdf's digest): a changed hand is a
     # new dataset, never resumed into an old one
     robot_model: str = field(default_factory=resources.armar6_digest)
+    # the planning hand the labels close (``label_hand_digest``): likewise
+    hand_model: str = field(default_factory=label_hand_digest)
     # the scene layout (``grasp_data_store.STORE_FORMAT``): likewise never resumed across
     store_format: int = store.STORE_FORMAT
 
