@@ -11,6 +11,9 @@ perturbations, Weisz & Allen). Reported per object:
   estimate) against "P(FC) > 0.8" (§4.4.1) — the thesis's baseline fails on about 35 %;
 * top-1 success: the share of scenes whose highest-ε candidate has P(FC) > 0.8;
 * the fraction of candidates that are truly good (P(FC) > 0.8);
+* the same three against P(FC_env) > 0.8, the label variant that also needs the palm or a
+  proximal or medial segment to touch (computed from the same closings): the executions of
+  ``apps/bench_label_validity.py`` lift far more often where it is high;
 * label throughput: P(FC) labels (n_samples = 16) per second per core (wall clock of a
   single-threaded worker, and per CPU second, which other load on the core does not lower).
 
@@ -77,6 +80,7 @@ def summarise(records: list[dict], eps_threshold: float) -> dict:
         cpu = [s for s in scenes if "cpu_labels_s" in s]
         c_labels = sum(s["cpu_labels_s"] for s in cpu)
         n_cpu = sum(s["num_candidates"] for s in cpu)
+        env = _env_rates(scenes, sel, eps_threshold)
         per_object[name] = dict(
             scenes=len(scenes),
             candidates=int(len(pfc)),
@@ -87,6 +91,7 @@ def summarise(records: list[dict], eps_threshold: float) -> dict:
             fraction_truly_good_surface=_frac(good[planner == "surface"]),
             fraction_truly_good_skeleton=_frac(good[planner == "skeleton"]),
             mean_pfc=float(np.mean(pfc)) if len(pfc) else None,
+            **env,
             labels_per_s_per_core=n_labels / t_labels if t_labels > 0 else None,
             labels_per_cpu_s=n_cpu / c_labels if c_labels > 0 else None,
             plan_s_per_scene=float(np.mean([s["time_plan_s"] for s in scenes])),
@@ -111,6 +116,10 @@ def summarise(records: list[dict], eps_threshold: float) -> dict:
         success_rate=mean_of("success_rate"),
         top1_success=mean_of("top1_success"),
         fraction_truly_good=mean_of("fraction_truly_good"),
+        # The same against P(FC_env) > 0.8 (the label variant that needs an enveloping contact)
+        success_rate_env=mean_of("success_rate_env"),
+        top1_success_env=mean_of("top1_success_env"),
+        fraction_truly_good_env=mean_of("fraction_truly_good_env"),
         # ... and pooled over all candidates (objects with many selected candidates dominate).
         success_rate_pooled=all_tp / all_sel if all_sel else None,
         top1_success_pooled=top_hits / top_n if top_n else None,
@@ -129,6 +138,21 @@ def summarise(records: list[dict], eps_threshold: float) -> dict:
         ),
     )
     return dict(per_object=per_object, overall=overall)
+
+
+def _env_rates(scenes: list[dict], sel: np.ndarray, eps_threshold: float) -> dict:
+    """Success of the selected (``sel``), top-1 success and the truly good fraction against
+    P(FC_env) > 0.8; None each where a scene has no ``pfc_env`` (records of older runs)."""
+    keys = ("success_rate_env", "top1_success_env", "fraction_truly_good_env")
+    if not all("pfc_env" in s for s in scenes):
+        return dict.fromkeys(keys)
+    good = np.concatenate([np.asarray(s["pfc_env"], float) for s in scenes]) > THRESHOLD_PFC
+    tops = [
+        float(np.asarray(s["pfc_env"])[int(np.argmax(s["epsilon"]))]) > THRESHOLD_PFC
+        for s in scenes
+        if s["num_candidates"] and max(s["epsilon"]) > eps_threshold
+    ]
+    return dict(zip(keys, (_frac(good[sel]), _frac(np.asarray(tops)), _frac(good)), strict=True))
 
 
 def _frac(x: np.ndarray):
@@ -276,24 +300,24 @@ def main(argv=None):
     cli.write_text_atomic(args.json, json.dumps(out, indent=1))
     print(
         "| object | scenes | success (ε>thr, P(FC)>0.8) | top-1 | truly good "
+        "| against P(FC_env) > 0.8: success, top-1, truly good "
         "| labels/s/core (wall; per CPU-s) |"
     )
-    print("|---|---|---|---|---|---|")
-    for name, r in summary["per_object"].items():
+    print("|---|---|---|---|---|---|---|")
+    rows = [(name, r, r["selected"], "") for name, r in summary["per_object"].items()]
+    o = summary["overall"]
+    pooled = f"pooled {_fmt(o['success_rate_pooled'])}, "
+    rows.append(("**mean of objects**", o, o["selected"], pooled))
+    for name, r, selected, extra in rows:
+        env = ", ".join(
+            _fmt(r[k]) for k in ("success_rate_env", "top1_success_env", "fraction_truly_good_env")
+        )
         print(
-            f"| {name} | {r['scenes']} | {_fmt(r['success_rate'])} ({r['selected']} sel.) | "
-            f"{_fmt(r['top1_success'])} | {_fmt(r['fraction_truly_good'])} | "
+            f"| {name} | {r['scenes']} | {_fmt(r['success_rate'])} ({extra}{selected} sel.) | "
+            f"{_fmt(r['top1_success'])} | {_fmt(r['fraction_truly_good'])} | {env} | "
             f"{_fmt(r['labels_per_s_per_core'], pct=False)}; "
             f"{_fmt(r['labels_per_cpu_s'], pct=False)} |"
         )
-    o = summary["overall"]
-    print(
-        f"| **mean of objects** | {o['scenes']} | {_fmt(o['success_rate'])} "
-        f"(pooled {_fmt(o['success_rate_pooled'])}, {o['selected']} sel.) | "
-        f"{_fmt(o['top1_success'])} | {_fmt(o['fraction_truly_good'])} | "
-        f"{_fmt(o['labels_per_s_per_core'], pct=False)}; "
-        f"{_fmt(o['labels_per_cpu_s'], pct=False)} |"
-    )
     if errors:
         print(f"{len(errors)} scenes failed; see {args.json}")
     print(f"wrote {args.json} ({wall:.0f} s)")

@@ -9,12 +9,13 @@ S2 and the GPIS also use the scene priors of ``apps/bench_fusion.py --priors``:
 :func:`vhdrake.station.grasp_scene.prior_gpis` and the camera's free space near the visual
 points and touches), plans candidates on the estimate's mesh (both planners, §4.2.4; with
 ``plan_on="ground_truth"`` on the true mesh instead, a control without estimation error),
-labels every candidate with P(FC) on the
-ground-truth mesh (Weisz & Allen, §4.3.2). It returns the planner's ε, P(FC), planner and
-pre-shape per candidate, and the time spent on each stage; the label throughput is labels per
-second of one process (= one core; the worker pins BLAS to 1 thread), both per wall-clock second
-and per CPU second of the process (``time.process_time``), which does not drop when other
-processes share the core.
+labels every candidate with P(FC) on the ground-truth mesh (Weisz & Allen, §4.3.2) and, from
+the same closings, with the P(FC_env) variant
+(:func:`~vhdrake.grasping.quality.force_closure_labels`). It returns the planner's ε, P(FC),
+P(FC_env), planner and pre-shape per candidate, and the time spent on each stage; the label
+throughput is labels per second of one process (= one core; the worker pins BLAS to 1 thread),
+both per wall-clock second and per CPU second of the process (``time.process_time``), which
+does not drop when other processes share the core.
 
 Used by ``apps/bench_candidates.py`` through :func:`vhdrake.experiments.runner.run_tasks` as
 ``"vhdrake.experiments.candidate_worker:CandidateBenchWorker"``.
@@ -35,7 +36,7 @@ from vhdrake.grasping.candidates import (
     plan_candidates,
 )
 from vhdrake.grasping.hand import HandModel
-from vhdrake.grasping.quality import force_closure_probabilities
+from vhdrake.grasping.quality import force_closure_labels
 from vhdrake.grasping.sdf import MeshSdf
 from vhdrake.grasping.support import SupportPlane
 from vhdrake.station.grasp_scene import (
@@ -123,7 +124,7 @@ class CandidateBenchWorker:
         t3 = time.perf_counter()
         sdf, sdf_s = self.ground_truth_sdf(scene.object_model)
         t4, c4 = time.perf_counter(), time.process_time()
-        pfc = force_closure_probabilities(
+        pfc, pfc_env = force_closure_labels(
             self.hand,
             sdf,
             candidate_poses(cands, "O"),
@@ -142,6 +143,7 @@ class CandidateBenchWorker:
             num_candidates=len(cands),
             epsilon=[round(c.epsilon, 6) for c in cands],
             pfc=[float(p) for p in pfc],
+            pfc_env=[float(p) for p in pfc_env],
             planner=[c.planner for c in cands],
             preshape=[c.preshape for c in cands],
             time_scene_s=t1 - t0,
