@@ -53,7 +53,13 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="weights, dropout, order and split")
     p.add_argument("--val_fraction", type=float, default=0.2, help="held-out samples (objects)")
     p.add_argument("--threads", type=int, default=1, help="torch threads")
-    p.add_argument("--fp32", action="store_true", help="no bf16 autocast / channels_last_3d")
+    p.add_argument(
+        "--precision",
+        choices=("auto", "bf16", "fp32"),
+        default="auto",
+        help="bf16 autocast + channels_last_3d or float32 (auto: bf16 where the CPU has it "
+        "natively, AVX-512 BF16 / AMX)",
+    )
     p.add_argument("--checkpoint_every", type=int, default=2000, help="steps per checkpoint")
     p.add_argument("--val_every", type=int, default=500, help="steps per subset validation")
     p.add_argument("--val_subset", type=int, default=2048, help="rows of the subset validation")
@@ -175,7 +181,7 @@ def main(argv=None) -> int:
             batch_size=args.batch_size,
             lr=args.lr,
             seed=args.seed,
-            bf16=not args.fp32,
+            bf16=None if args.precision == "auto" else args.precision == "bf16",
             threads=args.threads,
             checkpoint_every=args.checkpoint_every,
             val_every=args.val_every,

@@ -110,3 +110,16 @@ def test_training_app_writes_weights_curves_and_summary(data, tmp_path):
     assert summary["steps"] == 3 and summary["dataset"]["scenes"] == 4
     assert summary["split"]["val_objects"] and summary["feature_validation"]["grasps"] == 8
     assert (out / "training_curves.png").stat().st_size > 1000 and (out / WEIGHTS).is_file()
+
+
+def test_bf16_by_default_only_where_the_cpu_has_it(monkeypatch):
+    from vhdrake.learning import rater as rater_module
+    from vhdrake.learning import training
+    from vhdrake.learning.network import build_network
+
+    for native in (False, True):
+        monkeypatch.setattr(training, "native_bf16", lambda native=native: native)
+        monkeypatch.setattr(rater_module, "native_bf16", lambda native=native: native)
+        assert TrainConfig().bf16 is native
+        assert rater_module.LearnedRater(build_network(), FeatureParams()).bf16 is native
+    assert TrainConfig(bf16=True).bf16 is True and TrainConfig(bf16=False).bf16 is False

@@ -37,7 +37,7 @@ from vhdrake.learning.features import (
     grasp_grids,
 )
 from vhdrake.learning.network import GraspMetricNet
-from vhdrake.learning.training import WEIGHTS, load_weights, predict
+from vhdrake.learning.training import WEIGHTS, load_weights, native_bf16, predict
 from vhdrake.surface.estimate import GpisEstimate
 
 MODEL_SUBDIR = "grasp_metric"  # models/grasp_metric/ holds the shipped weights
@@ -57,7 +57,8 @@ class LearnedRater:
         model: the network (put in eval mode here).
         features: the grid encoding the model was trained with.
         lattice_points, lattice_margin: the scene lattice (count per axis, m).
-        bf16: run the network under CPU bf16 autocast (as in training).
+        bf16: run the network under CPU bf16 autocast (None: where the CPU has it natively,
+            :func:`~vhdrake.learning.training.native_bf16`).
         batch: candidates per network call.
         threads: torch intra-op threads during a call (None: leave as set).
     """
@@ -71,7 +72,7 @@ class LearnedRater:
         *,
         lattice_points: int = LATTICE_POINTS,
         lattice_margin: float = LATTICE_MARGIN,
-        bf16: bool = True,
+        bf16: bool | None = None,
         batch: int = 200,
         threads: int | None = None,
         info: dict | None = None,
@@ -90,7 +91,8 @@ class LearnedRater:
         self.model = model.eval()
         self.features = features
         self.lattice_points, self.lattice_margin = int(lattice_points), float(lattice_margin)
-        self.bf16, self.batch, self.threads = bool(bf16), int(batch), threads
+        self.bf16 = native_bf16() if bf16 is None else bool(bf16)
+        self.batch, self.threads = int(batch), threads
         self.info = dict(info or {})
         self.last_timing: dict[str, float] = {}
         self._last_lattice: tuple | None = None  # (weakref to the estimate, its lattice)
