@@ -70,11 +70,7 @@ def summarise(records: list[dict], eps_threshold: float) -> dict:
         planner = np.concatenate([np.asarray(s["planner"]) for s in scenes])
         good = pfc > THRESHOLD_PFC
         sel = eps > eps_threshold
-        tops = [
-            float(np.asarray(s["pfc"])[int(np.argmax(s["epsilon"]))]) > THRESHOLD_PFC
-            for s in scenes
-            if s["num_candidates"] and max(s["epsilon"]) > eps_threshold
-        ]
+        tops = _top1_hits(scenes, "pfc", eps_threshold)
         n_labels = sum(s["num_candidates"] for s in scenes)
         t_labels = sum(s["time_labels_s"] for s in scenes)
         cpu = [s for s in scenes if "cpu_labels_s" in s]
@@ -140,6 +136,16 @@ def summarise(records: list[dict], eps_threshold: float) -> dict:
     return dict(per_object=per_object, overall=overall)
 
 
+def _top1_hits(scenes: list[dict], label: str, eps_threshold: float) -> list[bool]:
+    """Per scene with a candidate above ``eps_threshold``: whether its highest-ε candidate has
+    ``label`` (``"pfc"`` or ``"pfc_env"``) > 0.8."""
+    return [
+        float(np.asarray(s[label])[int(np.argmax(s["epsilon"]))]) > THRESHOLD_PFC
+        for s in scenes
+        if s["num_candidates"] and max(s["epsilon"]) > eps_threshold
+    ]
+
+
 def _env_rates(scenes: list[dict], sel: np.ndarray, eps_threshold: float) -> dict:
     """Success of the selected (``sel``), top-1 success and the truly good fraction against
     P(FC_env) > 0.8; None each where a scene has no ``pfc_env`` (records of older runs)."""
@@ -147,11 +153,7 @@ def _env_rates(scenes: list[dict], sel: np.ndarray, eps_threshold: float) -> dic
     if not all("pfc_env" in s for s in scenes):
         return dict.fromkeys(keys)
     good = np.concatenate([np.asarray(s["pfc_env"], float) for s in scenes]) > THRESHOLD_PFC
-    tops = [
-        float(np.asarray(s["pfc_env"])[int(np.argmax(s["epsilon"]))]) > THRESHOLD_PFC
-        for s in scenes
-        if s["num_candidates"] and max(s["epsilon"]) > eps_threshold
-    ]
+    tops = _top1_hits(scenes, "pfc_env", eps_threshold)
     return dict(zip(keys, (_frac(good[sel]), _frac(np.asarray(tops)), _frac(good)), strict=True))
 
 
