@@ -22,7 +22,8 @@ the estimate (``robust``), its P(FC_env) variant (``robust_env``) or the shipped
 (``learned``), ``--touches_ablation``
 0 touches (vision only) beside ``--touches``. Options that change every run: ``--priors`` (the
 scene priors in S2 and the GPIS), ``--descend_to_contact`` (descend through the grasp pose
-until the wrist F/T feels contact and grasp there), ``--min_tilt``, ``--any_approach``.
+until the wrist F/T feels contact and grasp there), ``--robust_pool`` (S4 keeps the most
+robust of that many times the candidates), ``--min_tilt``, ``--any_approach``.
 
 Runs on Ray actors via ``vhdrake.experiments.runner`` (``--workers``; 0 = in-process), one
 :class:`~vhdrake.experiments.tasks.ExecutionTask` per placement and variant; records go to
@@ -343,6 +344,7 @@ def main(argv=None):
             min_tilt=args.min_tilt,
             priors=args.priors,
             descend_to_contact=args.descend_to_contact,
+            robust_pool=args.robust_pool,
         )
         for name in names
         for rater in raters
@@ -381,6 +383,7 @@ def main(argv=None):
             min_tilt=args.min_tilt,
             priors=args.priors,
             descend_to_contact=args.descend_to_contact,
+            robust_pool=args.robust_pool,
             workers=args.workers,
             seed=args.seed,
             quick=args.quick,

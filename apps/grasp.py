@@ -163,6 +163,7 @@ def main(argv=None) -> int:
                 descend_to_contact=args.descend_to_contact,
             ),
             priors=args.priors,
+            robust_pool=args.robust_pool,
             meshcat=meshcat,
         )
     except ValueError as err:

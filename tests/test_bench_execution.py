@@ -130,7 +130,7 @@ def test_execution_task_round_trip_and_checks():
     t = ExecutionTask(object="hammer", placement=2, seed=1, rater="robust", attempts=1)
     assert t.to_dict() == dict(object="hammer", placement=2, seed=1, rater="robust", attempts=1)
     assert ExecutionTask.from_dict(t.to_dict()) == t
-    variant = dict(min_tilt=10.0, priors=True, descend_to_contact=0.02)
+    variant = dict(min_tilt=10.0, priors=True, descend_to_contact=0.02, robust_pool=5)
     tilted = ExecutionTask(object="hammer", placement=2, seed=1, **variant)
     assert (
         tilted.to_dict() == dict(object="hammer", placement=2, seed=1, **variant)
@@ -146,6 +146,7 @@ def test_execution_task_round_trip_and_checks():
         (dict(min_tilt=90.0), "min_tilt"),
         (dict(priors=1), "priors"),
         (dict(descend_to_contact=-0.01), "descend_to_contact"),
+        (dict(robust_pool=0), "robust_pool"),
     ):
         with pytest.raises(ValueError, match=match):
             ExecutionTask(**{"object": "box", "placement": 0, "seed": 0, **bad})
@@ -177,6 +178,7 @@ def test_placements_are_seeded_and_within_3_cm():
         (["--max_time", "nan"], "--max_time: expected a positive simulated time"),
         (["--attempts", "3"], "--attempts: expected 1 or 2"),
         (["--descend_to_contact", "-1"], "--descend_to_contact: expected a number in (0, 0.2)"),
+        (["--robust_pool", "0"], "--robust_pool: expected an integer ≥ 1"),
     ],
 )
 def test_bad_input_is_a_clear_error(tmp_path, args, message):

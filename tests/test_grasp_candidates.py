@@ -5,6 +5,7 @@ import pytest
 import trimesh
 
 from vhdrake.core.transforms import pose_inverse
+from vhdrake.grasping import candidates as candidates_module
 from vhdrake.grasping import quality as q
 from vhdrake.grasping.candidates import (
     PlannerParams,
@@ -130,6 +131,29 @@ def test_robust_pool_keeps_the_most_robust_on_the_planning_mesh(hand):
     assert rob.mean() >= pfc_plain.mean()
     with pytest.raises(ValueError, match="robust_pool"):
         plan_candidates(m, PlannerParams(num_candidates=2, robust_pool=0), hand)
+
+
+def test_robust_pool_ranks_by_the_chosen_label(hand, monkeypatch):
+    """The pool keeps the highest P(FC) (robust_label "pfc") or the highest P(FC_env)
+    ("pfc_env"), in planned order; labels stubbed so the two rankings disagree."""
+
+    def labels(hand_, sdf, X, *args, **kwargs):
+        n = len(X)
+        return np.linspace(1.0, 0.0, n), np.linspace(0.0, 1.0, n)  # P(FC) falls, P(FC_env) rises
+
+    monkeypatch.setattr(candidates_module, "force_closure_labels", labels)
+    m = lying_cylinder()
+    plain = plan_candidates(m, PlannerParams(num_candidates=12), hand, rng=3)
+    by_pfc = plan_candidates(m, PlannerParams(num_candidates=4, robust_pool=3), hand, rng=3)
+    by_env = plan_candidates(
+        m, PlannerParams(num_candidates=4, robust_pool=3, robust_label="pfc_env"), hand, rng=3
+    )
+    first, last = candidate_poses(plain[:4]), candidate_poses(plain[-4:])
+    np.testing.assert_allclose(candidate_poses(by_pfc), first)
+    np.testing.assert_allclose(candidate_poses(by_env), last)
+    np.testing.assert_allclose([c.robustness for c in by_env], np.linspace(1, 0, 12)[-4:])
+    with pytest.raises(ValueError, match="robust_label"):
+        plan_candidates(m, PlannerParams(num_candidates=2, robust_label="lift"), hand)
 
 
 def test_aim_offsets_move_the_aim_point(hand):

@@ -286,9 +286,10 @@ class _VerboseAction(argparse.Action):
 
 
 def add_grasp_selection_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--any_approach``, ``--min_tilt`` (deg), ``--descend_to_contact`` (m) and ``--priors``:
-    the grasp supervisor's choices and the scene priors, shared by the apps that run the
-    whole grasp pipeline (``apps/grasp.py``, ``apps/bench_execution.py``)."""
+    """``--any_approach``, ``--min_tilt`` (deg), ``--descend_to_contact`` (m), ``--priors``
+    and ``--robust_pool``: the grasp supervisor's choices, the scene priors and S4's robust
+    pool, shared by the apps that run the whole grasp pipeline (``apps/grasp.py``,
+    ``apps/bench_execution.py``)."""
     parser.add_argument(
         "--any_approach",
         action="store_true",
@@ -309,6 +310,13 @@ def add_grasp_selection_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--priors", action="store_true", help="scene priors in S2 and the GPIS (not in the thesis)"
+    )
+    parser.add_argument(
+        "--robust_pool",
+        type=positive_int,
+        default=1,
+        help="S4 plans this many times the candidates and keeps the most robust on the estimate "
+        "(PlannerParams.robust_pool; default 1: off, as in the thesis)",
     )
 
 

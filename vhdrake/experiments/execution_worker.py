@@ -158,7 +158,7 @@ class ExecutionWorker:
         """The cached diagram for the task's (object, rater, close, candidates) and its build
         time (s; 0 when cached)."""
         key = (task.object, task.rater, task.close, task.num_candidates, task.top_only)
-        key += (task.min_tilt, task.priors, task.descend_to_contact)
+        key += (task.min_tilt, task.priors, task.descend_to_contact, task.robust_pool)
         if key in self._cache:
             self._cache.move_to_end(key)
             return self._cache[key], 0.0
@@ -171,6 +171,7 @@ class ExecutionWorker:
             rater=rater,
             key_points=KEY_POINTS[task.close],
             num_candidates=task.num_candidates,
+            robust_pool=task.robust_pool,
             params=task.supervisor_params(),
             priors=task.priors,
         )
@@ -216,6 +217,7 @@ class ExecutionWorker:
             min_tilt=task.min_tilt,
             priors=task.priors,
             descend_to_contact=task.descend_to_contact,
+            robust_pool=task.robust_pool,
             num_touches=task.num_touches,
             build_s=build_s,
             lifted_within_2=any(r["lifted"] for r in runs[:2]) if task.attempts >= 2 else None,

@@ -127,6 +127,9 @@ class ExecutionTask(Task):
     # most this far beyond it (GraspSupervisorParams.descend_to_contact); None: it ends at
     # the trajectory's start pose
     descend_to_contact: float | None = None
+    # S4 plans robust_pool × num_candidates and keeps the most robust on the estimate
+    # (PlannerParams.robust_pool; 1: off)
+    robust_pool: int = 1
 
     def __post_init__(self):
         for name in ("top_only", "priors"):
@@ -137,7 +140,12 @@ class ExecutionTask(Task):
             raise ValueError(f"close: expected one of {EXECUTION_CLOSE}, got {self.close!r}")
         if self.rater not in EXECUTION_RATERS:
             raise ValueError(f"rater: expected one of {EXECUTION_RATERS}, got {self.rater!r}")
-        for name, low in (("placement", 0), ("num_touches", 0), ("attempts", 1)):
+        for name, low in (
+            ("placement", 0),
+            ("num_touches", 0),
+            ("attempts", 1),
+            ("robust_pool", 1),
+        ):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
                 raise ValueError(f"{name}: expected an integer ≥ {low}, got {v!r}")

@@ -40,7 +40,7 @@ from vhdrake.grasping.quality import (
     DEFAULT_MU,
     closing_epsilon,
     closing_force_closure,
-    force_closure_probabilities,
+    force_closure_labels,
 )
 from vhdrake.grasping.sdf import MeshSdf, mesh_centre
 from vhdrake.grasping.skeleton import Skeleton, curve_skeleton
@@ -49,6 +49,7 @@ from vhdrake.grasping.skeleton import as_rng as _rng
 from vhdrake.grasping.support import SupportPlane
 
 PLANNERS = ("surface", "skeleton")
+ROBUST_LABELS = ("pfc", "pfc_env")  # rankings of PlannerParams.robust_label
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -117,6 +118,10 @@ class PlannerParams:
     # planner's μ) and keep the num_candidates most robust (ties: higher ε). 1: off.
     robust_pool: int = 1
     robust_samples: int = 8
+    # The pool's ranking: "pfc" (P(FC), ties: higher ε) or "pfc_env" (P(FC_env) of the same
+    # closings, ties: P(FC), then ε), the label variant that predicts a lift (README, "Label
+    # validity")
+    robust_label: str = "pfc"
     # Pre-shapes, name -> tendon fractions (fingers, thumb), drawn uniformly per candidate:
     # "open" (the thumb opened 45° out of the palm) and "thumb_in" (thumb tendon at 40 %:
     # the thumb lies along the fingers in front of the palm, out of the approach's way).
@@ -368,6 +373,10 @@ def plan_candidates(
     n = params.num_candidates
     if not (isinstance(params.robust_pool, int) and params.robust_pool >= 1):
         raise ValueError(f"robust_pool: expected an integer ≥ 1, got {params.robust_pool!r}")
+    if params.robust_label not in ROBUST_LABELS:
+        raise ValueError(
+            f"robust_label: expected one of {ROBUST_LABELS}, got {params.robust_label!r}"
+        )
     pool = n * params.robust_pool
     rated: list[dict] = []
     if "skeleton" in planners:
@@ -401,15 +410,17 @@ def plan_candidates(
 
 
 def _most_robust(rated, n, hand, sdf, params, rng, support):
-    """The ``n`` of ``rated`` with the highest P(FC) on the planning mesh (ties: higher ε),
-    in their planned order, and those P(FC)s."""
+    """The ``n`` of ``rated`` ranked highest by ``params.robust_label`` on the planning mesh
+    (P(FC), ties: higher ε; or P(FC_env), ties: P(FC), then ε), in their planned order, and
+    their P(FC)s."""
     X = np.stack([r["X_WT"] for r in rated])
     pre = np.stack([r["preshape_tendon"] for r in rated])
-    pfc = force_closure_probabilities(
+    pfc, pfc_env = force_closure_labels(
         hand, sdf, X, params.robust_samples, rng=rng, mu=params.mu, preshape=pre, support=support
     )
     eps = np.array([r["epsilon"] for r in rated])
-    keep = np.sort(np.lexsort((-eps, -pfc))[:n])
+    keys = (-eps, -pfc) if params.robust_label == "pfc" else (-eps, -pfc, -pfc_env)
+    keep = np.sort(np.lexsort(keys)[:n])
     return [rated[i] for i in keep], pfc[keep]
 
 

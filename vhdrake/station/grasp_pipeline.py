@@ -147,8 +147,10 @@ class StationGrasping:
 
     ``rater``: the grasp rating (default the ε baseline); ``key_points``: the grasp
     trajectory (default the coordinated one; ``NAIVE_KEY_POINTS`` for the ablation);
-    ``num_candidates``: S4's candidates (500, as on the robot); ``priors``: the scene priors
-    of ``bench_fusion --priors`` in S2 and the GPIS; ``meshcat`` shows the station.
+    ``num_candidates``: S4's candidates (500, as on the robot); ``robust_pool``: S4 plans
+    that many times as many and keeps the most robust on the estimate
+    (``PlannerParams.robust_pool``, 1: off); ``priors``: the scene priors of
+    ``bench_fusion --priors`` in S2 and the GPIS; ``meshcat`` shows the station.
     """
 
     def __init__(
@@ -157,6 +159,7 @@ class StationGrasping:
         rater: GraspRater | None = None,
         key_points: GraspKeyPoints = COORDINATED_KEY_POINTS,
         num_candidates: int = 500,
+        robust_pool: int = 1,
         params: GraspSupervisorParams | None = None,
         touch_params: TouchSupervisorParams | None = None,
         gpis: GpisParams | None = None,
@@ -170,7 +173,9 @@ class StationGrasping:
         top = scenario.table.top_height
         touch = AddTouchExploration(builder, station, touch_params, gpis, perception, priors=priors)
         planner = AddGraspPlanner(
-            builder, PlannerParams(num_candidates=num_candidates), support_z=top
+            builder,
+            PlannerParams(num_candidates=num_candidates, robust_pool=robust_pool),
+            support_z=top,
         )
         rating = AddGraspRating(builder, rater)
         trajectory = builder.AddSystem(CoordinatedGraspTrajectory(key_points))
