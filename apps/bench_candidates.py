@@ -38,6 +38,7 @@ import numpy as np
 
 from vhdrake import objects
 from vhdrake.core import cli
+from vhdrake.experiments.candidate_worker import planner_params
 from vhdrake.experiments.runner import run_tasks, task_key
 from vhdrake.experiments.tasks import CandidateTask
 
@@ -259,6 +260,10 @@ def main(argv=None):
         ]
     except ValueError as err:
         parser.error(str(err))
+    try:  # the overrides' values too, before any scene is sensed
+        planner_params(tasks[0])
+    except (TypeError, ValueError) as err:
+        parser.error(f"--planner_params: {err}")
     jsonl = args.json.with_suffix(".jsonl")
     cli.check_resume(parser, jsonl, tasks, resume=args.resume)
     t = time.perf_counter()

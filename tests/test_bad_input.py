@@ -116,6 +116,12 @@ CASES = [
         2,
         "--workers",
     ),
+    (
+        "bench_planner_params_value",
+        'bench_candidates.py --json {tmp}/c.json --planner_params \'{{"robust_label":"lift"}}\'',
+        2,
+        "--planner_params: robust_label: expected one of",
+    ),
     # ports and output files
     ("port_in_use", "gpis_demo.py --loop_once --meshcat_port {busy}", 1, "{busy}"),
     ("port_out_of_range", "view_station.py --meshcat_port 99999", 2, "--meshcat_port"),

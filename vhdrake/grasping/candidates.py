@@ -129,6 +129,15 @@ class PlannerParams:
         default_factory=lambda: {"open": (0.0, 0.0), "thumb_in": (0.0, 0.4)}
     )
 
+    def __post_init__(self):
+        p = self.robust_pool
+        if isinstance(p, bool) or not isinstance(p, int) or p < 1:
+            raise ValueError(f"robust_pool: expected an integer ≥ 1, got {p!r}")
+        if self.robust_label not in ROBUST_LABELS:
+            raise ValueError(
+                f"robust_label: expected one of {ROBUST_LABELS}, got {self.robust_label!r}"
+            )
+
 
 def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)
@@ -371,12 +380,6 @@ def plan_candidates(
         raise ValueError(f"X_WO: expected a finite (4, 4) pose, got shape {X_WO.shape}")
     sdf = MeshSdf.from_mesh(mesh, spacing=params.sdf_spacing)
     n = params.num_candidates
-    if not (isinstance(params.robust_pool, int) and params.robust_pool >= 1):
-        raise ValueError(f"robust_pool: expected an integer ≥ 1, got {params.robust_pool!r}")
-    if params.robust_label not in ROBUST_LABELS:
-        raise ValueError(
-            f"robust_label: expected one of {ROBUST_LABELS}, got {params.robust_label!r}"
-        )
     pool = n * params.robust_pool
     rated: list[dict] = []
     if "skeleton" in planners:
