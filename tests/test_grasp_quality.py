@@ -9,6 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial import ConvexHull, QhullError
 
+from vhdrake.core.rotations import rotation_from_vector
 from vhdrake.grasping import quality as q
 from vhdrake.grasping.hand import HandModel
 from vhdrake.grasping.sdf import MeshSdf
@@ -188,3 +189,33 @@ def test_enveloping_label_counts_a_subset_of_the_closures(hand, cube):
     )
     # Moved in until the palm touches the cube's top, every closure there envelops it.
     assert env[0] == p[0] > 0.5
+
+
+def _merged_epsilon(p, n, center, torque_scale):
+    """ε from Qhull's default (merged) hull: the reference of the unmerged one."""
+    W = q.contact_wrenches(p, n, center, torque_scale=torque_scale)
+    return max(0.0, float(np.min(-ConvexHull(W).equations[:, -1])))
+
+
+def test_unmerged_hull_epsilon_equals_the_merged_hull_epsilon(hand, cube):
+    # Box contacts are degenerate (many coplanar contacts, equal normals): where merging
+    # matters most.
+    _, sdf = cube
+    rng = np.random.default_rng(3)
+    checked = 0
+    for _ in range(30):
+        X = top_grasp(hand, sdf, rng.uniform(-0.01, 0.01, 2))
+        X[:3, :3] = rotation_from_vector(rng.normal(0, 0.2, 3)) @ X[:3, :3]
+        res = hand.close(sdf, X)
+        p, n = res.contacts(0)
+        eps = q.epsilon_l1(p, n, sdf.centre, torque_scale=sdf.radius)
+        if eps > 0:
+            checked += 1
+            ref = _merged_epsilon(p, n, sdf.centre, sdf.radius)
+            assert eps == pytest.approx(ref, rel=1e-9)
+    assert checked >= 10
+    for k in range(4, 15):  # contacts on a sphere: general position
+        nrm = rng.normal(size=(k, 3))
+        nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+        eps = q.epsilon_l1(0.05 * nrm, nrm, np.zeros(3), torque_scale=0.05)
+        assert eps == pytest.approx(_merged_epsilon(0.05 * nrm, nrm, np.zeros(3), 0.05), rel=1e-9)

@@ -188,37 +188,37 @@ def _aim_points(hand: HandModel, params: PlannerParams, m: int, rng) -> np.ndarr
     return np.column_stack([offs[k], np.zeros(m)])
 
 
-def _close_and_rate(
-    hand, sdf, X, pre, params, planner, support=None
-) -> tuple[ClosingResult, np.ndarray, list]:
+def _close_and_rate(hand, sdf, X, pre, params, planner, support=None, limit=None):
+    """Closes the hands X (N, 4, 4) with pre-shapes ``pre`` (N,) and rates the first ``limit``
+    (None: all) that made contact, in order. Returns those candidates' dicts and how many of
+    the N made contact."""
     names = list(params.preshapes)
     tendon = np.array([params.preshapes[k] for k in names], dtype=float)[pre]
     res = hand.close(
         sdf, X, advance=True, max_travel=params.max_travel, preshape=tendon, support=support
     )
-    ok = res.valid & (res.num_contacts > 0)
-    idx = np.flatnonzero(ok)
+    touched = np.flatnonzero(res.valid & (res.num_contacts > 0))
+    idx = touched[:limit]
     eps = np.zeros(len(X))
     fc = np.zeros(len(X), dtype=bool)
     if len(idx):
         sub = _subset(res, idx)
         eps[idx] = closing_epsilon(sub, sdf, params.mu, params.n_edges)
         fc[idx] = closing_force_closure(sub, sdf, params.mu, params.n_edges)
-    out = []
-    for i in idx:
-        out.append(
-            dict(
-                X_WT=res.X_OT[i],
-                theta=res.theta[i],
-                planner=planner,
-                epsilon=float(eps[i]),
-                force_closure=bool(fc[i]),
-                num_contacts=int(res.num_contacts[i]),
-                preshape=names[pre[i]],
-                preshape_tendon=tendon[i],
-            )
+    out = [
+        dict(
+            X_WT=res.X_OT[i],
+            theta=res.theta[i],
+            planner=planner,
+            epsilon=float(eps[i]),
+            force_closure=bool(fc[i]),
+            num_contacts=int(res.num_contacts[i]),
+            preshape=names[pre[i]],
+            preshape_tendon=tendon[i],
         )
-    return res, ok, out
+        for i in idx
+    ]
+    return out, len(touched)
 
 
 def _subset(res: ClosingResult, idx: np.ndarray) -> ClosingResult:
@@ -255,9 +255,9 @@ def _fill(n: int, propose, hand, sdf, params, planner, rng, support=None) -> lis
         if len(X) == 0:
             continue
         pre = rng.integers(0, len(params.preshapes), len(X))
-        _, _, rated = _close_and_rate(hand, sdf, X, pre, params, planner, support)
+        rated, touched = _close_and_rate(hand, sdf, X, pre, params, planner, support, need)
         out += rated
-        ratio = 1.2 * m / max(len(rated), 1)
+        ratio = 1.2 * m / max(touched, 1)
     return out[:n]
 
 

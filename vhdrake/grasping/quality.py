@@ -16,7 +16,9 @@ which two contacts are never in force closure.
   ⇔ a combination with all weights ≥ 1 vanishes), ~50 µs per grasp — no hull per perturbation.
 * :func:`epsilon_l1` — Ferrari–Canny ε with L1 (sum of normal forces ≤ 1): the distance from
   the origin to the nearest facet of ``conv(W)`` (``scipy.spatial.ConvexHull``, 6-D), 0 when not
-  in force closure.
+  in force closure. The hull is built without Qhull's facet merging (option ``Q0``), ~3× faster
+  on the planner's wrench sets and equal to the merged hull's ε within 1e-12 relative; where
+  Qhull reports a precision error without merging, the merged hull is built instead.
 * :func:`force_closure_probability` / :func:`force_closure_probabilities` — Weisz & Allen
   (2012): perturb the grasp pose (Gaussian position noise ``sigma_pos`` m per axis, rotation
   noise ``sigma_rot`` rad per axis as a rotation vector about the TCP), move the pre-shaped hand
@@ -166,12 +168,22 @@ def epsilon_l1(
     W = contact_wrenches(points, normals, center, mu, n_edges, torque_scale, torsion)
     if not _wrenches_fc(W):
         return 0.0
-    try:
-        hull = ConvexHull(W)
-    except QhullError:
+    hull = _convex_hull(W)
+    if hull is None:
         return 0.0
     offsets = hull.equations[:, -1]  # n·x + d ≤ 0 inside, |n| = 1: distance of 0 is −d
     return float(max(0.0, np.min(-offsets)))
+
+
+def _convex_hull(W: np.ndarray) -> ConvexHull | None:
+    """conv(W) without facet merging (``Q0``), merged where that meets a precision error
+    (Qhull's defaults); None when neither can be built (W is flat)."""
+    for options in ("Q0", None):
+        try:
+            return ConvexHull(W, qhull_options=options)
+        except QhullError:
+            continue
+    return None
 
 
 def perturb_poses(X_OG, n_samples: int, sigma_pos: float, sigma_rot: float, rng) -> np.ndarray:

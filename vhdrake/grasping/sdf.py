@@ -2,7 +2,8 @@
 
 ``MeshSdf.from_mesh(mesh)`` samples the exact signed distance of ``mesh`` (libigl, via
 :func:`vhdrake.objects.signed_distance`) on a regular grid once; queries then interpolate it
-trilinearly (``scipy.ndimage.map_coordinates``), about 50× faster than exact queries. Sign
+trilinearly (a compiled numba kernel, ~20 ns per point: 7–10× faster than
+``scipy.ndimage.map_coordinates`` and about 300× faster than exact queries). Sign
 convention as everywhere in vhdrake (GPIS, eq 3.5): **positive inside**, negative outside.
 All positions are in the mesh's frame (whatever frame its vertices are in), metres.
 
@@ -12,9 +13,9 @@ lower bound of the true value that keeps the sign right far from the object.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import trimesh
-from scipy.ndimage import map_coordinates
 
 from vhdrake import objects
 
@@ -39,6 +40,32 @@ def mesh_centre(mesh: trimesh.Trimesh) -> np.ndarray:
     return np.asarray(mesh.triangles_center.T @ mesh.area_faces / mesh.area, dtype=float)
 
 
+@numba.njit(cache=True, nogil=True)
+def _trilinear(values, origin, inv_spacing, points, out):  # pragma: no cover (compiled)
+    """Trilinear interpolation of ``values`` at ``points`` (K, 3) into ``out`` (K,): points
+    outside the grid take the value at the nearest grid point minus their distance to it."""
+    nx, ny, nz = values.shape
+    hx, hy, hz = nx - 1.0, ny - 1.0, nz - 1.0
+    for k in range(points.shape[0]):
+        x = (points[k, 0] - origin[0]) * inv_spacing
+        y = (points[k, 1] - origin[1]) * inv_spacing
+        z = (points[k, 2] - origin[2]) * inv_spacing
+        ex = min(x, 0.0) + max(x - hx, 0.0)  # grid steps outside the box, per axis
+        ey = min(y, 0.0) + max(y - hy, 0.0)
+        ez = min(z, 0.0) + max(z - hz, 0.0)
+        x, y, z = x - ex, y - ey, z - ez
+        i, j, l = min(int(x), nx - 2), min(int(y), ny - 2), min(int(z), nz - 2)
+        tx, ty, tz = x - i, y - j, z - l
+        c00 = values[i, j, l] * (1 - tx) + values[i + 1, j, l] * tx
+        c10 = values[i, j + 1, l] * (1 - tx) + values[i + 1, j + 1, l] * tx
+        c01 = values[i, j, l + 1] * (1 - tx) + values[i + 1, j, l + 1] * tx
+        c11 = values[i, j + 1, l + 1] * (1 - tx) + values[i + 1, j + 1, l + 1] * tx
+        c0 = c00 * (1 - ty) + c10 * ty
+        c1 = c01 * (1 - ty) + c11 * ty
+        out[k] = c0 * (1 - tz) + c1 * tz - np.sqrt(ex * ex + ey * ey + ez * ez) / inv_spacing
+    return out
+
+
 class MeshSdf:
     """Signed distance grid of one mesh (positive inside, m).
 
@@ -56,7 +83,8 @@ class MeshSdf:
         self.origin = np.asarray(origin, dtype=float)
         self.spacing = float(spacing)
         self.values = np.ascontiguousarray(values, dtype=float)
-        self._hi = self.origin + self.spacing * (np.array(self.values.shape) - 1)
+        if self.values.ndim != 3 or min(self.values.shape) < 2:
+            raise ValueError(f"values: expected a grid of ≥ 2 nodes per axis, got {values.shape}")
         self.centre = mesh_centre(mesh)
         self.radius = float(np.max(np.linalg.norm(mesh.vertices - self.centre, axis=1)))
 
@@ -115,13 +143,8 @@ class MeshSdf:
         """Signed distance (m, positive inside) at points (..., 3)."""
         p = np.asarray(points, dtype=float)
         shape = p.shape[:-1]
-        p = p.reshape(-1, 3)
-        inside = np.all(p >= self.origin) and np.all(p <= self._hi)
-        q = p if inside else np.clip(p, self.origin, self._hi)
-        idx = ((q - self.origin) * (1.0 / self.spacing)).T
-        d = map_coordinates(self.values, idx, order=1, mode="nearest", prefilter=False)
-        if not inside:
-            d -= np.sqrt(np.sum((p - q) ** 2, axis=1))
+        p = np.ascontiguousarray(p.reshape(-1, 3))
+        d = _trilinear(self.values, self.origin, 1.0 / self.spacing, p, np.empty(len(p)))
         return d.reshape(shape)
 
     def gradient(self, points, h: float | None = None) -> np.ndarray:
