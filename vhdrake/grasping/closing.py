@@ -1,16 +1,19 @@
 """Closed hands of the kinematic hand model: the :class:`ClosingResult` batch and helpers.
 
 Public API: :class:`ClosingResult`, :class:`Digit` (re-exported by
-:mod:`vhdrake.grasping.hand`), :func:`support_grid`, :func:`slide_on_support`.
+:mod:`vhdrake.grasping.hand`), :func:`first_stops`, :func:`support_grid`,
+:func:`slide_on_support`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from vhdrake.control.tendon import TendonParams
+from vhdrake.grasping.sdf import MeshSdf, field_at
 
 
 @dataclass(frozen=True)
@@ -118,6 +121,75 @@ def farthest_subset(points: np.ndarray, k: int, score: np.ndarray) -> np.ndarray
         chosen.append(i)
         dist = np.minimum(dist, np.linalg.norm(points - points[i], axis=1))
     return np.array(chosen)
+
+
+def first_stops(pts_P, R, o, first, free, radius, sdf: MeshSdf, support=None):
+    """The first closing step at which each of A digits stops (compiled; each digit stops
+    evaluating at that step).
+
+    ``pts_P`` (A or 1, K, n, s, 3): the digits' segment axis samples in the palm frame P at K
+    closing steps (1: the same for every digit); ``R`` (A, 3, 3), ``o`` (A, 3): palm poses in
+    the mesh frame O; ``first`` (A,): the first step to try; ``free`` (A, n) bool: the
+    segments that may still stop (the others rest); ``radius``: capsule radius, m; ``support``:
+    the table (:class:`~vhdrake.grasping.support.SupportPlane` in O) or None. A free segment
+    stops where its capsule reaches the object (``sdf`` + radius ≥ 0) or the table.
+
+    Returns ``step`` (A,) (−1: no stop), ``stopped`` (A, n) (the free segments that stop
+    there), ``on_object`` (A, n) (those reaching the object) and ``deepest`` (A, n, 3): each
+    object-touching segment's deepest axis sample in O (the first of equals), else 0."""
+    up = np.zeros(3) if support is None else np.asarray(support.normal, dtype=float)
+    offset = 0.0 if support is None else float(support.offset)
+    return _first_stops(
+        np.ascontiguousarray(pts_P, dtype=float),
+        np.ascontiguousarray(R, dtype=float),
+        np.ascontiguousarray(o, dtype=float),
+        np.asarray(first, dtype=np.int64),
+        np.ascontiguousarray(free, dtype=np.bool_),
+        float(radius),
+        sdf.values,
+        sdf.origin,
+        1.0 / sdf.spacing,
+        up,
+        offset,
+        support is not None,
+    )
+
+
+@numba.njit(cache=True, nogil=True)
+def _first_stops(pts, R, o, first, free, radius, values, origin, inv, up, offset, has_support):
+    # pragma: no cover (compiled)
+    A, K, n, s = R.shape[0], pts.shape[1], pts.shape[2], pts.shape[3]
+    step = np.full(A, -1, np.int64)
+    stopped = np.zeros((A, n), np.bool_)
+    on_object = np.zeros((A, n), np.bool_)
+    deepest = np.zeros((A, n, 3))
+    for a in range(A):
+        src = a if pts.shape[0] > 1 else 0
+        for k in range(first[a], K):
+            for j in range(n):
+                if not free[a, j]:
+                    continue
+                best, block = -np.inf, -np.inf
+                bx, by, bz = 0.0, 0.0, 0.0
+                for i in range(s):
+                    px, py, pz = pts[src, k, j, i, 0], pts[src, k, j, i, 1], pts[src, k, j, i, 2]
+                    x = R[a, 0, 0] * px + R[a, 0, 1] * py + R[a, 0, 2] * pz + o[a, 0]
+                    y = R[a, 1, 0] * px + R[a, 1, 1] * py + R[a, 1, 2] * pz + o[a, 1]
+                    z = R[a, 2, 0] * px + R[a, 2, 1] * py + R[a, 2, 2] * pz + o[a, 2]
+                    pen = field_at(values, origin, inv, x, y, z) + radius
+                    if pen > best:
+                        best, bx, by, bz = pen, x, y, z
+                    if has_support:
+                        block = max(block, radius - (up[0] * x + up[1] * y + up[2] * z + offset))
+                if max(best, block) >= 0.0:
+                    step[a] = k
+                    stopped[a, j] = True
+                    if best >= 0.0:
+                        on_object[a, j] = True
+                        deepest[a, j, 0], deepest[a, j, 1], deepest[a, j, 2] = bx, by, bz
+            if step[a] >= 0:
+                break
+    return step, stopped, on_object, deepest
 
 
 def support_grid(table: np.ndarray, levels: int) -> np.ndarray:

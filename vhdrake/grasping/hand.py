@@ -48,6 +48,7 @@ from vhdrake.grasping.closing import (
     Digit,
     check_poses,
     farthest_subset,
+    first_stops,
     segment_axes,
     slide_on_support,
     support_grid,
@@ -443,21 +444,13 @@ class HandModel:
                 th = np.where(frozen[:, None, :], theta[act][:, None, :], th)
                 pts = self.digit_points(d, th)  # (A, K', n, s, 3) in P
             else:
-                pts = np.broadcast_to(d.table_points[k0:], (len(act),) + d.table_points[k0:].shape)
-            Ra = np.swapaxes(R[act], 1, 2)
-            pts_O = (pts.reshape(len(act), -1, 3) @ Ra + o[act][:, None, :]).reshape(pts.shape)
-            pen = sdf(pts_O) + d.radius  # > 0 where the capsule reaches the surface
-            seg_pen = pen.max(axis=-1)  # (A, K', n)
-            if support is not None:
-                seg_block = np.maximum(seg_pen, (d.radius - support.height(pts_O)).max(axis=-1))
-            else:
-                seg_block = seg_pen
+                pts = d.table_points[None, k0:]  # the same samples for every hand
             free_seg = ~frozen  # frozen segments are already resting (or never touched)
-            hit = (seg_block >= 0) & free_seg[:, None, :]
-            hit &= np.arange(k0, K)[None, :, None] >= start[act][:, None, None]
-            any_hit = hit.any(axis=2)  # (A, K')
-            has = any_hit.any(axis=1)
-            k_hit = np.argmax(any_hit, axis=1)  # index into the window; step k0 + k_hit
+            k_stop, stopped, on_object, deepest_O = first_stops(
+                pts, R[act], o[act], start[act] - k0, free_seg, d.radius, sdf, support
+            )
+            has = k_stop >= 0
+            k_hit = np.maximum(k_stop, 0)  # index into the window; step k0 + k_hit
             # Hands that touch nothing any more: finish on the table's last row.
             done = act[~has]
             theta[done] = th[~has, -1]
@@ -466,8 +459,8 @@ class HandModel:
             if len(a) == 0:
                 continue
             b, k = act[a], k_hit[a]
-            segs = hit[a, k]  # (H, n) segments stopped at that step (object or table)
-            obj = segs & (seg_pen[a, k] >= 0)  # object contacts
+            segs = stopped[a]  # (H, n) segments stopped at that step (object or table)
+            obj = on_object[a]  # object contacts
             if support is not None and self.support_slide:
                 # only the table, by a distal segment, nothing frozen yet: slide on it
                 sl = ~obj.any(axis=1) & (blocked[b] < 0) & ~segs[:, 0]
@@ -484,9 +477,7 @@ class HandModel:
             prev[first] = theta[b[first]]
             theta[b] = prev
             touch[b] |= segs
-            arg = np.argmax(pen[a, k], axis=-1)  # (H, n) deepest sample per segment
-            q = np.take_along_axis(pts_O[a, k], arg[..., None, None], axis=2)[:, :, 0, :]
-            deepest[b] = np.where(segs[..., None], q, deepest[b])
+            deepest[b] = np.where(segs[..., None], deepest_O[a], deepest[b])
             blocked[b] = j
             start[b] = k0 + k
             active[b[j == n - 1]] = False

@@ -40,29 +40,35 @@ def mesh_centre(mesh: trimesh.Trimesh) -> np.ndarray:
     return np.asarray(mesh.triangles_center.T @ mesh.area_faces / mesh.area, dtype=float)
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def field_at(values, origin, inv_spacing, px, py, pz):  # pragma: no cover (compiled)
+    """The grid field ``values`` interpolated trilinearly at the point (px, py, pz); outside
+    the grid the value at the nearest grid point minus the distance to it. ``origin``: node
+    (0, 0, 0); ``inv_spacing``: 1 / grid step. Compiled (numba), for kernels that query
+    points one by one."""
+    nx, ny, nz = values.shape
+    x = (px - origin[0]) * inv_spacing
+    y = (py - origin[1]) * inv_spacing
+    z = (pz - origin[2]) * inv_spacing
+    ex = min(x, 0.0) + max(x - (nx - 1.0), 0.0)  # grid steps outside the box, per axis
+    ey = min(y, 0.0) + max(y - (ny - 1.0), 0.0)
+    ez = min(z, 0.0) + max(z - (nz - 1.0), 0.0)
+    x, y, z = x - ex, y - ey, z - ez
+    i, j, l = min(int(x), nx - 2), min(int(y), ny - 2), min(int(z), nz - 2)
+    tx, ty, tz = x - i, y - j, z - l
+    c00 = values[i, j, l] * (1 - tx) + values[i + 1, j, l] * tx
+    c10 = values[i, j + 1, l] * (1 - tx) + values[i + 1, j + 1, l] * tx
+    c01 = values[i, j, l + 1] * (1 - tx) + values[i + 1, j, l + 1] * tx
+    c11 = values[i, j + 1, l + 1] * (1 - tx) + values[i + 1, j + 1, l + 1] * tx
+    c0 = c00 * (1 - ty) + c10 * ty
+    c1 = c01 * (1 - ty) + c11 * ty
+    return c0 * (1 - tz) + c1 * tz - np.sqrt(ex * ex + ey * ey + ez * ez) / inv_spacing
+
+
 @numba.njit(cache=True, nogil=True)
 def _trilinear(values, origin, inv_spacing, points, out):  # pragma: no cover (compiled)
-    """Trilinear interpolation of ``values`` at ``points`` (K, 3) into ``out`` (K,): points
-    outside the grid take the value at the nearest grid point minus their distance to it."""
-    nx, ny, nz = values.shape
-    hx, hy, hz = nx - 1.0, ny - 1.0, nz - 1.0
     for k in range(points.shape[0]):
-        x = (points[k, 0] - origin[0]) * inv_spacing
-        y = (points[k, 1] - origin[1]) * inv_spacing
-        z = (points[k, 2] - origin[2]) * inv_spacing
-        ex = min(x, 0.0) + max(x - hx, 0.0)  # grid steps outside the box, per axis
-        ey = min(y, 0.0) + max(y - hy, 0.0)
-        ez = min(z, 0.0) + max(z - hz, 0.0)
-        x, y, z = x - ex, y - ey, z - ez
-        i, j, l = min(int(x), nx - 2), min(int(y), ny - 2), min(int(z), nz - 2)
-        tx, ty, tz = x - i, y - j, z - l
-        c00 = values[i, j, l] * (1 - tx) + values[i + 1, j, l] * tx
-        c10 = values[i, j + 1, l] * (1 - tx) + values[i + 1, j + 1, l] * tx
-        c01 = values[i, j, l + 1] * (1 - tx) + values[i + 1, j, l + 1] * tx
-        c11 = values[i, j + 1, l + 1] * (1 - tx) + values[i + 1, j + 1, l + 1] * tx
-        c0 = c00 * (1 - ty) + c10 * ty
-        c1 = c01 * (1 - ty) + c11 * ty
-        out[k] = c0 * (1 - tz) + c1 * tz - np.sqrt(ex * ex + ey * ey + ez * ez) / inv_spacing
+        out[k] = field_at(values, origin, inv_spacing, points[k, 0], points[k, 1], points[k, 2])
     return out
 
 
