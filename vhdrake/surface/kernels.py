@@ -42,15 +42,18 @@ class RadialKernel:
         """k(x, x): 1 for SE; R³ for thin plate."""
         return 1.0 if self.name == "squared_exponential" else self.scale**3
 
-    def terms(self, sq_dist: np.ndarray):
-        """(k, α, β) for squared distances; β at d = 0 is returned as 0 where it is singular."""
+    def terms(self, sq_dist: np.ndarray, with_beta: bool = True):
+        """(k, α, β) for squared distances; β at d = 0 is returned as 0 where it is singular,
+        and β is None without ``with_beta``."""
         if self.name == "squared_exponential":
             inv = 1.0 / (self.scale * self.scale)
             k = np.exp(-0.5 * inv * sq_dist)
-            return k, -inv * k, inv * inv * k
+            return k, -inv * k, inv * inv * k if with_beta else None
         R = self.scale
         d = np.sqrt(sq_dist)
         k = d * d * (2.0 * d - 3.0 * R) + R**3
+        if not with_beta:
+            return k, 6.0 * (d - R), None
         with np.errstate(divide="ignore"):
             beta = np.where(d > 0.0, 6.0 / np.where(d > 0.0, d, 1.0), 0.0)
         return k, 6.0 * (d - R), beta
@@ -58,7 +61,7 @@ class RadialKernel:
     def value_covariance(self, x_obs: np.ndarray, xq: np.ndarray, with_grad: bool) -> np.ndarray:
         """Covariance of observations at ``x_obs`` with values f(xq): (N·D, M), D = 4 or 1."""
         r = [x_obs[:, None, i] - xq[None, :, i] for i in range(3)]
-        k, alpha, _ = self.terms(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
+        k, alpha, _ = self.terms(r[0] * r[0] + r[1] * r[1] + r[2] * r[2], with_beta=False)
         if not with_grad:
             return k
         out = np.empty((len(x_obs), 4, len(xq)))

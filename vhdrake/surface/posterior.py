@@ -75,7 +75,7 @@ def mean_and_gradient(
         q = xq[sl]
         qsq = np.einsum("ij,ij->i", q, q)
         sq = np.maximum(qsq[:, None] + xsq[None, :] - 2.0 * (q @ Xc.T), 0.0)
-        k, alpha, beta = kern.terms(sq)
+        k, alpha, beta = kern.terms(sq, with_beta=want_grad and use_normals)
         if not use_normals:
             f[sl] = k @ w0
             if want_grad:
