@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 KERNELS = ("thin_plate", "squared_exponential")
@@ -75,6 +76,13 @@ class RadialKernel:
 
         D = 4 with gradients (``[f, ∂x, ∂y, ∂z]`` per point, eq 3.28), else 1.
         """
+        if with_grad:
+            xa, xb = np.ascontiguousarray(xa, dtype=float), np.ascontiguousarray(xb, dtype=float)
+            out = np.empty((len(xa), 4, len(xb), 4))
+            se = self.name == "squared_exponential"
+            p = 1.0 / (self.scale * self.scale) if se else float(self.scale**3)
+            _joint_with_gradients(xa, xb, se, float(self.scale), p, out)
+            return out.reshape(len(xa) * 4, len(xb) * 4)
         r = [xa[:, None, i] - xb[None, :, i] for i in range(3)]
         k, alpha, beta = self.terms(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
         if not with_grad:
@@ -95,6 +103,38 @@ class RadialKernel:
                 if m != n:
                     out[:, 1 + m, :, 1 + n] = out[:, 1 + n, :, 1 + m]
         return out.reshape(na * 4, nb * 4)
+
+
+@numba.njit(cache=True, nogil=True)
+def _joint_with_gradients(xa, xb, se, scale, p, out):  # pragma: no cover (compiled)
+    """The joint covariance with gradients into ``out`` (Na, 4, Nb, 4) in one pass, with the
+    operations of :meth:`RadialKernel.terms` in the same order (so the same values).
+    ``se``: squared exponential (``p`` = 1/σ²), else thin plate (``scale`` = R, ``p`` = R³)."""
+    for a in range(xa.shape[0]):
+        for b in range(xb.shape[0]):
+            r0, r1, r2 = xa[a, 0] - xb[b, 0], xa[a, 1] - xb[b, 1], xa[a, 2] - xb[b, 2]
+            sq = r0 * r0 + r1 * r1 + r2 * r2
+            if se:
+                k = np.exp(-0.5 * p * sq)
+                alpha, beta = -p * k, p * p * k
+            else:
+                d = np.sqrt(sq)
+                k = d * d * (2.0 * d - 3.0 * scale) + p
+                alpha, beta = 6.0 * (d - scale), 6.0 / d if d > 0.0 else 0.0
+            out[a, 0, b, 0] = k
+            r = (r0, r1, r2)
+            for n in range(3):
+                g = alpha * r[n]
+                out[a, 1 + n, b, 0] = g  # cov(∂f(a), f(b))
+                out[a, 0, b, 1 + n] = -g  # cov(f(a), ∂f(b))
+                br = beta * r[n]
+                for m in range(n, 3):
+                    h = br * r[m]
+                    if m == n:
+                        h += alpha
+                    out[a, 1 + n, b, 1 + m] = -h
+                    out[a, 1 + m, b, 1 + n] = -h
+    return out
 
 
 def max_pairwise_distance(points: np.ndarray) -> float:

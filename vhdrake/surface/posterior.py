@@ -8,6 +8,7 @@ returned mean excludes the model's prior mean. Kernel terms as in :mod:`vhdrake.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import scipy.linalg as sla
 
@@ -63,6 +64,11 @@ def mean_and_gradient(
     if use_normals:
         Wg = np.ascontiguousarray(W[:, 1:])
         c = np.einsum("ij,ij->i", Xc, Wg)  # x_i · w_i
+    if kern.name == "thin_plate" and not want_grad:
+        WgT = np.ascontiguousarray(W[:, 1:].T) if use_normals else np.zeros((3, 0))
+        cc = c if use_normals else np.zeros(0)
+        _thin_plate_mean(np.ascontiguousarray(Xc.T), w0, WgT, cc, kern.scale, xq, f)
+        return f, None
     rows = chunk_rows(len(X))
     if kern.name == "squared_exponential":
         terms = _se_terms(kern, W, Xc, xsq, w0, c if use_normals else None)
@@ -88,6 +94,34 @@ def mean_and_gradient(
             C = alpha * w0 - beta * s
             grad[sl] = q * C.sum(axis=1)[:, None] - C @ Xc - alpha @ Wg
     return f, grad
+
+
+@numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract", "nsz", "arcp"})
+def _thin_plate_mean(XT, w0, WgT, c, R, xq, out):  # pragma: no cover (compiled)
+    """Thin-plate posterior mean at queries ``xq`` (M, 3) into ``out`` (M,), one fused pass
+    over the N observations per query: ``Σ_i k(d_i) w0_i − α(d_i) s_i`` with
+    ``s_i = q·w_i − c_i``. ``XT`` (3, N): centred observation points (as in
+    :func:`mean_and_gradient`); ``WgT`` (3, N) and ``c`` (N,): the gradient weights and
+    ``x_i·w_i`` (both empty without normals)."""
+    n = XT.shape[1]
+    normals = WgT.shape[1] == n
+    R3 = R * R * R
+    for m in range(xq.shape[0]):
+        q0, q1, q2 = xq[m, 0], xq[m, 1], xq[m, 2]
+        acc = 0.0
+        if normals:
+            for i in range(n):
+                dx, dy, dz = q0 - XT[0, i], q1 - XT[1, i], q2 - XT[2, i]
+                d = np.sqrt(dx * dx + dy * dy + dz * dz)
+                s = q0 * WgT[0, i] + q1 * WgT[1, i] + q2 * WgT[2, i] - c[i]
+                acc += (d * d * (2.0 * d - 3.0 * R) + R3) * w0[i] - 6.0 * (d - R) * s
+        else:
+            for i in range(n):
+                dx, dy, dz = q0 - XT[0, i], q1 - XT[1, i], q2 - XT[2, i]
+                d = np.sqrt(dx * dx + dy * dy + dz * dz)
+                acc += (d * d * (2.0 * d - 3.0 * R) + R3) * w0[i]
+        out[m] = acc
+    return out
 
 
 def _se_terms(kern: RadialKernel, W, Xc, xsq, w0, c):
