@@ -308,6 +308,24 @@ def test_signed_distance_is_positive_inside():
         objects.signed_distance(box, np.zeros((4, 2)))
 
 
+def test_signed_distance_of_an_open_mesh_is_the_distance_to_its_triangles():
+    # A sphere with a cap cut off (as a GPIS mesh cut by its grid): libigl's winding-number
+    # signed distance scales the distance by (1 − 2w) there; ours stays the distance.
+    full = trimesh.creation.icosphere(subdivisions=4, radius=0.05)
+    keep = full.triangles_center[:, 2] < 0.03
+    cut = trimesh.Trimesh(full.vertices, full.faces[keep], process=False)
+    assert not cut.is_watertight
+    rng = np.random.default_rng(5)
+    points = rng.uniform(-0.08, 0.08, (2000, 3))
+    _, dist, _ = trimesh.proximity.closest_point(cut, points)
+    sdf = objects.signed_distance(cut, points)
+    np.testing.assert_allclose(np.abs(sdf), dist, atol=1e-5)  # trimesh: approximate
+    r = np.linalg.norm(points, axis=1)
+    deep = (r < 0.03) & (points[:, 2] < 0.0)  # inside, far from the hole: positive
+    far = r > 0.07  # outside, away from the hole: negative
+    assert np.all(sdf[deep] > 0) and np.all(sdf[far] < 0)
+
+
 def test_signed_distance_on_a_ycb_surface():
     apple = objects.load("013_apple", collision="convex_hull")
     points, normals = objects.sample_surface(apple, 500, 9)

@@ -56,25 +56,22 @@ def sample_surface(obj, n: int, rng) -> tuple[np.ndarray, np.ndarray]:
 
 def signed_distance(obj, points) -> np.ndarray:
     """Signed distance (m) of ``points`` (N, 3) to the surface: **positive inside**, negative
-    outside (GPIS convention, thesis eq 3.5). Exact distance to the triangles; the sign comes from
-    the angle-weighted pseudo-normal for watertight meshes and the exact winding number otherwise.
-    """
+    outside (GPIS convention, thesis eq 3.5). Exact distance to the triangles; the sign comes
+    from the angle-weighted pseudo-normal for watertight meshes and, for open ones (a GPIS
+    mesh cut by its grid), from the fast winding number (Barill et al. 2018) thresholded at ½.
+    (libigl's winding-number signed distance returns (1 − 2w)·d, which is not a distance
+    where w is not 0 or 1, i.e. near the holes of an open mesh.)"""
     import igl
 
     mesh = _mesh_of(obj)
     P = _query_points(points)
-    sign_type = (
-        igl.SIGNED_DISTANCE_TYPE_PSEUDONORMAL
-        if mesh.is_watertight
-        else igl.SIGNED_DISTANCE_TYPE_WINDING_NUMBER
-    )
-    s, _, _, _ = igl.signed_distance(
-        P,
-        np.asarray(mesh.vertices, dtype=float),
-        np.asarray(mesh.faces, dtype=np.int64),
-        sign_type=sign_type,
-    )
-    return -s  # libigl is negative inside
+    V = np.asarray(mesh.vertices, dtype=float)
+    F = np.asarray(mesh.faces, dtype=np.int64)
+    if mesh.is_watertight:
+        s, _, _, _ = igl.signed_distance(P, V, F, sign_type=igl.SIGNED_DISTANCE_TYPE_PSEUDONORMAL)
+        return -s  # libigl is negative inside
+    d = np.sqrt(igl.point_mesh_squared_distance(P, V, F)[0])
+    return np.where(igl.fast_winding_number(V, F, P) > 0.5, d, -d)
 
 
 def closest_points(obj, points) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
