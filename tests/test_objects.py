@@ -423,3 +423,13 @@ def test_ycb_without_recentring_keeps_the_source_frame():
     np.testing.assert_allclose(np.asarray(raw.T_object_source), np.eye(4))
     np.testing.assert_allclose(raw.com, -np.asarray(centred.T_object_source)[:3, 3], atol=1e-8)
     np.testing.assert_allclose(raw.mesh.vertices - raw.com, centred.mesh.vertices, atol=2e-9)
+
+
+def test_mesh_distance_equals_signed_distance_off_the_surface():
+    rng = np.random.default_rng(6)
+    for obj in (objects.load("013_apple", collision="convex_hull"), objects.load("box")):
+        lo, hi = obj.mesh.bounds
+        points = rng.uniform(lo - 0.03, hi + 0.03, (3000, 3))
+        exact = objects.signed_distance(obj, points)
+        off = np.abs(exact) > 1e-6  # the two signs may differ only on the surface
+        np.testing.assert_allclose(objects.MeshDistance(obj)(points)[off], exact[off], atol=1e-12)

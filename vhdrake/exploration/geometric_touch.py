@@ -4,7 +4,7 @@ The touching part — one spherical fingertip, or several spheres moving rigidly
 fingertips of an open hand) — moves from a start point along a unit direction until one of its
 spheres first touches the ground-truth surface; the contact is the surface point under that
 sphere and its outward face normal. Queries are exact signed distances to the object mesh
-(:func:`vhdrake.objects.signed_distance`), marched along the path with steps no longer than
+(:class:`vhdrake.objects.MeshDistance`), marched along the path with steps no longer than
 the smallest clearance of the spheres (sphere tracing) — so no touch is skipped through a thin
 part. The planner that picks the touch never calls this module with ground truth in hand:
 only the simulated "world" does.
@@ -80,10 +80,11 @@ def sweep_spheres(
         raise ValueError(f"radius: expected one or {len(offsets)} lengths ≥ 0 in m, got {radius!r}")
     d = d / np.linalg.norm(d)
     X_OW = X_WO.inverse()
+    distance = objects.MeshDistance(obj)  # the mesh's search trees, once per sweep
 
     def clearances(point_W):  # distance from each sphere's surface to the object (K,), m
         centres_O = X_OW.multiply((point_W + offsets).T).T
-        return -objects.signed_distance(obj, centres_O) - radii
+        return -distance(centres_O) - radii
 
     c = clearances(p)
     if c.min() < 0:

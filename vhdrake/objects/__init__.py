@@ -43,7 +43,9 @@ an inter-process file lock, so processes sharing the cache (Ray actors) do it on
 Ground-truth queries for benchmarks (vectorised): :func:`sample_surface` (area-weighted points
 with outward face normals), :func:`signed_distance` (**positive inside**, negative outside — the
 GPIS convention of thesis eq 3.5, ``f > 0`` inside) and :func:`closest_points`, all in the
-object frame, metres, computed with libigl (exact distances; ~10 µs per point for YCB meshes).
+object frame, metres, computed with libigl (exact distances; ~10 µs per point for YCB meshes),
+and :class:`MeshDistance` (the same signed distance with the mesh's trees built once, for
+many small queries).
 
 Named sets: :data:`TEST_SET_YCB` (thesis Fig 4.5, 12 objects, never used for training),
 :data:`EXPLORATION_SET`, :data:`TRAINING_SET_YCB` and :data:`ROBOT_VALIDATION_SET` (Fig 4.21
@@ -57,7 +59,12 @@ Modules: ``registry`` (:func:`load`, :class:`ObjectSpec`, listings), ``model``
 """
 
 from vhdrake.objects.cache import cache_dir
-from vhdrake.objects.ground_truth import closest_points, sample_surface, signed_distance
+from vhdrake.objects.ground_truth import (
+    MeshDistance,
+    closest_points,
+    sample_surface,
+    signed_distance,
+)
 from vhdrake.objects.meshes import MESH_SUFFIXES
 from vhdrake.objects.model import DEFAULT_DENSITY, ObjectModel, Shape
 from vhdrake.objects.names import OBJECT_SETS, resolve_object_names
@@ -92,6 +99,7 @@ __all__ = [
     "EXCLUDED_YCB",
     "EXPLORATION_SET",
     "MESH_SUFFIXES",
+    "MeshDistance",
     "OBJECT_BODY_NAME",
     "OBJECT_SETS",
     "PRIMITIVES",

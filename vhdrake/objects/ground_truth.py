@@ -70,8 +70,30 @@ def signed_distance(obj, points) -> np.ndarray:
     if mesh.is_watertight:
         s, _, _, _ = igl.signed_distance(P, V, F, sign_type=igl.SIGNED_DISTANCE_TYPE_PSEUDONORMAL)
         return -s  # libigl is negative inside
-    d = np.sqrt(igl.point_mesh_squared_distance(P, V, F)[0])
-    return np.where(igl.fast_winding_number(V, F, P) > 0.5, d, -d)
+    return MeshDistance(mesh)(P)
+
+
+class MeshDistance:
+    """Signed distances (m, positive inside) to one mesh with its search trees built once, for
+    many small queries (sphere tracing): the exact distance to the triangles (an AABB tree),
+    signed by the fast winding number (w > ½). On watertight meshes it equals
+    :func:`signed_distance` (whose pseudo-normal sign can differ only on the surface)."""
+
+    def __init__(self, obj):
+        import igl
+
+        mesh = _mesh_of(obj)
+        self._V = np.ascontiguousarray(mesh.vertices, dtype=float)
+        self._F = np.ascontiguousarray(mesh.faces, dtype=np.int64)
+        self._tree = igl.AABB()
+        self._tree.init(self._V, self._F)
+        self._winding = igl.FastWindingNumberBVH()
+        self._winding.init(self._V, self._F, 2)
+
+    def __call__(self, points) -> np.ndarray:
+        P = _query_points(points)
+        d = np.sqrt(self._tree.squared_distance(self._V, self._F, P)[0])
+        return np.where(self._winding.winding_number(P) > 0.5, d, -d)
 
 
 def closest_points(obj, points) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
