@@ -17,7 +17,8 @@ the surface: φ(axis point) ≥ −radius, φ positive inside) its joint and all
 it are blocked (pushing further would push the segment into the object); the distal joints
 continue (adaptive wrapping). Digits do not collide with each other or the palm (kinematic
 model). Each closing is processed for a whole batch of hand poses at once; per digit there are
-at most ``n_joints`` rounds, each one evaluating all remaining steps vectorised.
+at most ``n_joints`` rounds, each one finding every hand's next stop in one compiled pass
+(:func:`~vhdrake.grasping.closing.first_stops`) that stops at the first touching step.
 
 Before closing, :meth:`HandModel.settle` moves the open hand along its approach axis: back out
 until nothing penetrates (the robot stops on contact), and, for planning, forward until the
