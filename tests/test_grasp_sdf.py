@@ -48,6 +48,14 @@ def test_values_match_the_exact_signed_distance_near_and_far(box):
     assert np.all(d < 0) and np.all(d <= objects.signed_distance(mesh, far) + 1e-9)
 
 
-def test_a_grid_without_two_nodes_per_axis_is_refused():
+def test_a_malformed_grid_is_refused_and_non_finite_points_give_nan():
+    box = trimesh.creation.box()
     with pytest.raises(ValueError, match="values"):
-        MeshSdf(trimesh.creation.box(), origin=(0, 0, 0), spacing=0.01, values=np.zeros((4, 1, 4)))
+        MeshSdf(box, origin=(0, 0, 0), spacing=0.01, values=np.zeros((4, 1, 4)))
+    with pytest.raises(ValueError, match="origin"):
+        MeshSdf(box, origin=(0, 0), spacing=0.01, values=np.zeros((4, 4, 4)))
+    with pytest.raises(ValueError, match="spacing"):
+        MeshSdf(box, origin=(0, 0, 0), spacing=0.0, values=np.zeros((4, 4, 4)))
+    sdf = MeshSdf(box, origin=(0, 0, 0), spacing=0.01, values=np.ones((4, 4, 4)))
+    d = sdf(np.array([[np.nan, 0, 0], [0, np.inf, 0], [0.01, 0.01, 0.01]]))
+    assert np.isnan(d[:2]).all() and d[2] == pytest.approx(1.0)

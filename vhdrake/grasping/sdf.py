@@ -2,8 +2,8 @@
 
 ``MeshSdf.from_mesh(mesh)`` samples the exact signed distance of ``mesh`` (libigl, via
 :func:`vhdrake.objects.signed_distance`) on a regular grid once; queries then interpolate it
-trilinearly (a compiled numba kernel, ~20 ns per point: 7–10× faster than
-``scipy.ndimage.map_coordinates`` and about 300× faster than exact queries). Sign
+trilinearly (a compiled numba kernel, ~20–30 ns per point: 7–10× faster than
+``scipy.ndimage.map_coordinates``). Sign
 convention as everywhere in vhdrake (GPIS, eq 3.5): **positive inside**, negative outside.
 All positions are in the mesh's frame (whatever frame its vertices are in), metres.
 
@@ -45,7 +45,9 @@ def field_at(values, origin, inv_spacing, px, py, pz):  # pragma: no cover (comp
     """The grid field ``values`` interpolated trilinearly at the point (px, py, pz); outside
     the grid the value at the nearest grid point minus the distance to it. ``origin``: node
     (0, 0, 0); ``inv_spacing``: 1 / grid step. Compiled (numba), for kernels that query
-    points one by one."""
+    points one by one. A non-finite point gives NaN (never an index outside the grid)."""
+    if not (np.isfinite(px) and np.isfinite(py) and np.isfinite(pz)):
+        return np.nan
     nx, ny, nz = values.shape
     x = (px - origin[0]) * inv_spacing
     y = (py - origin[1]) * inv_spacing
@@ -87,7 +89,11 @@ class MeshSdf:
     def __init__(self, mesh: trimesh.Trimesh, origin, spacing: float, values: np.ndarray):
         self.mesh = mesh
         self.origin = np.asarray(origin, dtype=float)
+        if self.origin.shape != (3,) or not np.all(np.isfinite(self.origin)):
+            raise ValueError(f"origin: expected 3 finite coordinates in m, got {origin!r}")
         self.spacing = float(spacing)
+        if not (np.isfinite(self.spacing) and self.spacing > 0):
+            raise ValueError(f"spacing: expected a positive grid step in m, got {spacing!r}")
         self.values = np.ascontiguousarray(values, dtype=float)
         if self.values.ndim != 3 or min(self.values.shape) < 2:
             raise ValueError(f"values: expected a grid of ≥ 2 nodes per axis, got {values.shape}")

@@ -84,31 +84,14 @@ class RadialKernel:
             _joint_with_gradients(xa, xb, se, float(self.scale), p, out)
             return out.reshape(len(xa) * 4, len(xb) * 4)
         r = [xa[:, None, i] - xb[None, :, i] for i in range(3)]
-        k, alpha, beta = self.terms(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
-        if not with_grad:
-            return k
-        na, nb = k.shape
-        out = np.empty((na, 4, nb, 4))
-        out[:, 0, :, 0] = k
-        for n in range(3):
-            g = alpha * r[n]  # ∂k/∂x_a,n
-            out[:, 1 + n, :, 0] = g  # cov(∂f(a), f(b))
-            out[:, 0, :, 1 + n] = -g  # cov(f(a), ∂f(b)) = ∂k/∂x_b,n
-            br = beta * r[n]
-            for m in range(n, 3):
-                h = br * r[m]  # −∂²k/∂x_a,n ∂x_b,m without the diagonal term
-                if m == n:
-                    h += alpha
-                np.negative(h, out=out[:, 1 + n, :, 1 + m])
-                if m != n:
-                    out[:, 1 + m, :, 1 + n] = out[:, 1 + n, :, 1 + m]
-        return out.reshape(na * 4, nb * 4)
+        return self.terms(r[0] * r[0] + r[1] * r[1] + r[2] * r[2], with_beta=False)[0]
 
 
 @numba.njit(cache=True, nogil=True)
 def _joint_with_gradients(xa, xb, se, scale, p, out):  # pragma: no cover (compiled)
     """The joint covariance with gradients into ``out`` (Na, 4, Nb, 4) in one pass, with the
-    operations of :meth:`RadialKernel.terms` in the same order (so the same values).
+    operations of :meth:`RadialKernel.terms` in the same order (so the same values):
+    ``∂k/∂x_a = α r`` and ``−∂²k/∂x_a ∂x_b = α I + β r rᵀ`` (module docstring).
     ``se``: squared exponential (``p`` = 1/σ²), else thin plate (``scale`` = R, ``p`` = R³)."""
     for a in range(xa.shape[0]):
         for b in range(xb.shape[0]):
