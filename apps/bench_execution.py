@@ -23,7 +23,8 @@ the estimate (``robust``), its P(FC_env) variant (``robust_env``) or the shipped
 0 touches (vision only) beside ``--touches``. Options that change every run: ``--priors`` (the
 scene priors in S2 and the GPIS), ``--descend_to_contact`` (descend through the grasp pose
 until the wrist F/T feels contact and grasp there), ``--robust_pool`` (S4 keeps the most
-robust of that many times the candidates), ``--min_tilt``, ``--any_approach``.
+robust of that many times the candidates), ``--footprint`` (S4 also plans footprint grasps
+and tries them first), ``--min_tilt``, ``--any_approach``.
 
 Runs on Ray actors via ``vhdrake.experiments.runner`` (``--workers``; 0 = in-process), one
 :class:`~vhdrake.experiments.tasks.ExecutionTask` per placement and variant; records go to
@@ -345,6 +346,7 @@ def main(argv=None):
             priors=args.priors,
             descend_to_contact=args.descend_to_contact,
             robust_pool=args.robust_pool,
+            footprint=args.footprint,
         )
         for name in names
         for rater in raters
@@ -384,6 +386,7 @@ def main(argv=None):
             priors=args.priors,
             descend_to_contact=args.descend_to_contact,
             robust_pool=args.robust_pool,
+            footprint=args.footprint,
             workers=args.workers,
             seed=args.seed,
             quick=args.quick,

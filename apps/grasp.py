@@ -164,6 +164,7 @@ def main(argv=None) -> int:
             ),
             priors=args.priors,
             robust_pool=args.robust_pool,
+            footprint=args.footprint,
             meshcat=meshcat,
         )
     except ValueError as err:

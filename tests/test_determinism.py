@@ -49,6 +49,10 @@ BENCHMARKS = {
         False,
     ),
     "bench_exploration": ("--objects sphere --runs 2 --strategies igef", True),
+    "bench_footprint": (
+        "--objects 061_foam_brick --placements 1 --reach 0.08 --depth 0.01 --no_progress",
+        False,
+    ),
     "bench_fusion": ("--objects 057_racquetball --max_touches 1", False),
     "bench_fusion_scaling": ("--quick --objects box --points 100 300 --max_visual 150", False),
     "bench_gpis": ("--quick --no_gpytorch --seed 0", False),

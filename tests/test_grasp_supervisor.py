@@ -415,3 +415,34 @@ def test_descent_moves_the_grasp_to_the_felt_contact(robot, ball, to_contact, co
     moved = s.X_grasp.translation() - X_grasp.translation()
     np.testing.assert_allclose(moved, shift * u, atol=p.descend_speed * 0.01 + 1e-9)  # 1 update
     np.testing.assert_allclose(s.X_grasp.rotation().matrix(), X_grasp.rotation().matrix())
+
+
+def test_a_footprint_grasp_descends_through_the_felt_contact(robot, ball):
+    """The open thumb of a footprint grasp lands on the object's top by design: a contact
+    during its descent neither stops it nor moves the grasp (the same contact stops the
+    descent of any other candidate 3 cm early, the test above)."""
+    plant, reach = robot
+    est, cands = ball
+    footprint = replace(cands[0], planner="footprint")
+    X_grasp = RigidTransform(reach.pose(reach.q_nominal).rotation(), CENTRE + [0, 0, 0.1])
+    dut, sim, ctx = _supervisor(plant, reach, est, [footprint], [1.0])
+    X_start = grasp_trajectory_at(COORDINATED_KEY_POINTS, X_grasp, 0.0).X_WD
+    state = GraspStatus(
+        mode=GraspMode.DESCEND,
+        chosen=0,
+        X_grasp=X_grasp,
+        X_pre=backed_off(X_start, 0.09),
+        X_descent=X_start,
+        F_free=np.zeros(3),
+        t_mode=0.0,
+    )
+    ctx.get_mutable_abstract_state(0).set_value(state)
+    p = GraspSupervisorParams()
+    duration = trapezoid_duration(0.09, p.descend_speed, p.descend_accel)
+    sim.AdvanceTo(0.5 * duration)
+    dut.GetInputPort("wrench").FixValue(ctx, [0.0, 0.0, 5.0, 0.0, 0.0, 0.0])  # ΔF 5 N
+    sim.AdvanceTo(duration + 1.5)
+    s = dut.status_output_port().Eval(ctx)
+    entered = next(c for c in s.log if c.entered is GraspMode.GRASP)
+    assert "contact felt" not in entered.note and entered.time > duration - 1e-6
+    np.testing.assert_allclose(s.X_grasp.GetAsMatrix4(), X_grasp.GetAsMatrix4())

@@ -286,10 +286,10 @@ class _VerboseAction(argparse.Action):
 
 
 def add_grasp_selection_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--any_approach``, ``--min_tilt`` (deg), ``--descend_to_contact`` (m), ``--priors``
-    and ``--robust_pool``: the grasp supervisor's choices, the scene priors and S4's robust
-    pool, shared by the apps that run the whole grasp pipeline (``apps/grasp.py``,
-    ``apps/bench_execution.py``)."""
+    """``--any_approach``, ``--min_tilt`` (deg), ``--descend_to_contact`` (m), ``--priors``,
+    ``--robust_pool`` and ``--footprint``: the grasp supervisor's choices, the scene priors,
+    S4's robust pool and footprint grasps, shared by the apps that run the whole grasp
+    pipeline (``apps/grasp.py``, ``apps/bench_execution.py``)."""
     parser.add_argument(
         "--any_approach",
         action="store_true",
@@ -317,6 +317,12 @@ def add_grasp_selection_arguments(parser: argparse.ArgumentParser) -> None:
         default=1,
         help="S4 plans this many times the candidates and keeps the most robust on the estimate "
         "(PlannerParams.robust_pool; default 1: off, as in the thesis)",
+    )
+    parser.add_argument(
+        "--footprint",
+        action="store_true",
+        help="S4 also plans footprint grasps (from above across the object's footprint, the "
+        "palm low) and tries them first (not in the thesis)",
     )
 
 

@@ -159,6 +159,7 @@ class ExecutionWorker:
         time (s; 0 when cached)."""
         key = (task.object, task.rater, task.close, task.num_candidates, task.top_only)
         key += (task.min_tilt, task.priors, task.descend_to_contact, task.robust_pool)
+        key += (task.footprint,)
         if key in self._cache:
             self._cache.move_to_end(key)
             return self._cache[key], 0.0
@@ -174,6 +175,7 @@ class ExecutionWorker:
             robust_pool=task.robust_pool,
             params=task.supervisor_params(),
             priors=task.priors,
+            footprint=task.footprint,
         )
         self._cache[key] = grasping
         while len(self._cache) > CACHE_SIZE:
@@ -218,6 +220,7 @@ class ExecutionWorker:
             priors=task.priors,
             descend_to_contact=task.descend_to_contact,
             robust_pool=task.robust_pool,
+            footprint=task.footprint,
             num_touches=task.num_touches,
             build_s=build_s,
             lifted_within_2=any(r["lifted"] for r in runs[:2]) if task.attempts >= 2 else None,

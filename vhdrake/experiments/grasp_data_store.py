@@ -46,7 +46,7 @@ import numpy as np
 
 from vhdrake.core.files import write_atomic
 
-PLANNER_IDS = {"surface": 0, "skeleton": 1}
+PLANNER_IDS = {"surface": 0, "skeleton": 1, "footprint": 2}
 STORE_FORMAT = 2  # scene layout; 2 added the P(FC_env) columns pfc_env and k_fc_env
 SCENE_GLOB = "scene_*.npz"
 MANIFEST = "manifest.json"

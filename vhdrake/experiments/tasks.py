@@ -130,9 +130,12 @@ class ExecutionTask(Task):
     # S4 plans robust_pool × num_candidates and keeps the most robust on the estimate
     # (PlannerParams.robust_pool; 1: off)
     robust_pool: int = 1
+    # S4 also plans the footprint family and the rating tries it first
+    # (StationGrasping(footprint=True))
+    footprint: bool = False
 
     def __post_init__(self):
-        for name in ("top_only", "priors"):
+        for name in ("top_only", "priors", "footprint"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name}: expected a bool, got {getattr(self, name)!r}")
         self.supervisor_params()  # min_tilt, descend_to_contact: the supervisor's checks

@@ -1,7 +1,9 @@
 """Grasp candidates on an (estimated) surface mesh: surface- and skeleton-based planners (§4.2.4).
 
 Both planners work on a triangle mesh in the world frame W (the GPIS marching-cubes mesh) and
-use the kinematic ARMAR-6 hand (:class:`~vhdrake.grasping.hand.HandModel`):
+use the kinematic ARMAR-6 hand (:class:`~vhdrake.grasping.hand.HandModel`); a third family,
+footprint grasps of an object resting on the table (:mod:`vhdrake.grasping.footprint`), is
+added on request:
 
 * :func:`plan_surface` — the Simox "generic" planner: a random surface point (area-weighted,
   i.e. a random triangle), approach along its inward normal with a random roll about the
@@ -35,6 +37,7 @@ import numpy as np
 
 from vhdrake import objects
 from vhdrake.core.transforms import pose_inverse
+from vhdrake.grasping.footprint import FootprintParams, mesh_footprint_poses
 from vhdrake.grasping.hand import ClosingResult, HandModel
 from vhdrake.grasping.quality import (
     DEFAULT_MU,
@@ -48,7 +51,8 @@ from vhdrake.grasping.skeleton import as_mesh as _as_mesh
 from vhdrake.grasping.skeleton import as_rng as _rng
 from vhdrake.grasping.support import SupportPlane
 
-PLANNERS = ("surface", "skeleton")
+PLANNERS = ("surface", "skeleton", "footprint")
+DEFAULT_PLANNERS = ("surface", "skeleton")  # footprint grasps only when asked for
 ROBUST_LABELS = ("pfc", "pfc_env")  # rankings of PlannerParams.robust_label
 
 
@@ -64,7 +68,7 @@ class GraspCandidate:
         preshape_tendon: (2,) its tendon closing fractions (fingers, thumb), 0 open … 1 closed.
         preshape_theta: (14,) pre-shape joint angles, rad (``HandModel.joint_names``).
         theta: (14,) joint angles after closing on the planning mesh, rad.
-        planner: "surface" or "skeleton".
+        planner: "surface", "skeleton" or "footprint".
         epsilon: the planner's ε (L1) on the planning mesh (0 = not in force closure).
         force_closure: force closure on the planning mesh.
         num_contacts: contacts on the planning mesh.
@@ -128,6 +132,9 @@ class PlannerParams:
     preshapes: dict[str, tuple[float, float]] = field(
         default_factory=lambda: {"open": (0.0, 0.0), "thumb_in": (0.0, 0.4)}
     )
+    # The footprint family (planner "footprint", grasping.footprint): added to the
+    # num_candidates of the other planners, open pre-shape, first in the list
+    footprint: FootprintParams = field(default_factory=FootprintParams)
 
     def __post_init__(self):
         p = self.robust_pool
@@ -352,12 +359,16 @@ def plan_candidates(
     hand: HandModel | None = None,
     rng=None,
     X_WO=None,
-    planners: tuple[str, ...] = PLANNERS,
+    planners: tuple[str, ...] = DEFAULT_PLANNERS,
     support: SupportPlane | None = None,
 ) -> list[GraspCandidate]:
-    """Candidates from both planners on ``mesh`` (W): ``params.num_candidates`` in all,
-    ``params.skeleton_fraction`` of them skeleton-based (the surface planner fills up when the
-    skeleton planner finds fewer).
+    """Candidates from the surface and skeleton planners on ``mesh`` (W):
+    ``params.num_candidates`` in all, ``params.skeleton_fraction`` of them skeleton-based (the
+    surface planner fills up when the skeleton planner finds fewer). With ``"footprint"`` in
+    ``planners`` the footprint family (:func:`~vhdrake.grasping.footprint.footprint_poses`,
+    ``params.footprint``; it needs the ``support``) comes first, in its preference order, at its
+    own poses (not moved in: ε and ``theta`` are those of the hand closed there after backing
+    out of any penetration), in addition to the others (``planners=("footprint",)``: only it).
 
     ``X_WO`` (4, 4): the object frame O for ``GraspCandidate.X_OT``; default: the mesh's centre
     (:func:`~vhdrake.grasping.sdf.mesh_centre`) with the axes of W (an unknown object has no
@@ -382,14 +393,23 @@ def plan_candidates(
     n = params.num_candidates
     pool = n * params.robust_pool
     rated: list[dict] = []
+    if "footprint" in planners:
+        if support is None:
+            raise ValueError("planners: the footprint planner needs the support plane")
+        footprint = _plan_footprint(mesh, hand, params, sdf, support)
+    else:
+        footprint = []
+    others = tuple(x for x in planners if x != "footprint")
     if "skeleton" in planners:
-        n_sk = pool if planners == ("skeleton",) else int(round(params.skeleton_fraction * pool))
+        n_sk = pool if others == ("skeleton",) else int(round(params.skeleton_fraction * pool))
         rated += plan_skeleton(mesh, n_sk, hand, params, rng, sdf, support=support)
     if "surface" in planners:
         rated += plan_surface(mesh, pool - len(rated), hand, params, rng, sdf, support=support)
     robust = np.full(len(rated), np.nan)
     if params.robust_pool > 1 and rated:
         rated, robust = _most_robust(rated, n, hand, sdf, params, rng, support)
+    rated = footprint + rated
+    robust = np.concatenate([np.full(len(footprint), np.nan), robust])
     X_OW = pose_inverse(X_WO)
     if not params.preshapes:
         raise ValueError("preshapes: expected at least one pre-shape")
@@ -409,6 +429,39 @@ def plan_candidates(
             robustness=float(rob),
         )
         for r, rob in zip(rated, robust, strict=True)
+    ]
+
+
+def _plan_footprint(mesh, hand, params, sdf, support) -> list[dict]:
+    """The footprint family on ``mesh`` (:func:`~vhdrake.grasping.footprint.
+    mesh_footprint_poses`: the planner's generator is not drawn from) as candidate dicts
+    (open pre-shape, their own poses; ε of the closing there)."""
+    if "open" not in params.preshapes:
+        raise ValueError("preshapes: the footprint planner needs the 'open' pre-shape")
+    X = mesh_footprint_poses(mesh, support, params.footprint)
+    if len(X) == 0:
+        return []
+    tendon = np.asarray(params.preshapes["open"], dtype=float)
+    res = hand.close(sdf, X, advance=False, preshape=tendon, support=support)
+    ok = np.flatnonzero(res.valid & (res.num_contacts > 0))
+    eps = np.zeros(len(X))
+    fc = np.zeros(len(X), dtype=bool)
+    if len(ok):
+        sub = _subset(res, ok)
+        eps[ok] = closing_epsilon(sub, sdf, params.mu, params.n_edges)
+        fc[ok] = closing_force_closure(sub, sdf, params.mu, params.n_edges)
+    return [
+        dict(
+            X_WT=X[i],
+            theta=res.theta[i],
+            planner="footprint",
+            epsilon=float(eps[i]),
+            force_closure=bool(fc[i]),
+            num_contacts=int(res.num_contacts[i]),
+            preshape="open",
+            preshape_tendon=tendon.copy(),
+        )
+        for i in range(len(X))
     ]
 
 

@@ -9,7 +9,8 @@ stronger analytic baseline, not in the thesis; with ``enveloping`` it rates by t
 variant instead (force closure with a palm, proximal or medial contact), the label that
 predicts a physical lift of the underactuated hand better (README, "Label validity"). A
 learned metric implements the same protocol (numpy in, numpy out), so a rating system can
-hold any of them, and tests can pass a stub.
+hold any of them, and tests can pass a stub. :class:`FootprintFirst` wraps any of them to try
+the footprint family (:mod:`vhdrake.grasping.footprint`) first.
 """
 
 from __future__ import annotations
@@ -87,6 +88,27 @@ class RobustnessRater:
             support=self.support,
         )
         return labels[1 if self.enveloping else 0] + 1e-3 * eps
+
+
+class FootprintFirst:
+    """Footprint grasps first, in their planned (preference) order, then the other candidates
+    by ``rater``: a footprint grasp scores above every other candidate (the kinematic
+    closing behind ε, P(FC) and the learned metric rates the family low although the
+    simulated hand lifts with it; README, "Footprint grasps"). ``name``: the base rater's
+    name + "+footprint"."""
+
+    def __init__(self, rater: GraspRater):
+        self.rater = rater
+        self.name = f"{rater.name}+footprint"
+
+    def __call__(self, estimate: GpisEstimate, candidates: Sequence[GraspCandidate]) -> np.ndarray:
+        scores = np.asarray(self.rater(estimate, candidates), dtype=float)
+        fp = np.flatnonzero([c.planner == "footprint" for c in candidates])
+        if len(fp):
+            top = float(scores.max()) if len(scores) else 0.0
+            scores = scores.copy()
+            scores[fp] = top + 1.0 + (len(fp) - np.arange(len(fp))) / len(fp)
+        return scores
 
 
 def best_candidates(scores, k: int | None = None) -> np.ndarray:

@@ -28,8 +28,8 @@ from pydrake.systems.framework import DiagramBuilder
 
 from vhdrake import objects
 from vhdrake.control.grasp_trajectory import COORDINATED_KEY_POINTS, GraspKeyPoints
-from vhdrake.grasping.candidates import GraspCandidate, PlannerParams
-from vhdrake.grasping.rating import GraspRater
+from vhdrake.grasping.candidates import DEFAULT_PLANNERS, GraspCandidate, PlannerParams
+from vhdrake.grasping.rating import EpsilonRater, FootprintFirst, GraspRater
 from vhdrake.perception.object_cloud import PerceptionParams
 from vhdrake.station.build import MakeVhStation
 from vhdrake.station.lift_judge import (
@@ -150,7 +150,9 @@ class StationGrasping:
     ``num_candidates``: S4's candidates (500, as on the robot); ``robust_pool``: S4 plans
     that many times as many and keeps the most robust on the estimate
     (``PlannerParams.robust_pool``, 1: off); ``priors``: the scene priors of
-    ``bench_fusion --priors`` in S2 and the GPIS; ``meshcat`` shows the station.
+    ``bench_fusion --priors`` in S2 and the GPIS; ``footprint``: S4 also plans the footprint
+    family (:mod:`vhdrake.grasping.footprint`) and the rating tries it first
+    (:class:`~vhdrake.grasping.rating.FootprintFirst`); ``meshcat`` shows the station.
     """
 
     def __init__(
@@ -165,6 +167,7 @@ class StationGrasping:
         gpis: GpisParams | None = None,
         perception: PerceptionParams | None = None,
         priors: bool = False,
+        footprint: bool = False,
         meshcat: Meshcat | None = None,
     ):
         builder = DiagramBuilder()
@@ -176,7 +179,10 @@ class StationGrasping:
             builder,
             PlannerParams(num_candidates=num_candidates, robust_pool=robust_pool),
             support_z=top,
+            planners=DEFAULT_PLANNERS + ("footprint",) if footprint else DEFAULT_PLANNERS,
         )
+        if footprint:
+            rater = FootprintFirst(rater if rater is not None else EpsilonRater())
         rating = AddGraspRating(builder, rater)
         trajectory = builder.AddSystem(CoordinatedGraspTrajectory(key_points))
         trajectory.set_name("grasp_trajectory")

@@ -8,7 +8,13 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import Context, DiagramBuilder, EventStatus, LeafSystem, State
 
-from vhdrake.grasping.candidates import GraspCandidate, PlannerParams, plan_candidates
+from vhdrake.grasping.candidates import (
+    DEFAULT_PLANNERS,
+    PLANNERS,
+    GraspCandidate,
+    PlannerParams,
+    plan_candidates,
+)
 from vhdrake.grasping.hand import HandModel
 from vhdrake.grasping.support import SupportPlane
 from vhdrake.surface.estimate import GpisEstimate
@@ -47,7 +53,8 @@ class GraspPlanner(LeafSystem):
     test); an unchanged estimate costs nothing. The random generator is seeded from the seed
     parameter (``default_seed``; :meth:`set_seed` changes it) and the estimate's observation
     counts, so a Context determines the run and one planner runs any seed. ``support_z``:
-    the table top's height (m, W), an obstacle for the hand (None: no table).
+    the table top's height (m, W), an obstacle for the hand (None: no table). ``planners``:
+    which families plan (``candidates.PLANNERS``; ``"footprint"`` needs ``support_z``).
     """
 
     def __init__(
@@ -57,8 +64,15 @@ class GraspPlanner(LeafSystem):
         update_period: float = 0.1,
         default_seed: int = 0,
         support_z: float | None = None,
+        planners: tuple[str, ...] = DEFAULT_PLANNERS,
     ):
         super().__init__()
+        planners = tuple(planners)
+        if not planners or set(planners) - set(PLANNERS):
+            raise ValueError(f"planners: expected a non-empty subset of {PLANNERS}, got {planners}")
+        if "footprint" in planners and support_z is None:
+            raise ValueError("planners: the footprint planner needs support_z (the table top)")
+        self._planners = planners
         if not (np.isfinite(update_period) and update_period > 0):
             raise ValueError(f"update_period: expected a positive period in s, got {update_period}")
         self._params = params or PlannerParams()
@@ -132,7 +146,14 @@ class GraspPlanner(LeafSystem):
             new = _PlanRecord(est, (), est.status)
         else:
             rng = np.random.default_rng([self.seed(context), est.num_visual, est.num_contacts])
-            cands = plan_candidates(est.mesh, self._params, self._hand, rng, support=self._support)
+            cands = plan_candidates(
+                est.mesh,
+                self._params,
+                self._hand,
+                rng,
+                planners=self._planners,
+                support=self._support,
+            )
             new = _PlanRecord(est, tuple(cands), "ok" if cands else "no candidates")
         state.get_mutable_abstract_state(self._state_index).set_value(new)
         return EventStatus.Succeeded()
@@ -152,10 +173,13 @@ def AddGraspPlanner(
     default_seed: int = 0,
     name: str = "grasp_planner",
     support_z: float | None = None,
+    planners: tuple[str, ...] = DEFAULT_PLANNERS,
 ) -> GraspPlanner:
     """Adds a named :class:`GraspPlanner` to ``builder``."""
     planner = builder.AddSystem(
-        GraspPlanner(params, hand, update_period, default_seed, support_z=support_z)
+        GraspPlanner(
+            params, hand, update_period, default_seed, support_z=support_z, planners=planners
+        )
     )
     planner.set_name(name)
     return planner

@@ -17,7 +17,9 @@ Modes (:class:`~vhdrake.systems.supervisors.grasp_status.GraspMode`), in order:
   the distance not travelled. With ``descend_to_contact`` the descent goes on through the
   grasp pose until contact (at most that far beyond it), and the grasp pose becomes the pose
   where the open hand felt it (the planner's grasp pose is where the open hand touches the
-  estimate; the touch corrects it along the approach).
+  estimate; the touch corrects it along the approach). A footprint grasp
+  (:mod:`vhdrake.grasping.footprint`) descends to its start pose whatever the F/T feels: its
+  open thumb lands on the object's top by design.
 * GRASP, LIFT (S6) — the :class:`~vhdrake.systems.controllers.coordinated_grasp_trajectory.
   CoordinatedGraspTrajectory`, with the pre-shape as the lower bound of its tendon commands.
 * HOLD — keep still for ``hold_time``, weigh the object with the wrist F/T: "held" when the
@@ -390,6 +392,8 @@ class GraspSupervisor(LeafSystem):
     def _on_descend(self, context, s):
         p, t = self._params, context.get_time()
         force = np.linalg.norm(self._wrench.Eval(context)[:3] - s.F_free)
+        if self._candidates.Eval(context)[s.chosen].planner == "footprint":
+            force = 0.0  # its open thumb lands on the object's top by design: not a stop
         length = self._descent_length(s)
         to_contact = p.descend_to_contact is not None
         if force <= p.contact_threshold and s.t_contact is not None:
