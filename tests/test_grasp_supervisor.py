@@ -446,3 +446,25 @@ def test_a_footprint_grasp_descends_through_the_felt_contact(robot, ball):
     entered = next(c for c in s.log if c.entered is GraspMode.GRASP)
     assert "contact felt" not in entered.note and entered.time > duration - 1e-6
     np.testing.assert_allclose(s.X_grasp.GetAsMatrix4(), X_grasp.GetAsMatrix4())
+
+
+@pytest.mark.parametrize(("gain", "verdict"), [(0.5, "dropped"), (3.0, "held"), (700.0, "failed")])
+def test_hold_weighs_the_object_and_refuses_a_wedged_hand(robot, ball, gain, verdict):
+    """After the hold the F/T's gain over the open hand is the verdict: under min_weight
+    "dropped", above it "held", and above max_weight (the hand pushing on the table, as seen
+    with 580–770 N) no weight at all: "failed"."""
+    plant, reach = robot
+    est, cands = ball
+    dut, sim, ctx = _supervisor(plant, reach, est, cands[:1], [1.0])
+    X = reach.pose(reach.q_nominal)
+    state = GraspStatus(
+        mode=GraspMode.HOLD, chosen=0, X_grasp=X, F_free=np.array([0.0, 0.0, 7.0]), t_mode=0.0
+    )
+    ctx.get_mutable_abstract_state(0).set_value(state)
+    dut.GetInputPort("wrench").FixValue(ctx, [0.0, 0.0, 7.0 + gain, 0.0, 0.0, 0.0])
+    sim.AdvanceTo(GraspSupervisorParams().hold_time + 0.2)
+    s = dut.status_output_port().Eval(ctx)
+    assert s.mode is GraspMode.DONE and s.verdict == verdict
+    assert s.weight_N == pytest.approx(gain)
+    with pytest.raises(ValueError, match="max_weight"):
+        GraspSupervisorParams(min_weight=2.0, max_weight=1.5)

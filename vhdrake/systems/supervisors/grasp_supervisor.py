@@ -23,7 +23,8 @@ Modes (:class:`~vhdrake.systems.supervisors.grasp_status.GraspMode`), in order:
 * GRASP, LIFT (S6) — the :class:`~vhdrake.systems.controllers.coordinated_grasp_trajectory.
   CoordinatedGraspTrajectory`, with the pre-shape as the lower bound of its tendon commands.
 * HOLD — keep still for ``hold_time``, weigh the object with the wrist F/T: "held" when the
-  measured force grew by more than ``min_weight`` N, else "dropped"; then DONE.
+  measured force grew by more than ``min_weight`` N, else "dropped" ("failed" above
+  ``max_weight``: the hand pushes on the table or the object); then DONE.
 
 A candidate the arm does not reach in time is given up and FILTER goes on with the next;
 every mode has a timeout; every transition is logged (:class:`GraspStatus.log`, and at INFO
@@ -456,8 +457,10 @@ class GraspSupervisor(LeafSystem):
         if context.get_time() - s.t_mode < self._params.hold_time:
             return s
         weight = float(np.linalg.norm(self._wrench.Eval(context)[:3]) - np.linalg.norm(s.F_free))
-        held = weight > self._params.min_weight
-        verdict = "held" if held else "dropped"
+        if weight > self._params.max_weight:
+            verdict, reason = "failed", f"wrist F/T {weight:+.0f} N: the hand pushes on something"
+        else:
+            verdict = reason = "held" if weight > self._params.min_weight else "dropped"
         return self._enter(
             context,
             s,
@@ -465,7 +468,7 @@ class GraspSupervisor(LeafSystem):
             f"{verdict}: wrist F/T {weight:+.2f} N",
             weight_N=weight,
             verdict=verdict,
-            reason=verdict,
+            reason=reason,
         )
 
     def _on_done(self, context, s):

@@ -47,6 +47,9 @@ class GraspSupervisorParams:
     hold_time: float = 2.0  # s
     min_weight: float = 1.0  # N, weight gain that counts as holding the object (0.1 kg; a
     # hand dragging on the table or pressing an object it has not lifted reads up to ~0.9 N)
+    # N: a larger gain is no weight but the hand pushing on the table or the object (seen:
+    # 580–770 N with a hand wedged against the table; the objects weigh up to 12 N)
+    max_weight: float = 50.0
 
     def __post_init__(self):
         for f in fields(self):  # every float is a positive length, time, force or angle
@@ -62,6 +65,11 @@ class GraspSupervisorParams:
         if self.min_tilt is not None and not (0.0 < self.min_tilt < 90.0):
             msg = f"expected an angle in (0, 90) deg or None, got {self.min_tilt!r}"
             raise ValueError(f"GraspSupervisorParams.min_tilt: {msg}")
+        if self.max_weight <= self.min_weight:
+            raise ValueError(
+                f"GraspSupervisorParams.max_weight: expected more than min_weight "
+                f"({self.min_weight} N), got {self.max_weight!r}"
+            )
         if self.max_ik_candidates < 1:
             raise ValueError(
                 f"GraspSupervisorParams.max_ik_candidates: expected ≥ 1, "
