@@ -1,15 +1,18 @@
 """Benchmark: which footprint grasps lift, executed on the station with physics, and what their
 P(FC) labels say about them.
 
-For each object (default: eight training objects; ``--objects`` takes robot-validation labels,
-library names, ``validation`` or ``test``), at ``--placements`` random placements of the grasp app's spot
-(``grasp.yaml``, xy within ±3 cm, random yaw; ``execution_worker.placement``), and for every
-(reach, depth) of the grid, the footprint grasp on the centre line of the object's **true**
-footprint (``grasping.footprint``: straight down, fingers along the footprint's minor axis,
-the TCP ``depth`` m below the local top and ``reach`` m beyond the centre) that the right arm
-reaches (either finger direction) is executed by
-:class:`~vhdrake.station.grasp_execution.GraspExecution`: start pose, open hand, ``--close``
-(naive by default), lift 10 cm, hold 1 s, judged on the ground truth. Each executed grasp also
+For each object (default: eight training objects; ``--objects`` takes robot-validation
+labels, library names, ``validation`` or ``test``), at ``--placements`` random placements of
+the grasp app's spot (``grasp.yaml``, xy within ±3 cm, random yaw;
+``execution_worker.placement``), and for every (reach, depth, pre-shape) of the grid, the
+footprint grasp on the centre line of the object's **true** footprint
+(``grasping.footprint``: straight down, fingers along the footprint's minor axis, the TCP
+``depth`` m below the local top and ``reach`` m beyond the centre) that the right arm reaches
+(either finger direction) is executed by
+:class:`~vhdrake.station.grasp_execution.GraspExecution`: the hand pre-shaped 5 cm above the
+pose, down to it in 1 s as the pipeline's DESCEND, closed at once, lifted 10 cm, held 1 s,
+judged on the ground truth (``--close descend``; ``naive`` and ``coordinated`` start at the
+pose, as ``bench_label_validity`` does). Each executed grasp also
 gets its training labels on the true mesh with the table (P(FC) and P(FC_env), 16
 perturbations), so the table shows whether the labels see what the physics does. Objects
 taller than ``FootprintParams.max_height`` get no footprint grasp ("no pose").
@@ -31,9 +34,14 @@ import numpy as np
 from tqdm import tqdm
 
 from vhdrake import objects
-from vhdrake.control.grasp_trajectory import COORDINATED_KEY_POINTS, NAIVE_KEY_POINTS
+from vhdrake.control.grasp_trajectory import (
+    COORDINATED_KEY_POINTS,
+    NAIVE_KEY_POINTS,
+    GraspKeyPoints,
+)
 from vhdrake.core import cli
 from vhdrake.experiments.execution_worker import placement, resolve_grasp_objects
+from vhdrake.grasping.candidates import PlannerParams
 from vhdrake.grasping.footprint import FootprintParams, mesh_footprint_poses
 from vhdrake.grasping.hand import HandModel
 from vhdrake.grasping.quality import force_closure_labels
@@ -55,8 +63,22 @@ TRAINING_OBJECTS = (
     "033_spatula",
 )
 QUICK_OBJECTS = ("008_pudding_box", "061_foam_brick")
-KEY_POINTS = {"naive": NAIVE_KEY_POINTS, "coordinated": COORDINATED_KEY_POINTS}
+DESCENT = 0.05  # m, the "descend" closing's last stretch to the grasp pose
+KEY_POINTS = {
+    # the pipeline's way (DESCEND, then GRASP): the last DESCENT m down to the pose in 1 s,
+    # then the naive close; the others start at the pose
+    "descend": GraspKeyPoints(
+        times=(0.0, 1.0, 1.05, 2.5),
+        finger=(0.0, 0.0, 1.0, 1.0),
+        thumb=(0.0, 0.0, 1.0, 1.0),
+        advance=(0.0, DESCENT, DESCENT, DESCENT),
+        pitch=(0.0, 0.0, 0.0, 0.0),
+    ),
+    "naive": NAIVE_KEY_POINTS,
+    "coordinated": COORDINATED_KEY_POINTS,
+}
 GOOD_PFC = 0.8  # "truly good" label
+PRESHAPES = PlannerParams().preshapes  # name -> (finger, thumb) tendon fractions
 
 
 def _execute_grid(name: str, args, hand: HandModel, bar) -> list[dict]:
@@ -77,8 +99,9 @@ def _execute_grid(name: str, args, hand: HandModel, bar) -> list[dict]:
         mesh.apply_transform(X_WO.GetAsMatrix4())
         table = SupportPlane.table(top)
         X_OW = np.linalg.inv(X_WO.GetAsMatrix4())
-        for reach, depth in itertools.product(args.reach, args.depth):
-            rec = dict(object=name, placement=k, reach=reach, depth=depth)
+        for reach, depth, shape in itertools.product(args.reach, args.depth, args.preshape):
+            rec = dict(object=name, placement=k, reach=reach, depth=depth, preshape=shape)
+            pre = PRESHAPES[shape]
             fp = FootprintParams(reach=reach, depth=depth, along=(0.0,), yaws_deg=(0.0,))
             poses = mesh_footprint_poses(mesh, table, fp)
             chosen = next(((X, q) for X in poses if (q := ex.arm_positions(X)) is not None), None)
@@ -93,13 +116,14 @@ def _execute_grid(name: str, args, hand: HandModel, bar) -> list[dict]:
                 sdf,
                 (X_OW @ X)[None],
                 16,
-                rng=np.random.default_rng([args.seed, k, int(1e3 * reach), int(1e3 * depth)]),
-                preshape=(0.0, 0.0),
+                rng=np.random.default_rng([args.seed, k, round(1e3 * reach), round(1e3 * depth)]),
+                preshape=pre,
                 support=table.in_frame(X_WO.GetAsMatrix4()),
             )
-            r = ex.run(X, (0.0, 0.0), X_WO=X_WO, q_arm=q)
+            r = ex.run(X, pre, X_WO=X_WO, q_arm=q)
             rec.update(
                 status="executed",
+                tcp_height_m=float(X[2, 3] - top),
                 lifted=bool(r.lifted),
                 failure=r.failure,
                 rise_m=r.rise_m,
@@ -125,9 +149,13 @@ def _rate(rows: list[dict]) -> dict:
 
 def summarise(records: list[dict], args) -> dict:
     grid = {}
-    for reach, depth in itertools.product(args.reach, args.depth):
-        rows = [r for r in records if r["reach"] == reach and r["depth"] == depth]
-        grid[f"reach {reach:g} m, depth {depth:g} m"] = _rate(rows)
+    for reach, depth, shape in itertools.product(args.reach, args.depth, args.preshape):
+        rows = [
+            r
+            for r in records
+            if r["reach"] == reach and r["depth"] == depth and r["preshape"] == shape
+        ]
+        grid[f"reach {reach:g} m, depth {depth:g} m, {shape}"] = _rate(rows)
     per_object = {}
     for name in args.objects:
         rows = [r for r in records if r["object"] == name]
@@ -162,7 +190,13 @@ def main(argv=None) -> int:
     p.add_argument("--placements", type=cli.positive_int, default=2, help="per object")
     p.add_argument("--reach", type=cli.nonnegative_float, nargs="+", default=None, help="m (grid)")
     p.add_argument("--depth", type=cli.nonnegative_float, nargs="+", default=None, help="m (grid)")
-    p.add_argument("--close", choices=tuple(KEY_POINTS), default="naive")
+    p.add_argument("--preshape", nargs="+", choices=tuple(PRESHAPES), default=None, help="(grid)")
+    p.add_argument(
+        "--close",
+        choices=tuple(KEY_POINTS),
+        default="descend",
+        help="descend: the last 5 cm down to the pose, then close (the pipeline's way)",
+    )
     p.add_argument("--seed", type=cli.nonnegative_int, default=0, help="seeds placements")
     p.add_argument("--no_progress", action="store_true")
     cli.add_debug_argument(p)
@@ -180,6 +214,8 @@ def main(argv=None) -> int:
         args.reach = [0.06, 0.08] if args.quick else [0.04, 0.06, 0.08, 0.10]
     if args.depth is None:
         args.depth = [0.01, 0.02] if args.quick else [0.0, 0.01, 0.02, 0.03]
+    if args.preshape is None:
+        args.preshape = ["open"] if args.quick else list(PRESHAPES)
     if args.quick:
         args.placements = 1
     try:
@@ -189,6 +225,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     hand = HandModel.armar6_right()
     n = len(args.objects) * args.placements * len(args.reach) * len(args.depth)
+    n *= len(args.preshape)
     bar = tqdm(total=n, desc="grasps", disable=args.no_progress)
     records = []
     for name in args.objects:
@@ -200,6 +237,7 @@ def main(argv=None) -> int:
             placements=args.placements,
             reach_m=list(args.reach),
             depth_m=list(args.depth),
+            preshape=list(args.preshape),
             close=args.close,
             seed=args.seed,
             quick=args.quick,
@@ -209,7 +247,7 @@ def main(argv=None) -> int:
         records=records,
     )
     cli.write_text_atomic(args.json, json.dumps(out, indent=1))
-    print("| reach, depth | executed | lifted |")
+    print("| reach, depth, pre-shape | executed | lifted |")
     print("|---|---|---|")
     for key, g in out["grid"].items():
         print(f"| {key} | {g['executed']} | {g['lifted']} |")

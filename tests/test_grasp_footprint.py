@@ -68,6 +68,12 @@ def test_bad_input_is_refused():
         FootprintParams(strip=0.0)
     with pytest.raises(ValueError, match="yaws_deg"):
         FootprintParams(yaws_deg=())
+    mesh, _ = _box((0.09, 0.18, 0.05))
+    params = PlannerParams(num_candidates=4, footprint=FootprintParams(preshape="fist"))
+    with pytest.raises(ValueError, match="footprint.preshape: expected one of"):
+        plan_candidates(
+            mesh, params, rng=0, planners=("footprint",), support=SupportPlane.table(TABLE)
+        )
 
 
 def test_planner_puts_the_family_first_and_the_rating_tries_it_first():
@@ -84,7 +90,7 @@ def test_planner_puts_the_family_first_and_the_rating_tries_it_first():
     assert [c.planner for c in cands[:n_fp]] == ["footprint"] * n_fp
     assert {c.planner for c in cands[n_fp:]} <= {"surface", "skeleton"}
     assert len(cands) - n_fp == 20
-    assert all(c.preshape == "open" for c in cands[:n_fp])
+    assert all(c.preshape == params.footprint.preshape for c in cands[:n_fp])
     X_fp = mesh_footprint_poses(mesh, SupportPlane.table(TABLE))
     np.testing.assert_allclose(np.stack([c.X_WT for c in cands[:n_fp]]), X_fp)
     scores = FootprintFirst(EpsilonRater())(None, cands)

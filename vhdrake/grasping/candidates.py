@@ -133,7 +133,7 @@ class PlannerParams:
         default_factory=lambda: {"open": (0.0, 0.0), "thumb_in": (0.0, 0.4)}
     )
     # The footprint family (planner "footprint", grasping.footprint): added to the
-    # num_candidates of the other planners, open pre-shape, first in the list
+    # num_candidates of the other planners, first in the list
     footprint: FootprintParams = field(default_factory=FootprintParams)
 
     def __post_init__(self):
@@ -435,13 +435,17 @@ def plan_candidates(
 def _plan_footprint(mesh, hand, params, sdf, support) -> list[dict]:
     """The footprint family on ``mesh`` (:func:`~vhdrake.grasping.footprint.
     mesh_footprint_poses`: the planner's generator is not drawn from) as candidate dicts
-    (open pre-shape, their own poses; ε of the closing there)."""
-    if "open" not in params.preshapes:
-        raise ValueError("preshapes: the footprint planner needs the 'open' pre-shape")
+    (``params.footprint.preshape``, their own poses; ε of the closing there)."""
+    name = params.footprint.preshape
+    if name not in params.preshapes:
+        raise ValueError(
+            f"footprint.preshape: expected one of the pre-shapes {list(params.preshapes)}, "
+            f"got {name!r}"
+        )
     X = mesh_footprint_poses(mesh, support, params.footprint)
     if len(X) == 0:
         return []
-    tendon = np.asarray(params.preshapes["open"], dtype=float)
+    tendon = np.asarray(params.preshapes[name], dtype=float)
     res = hand.close(sdf, X, advance=False, preshape=tendon, support=support)
     ok = np.flatnonzero(res.valid & (res.num_contacts > 0))
     eps = np.zeros(len(X))
@@ -458,7 +462,7 @@ def _plan_footprint(mesh, hand, params, sdf, support) -> list[dict]:
             epsilon=float(eps[i]),
             force_closure=bool(fc[i]),
             num_contacts=int(res.num_contacts[i]),
-            preshape="open",
+            preshape=name,
             preshape_tendon=tendon.copy(),
         )
         for i in range(len(X))

@@ -44,6 +44,8 @@ class FootprintParams:
     strip: float = 0.03  # half-width of the strip along the fingers whose top counts, m
     along: tuple[float, ...] = (0.0, -0.25, 0.25, -0.5, 0.5)  # grasp lines, × major half-extent
     yaws_deg: tuple[float, ...] = (0.0, -20.0, 20.0)  # finger directions about the minor axis
+    # The hand's pre-shape (a key of PlannerParams.preshapes)
+    preshape: str = "open"
     min_points: int = 8  # fewest surface points on or above the support to grasp on
     # Tallest local top, m above the support: the fingers wrap only the top few cm of a
     # taller object, which a grasp from above does not hold
