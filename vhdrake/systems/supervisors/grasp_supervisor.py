@@ -17,14 +17,12 @@ Modes (:class:`~vhdrake.systems.supervisors.grasp_status.GraspMode`), in order:
   the distance not travelled. With ``descend_to_contact`` the descent goes on through the
   grasp pose until contact (at most that far beyond it), and the grasp pose becomes the pose
   where the open hand felt it (the planner's grasp pose is where the open hand touches the
-  estimate; the touch corrects it along the approach). A footprint grasp
-  (:mod:`vhdrake.grasping.footprint`) descends to its start pose whatever the F/T feels: its
-  open thumb lands on the object's top by design.
+  estimate; the touch corrects it along the approach). A footprint grasp ignores the F/T
+  here: its open thumb lands on the object's top by design (:mod:`vhdrake.grasping.footprint`).
 * GRASP, LIFT (S6) — the :class:`~vhdrake.systems.controllers.coordinated_grasp_trajectory.
   CoordinatedGraspTrajectory`, with the pre-shape as the lower bound of its tendon commands.
-* HOLD — keep still for ``hold_time``, weigh the object with the wrist F/T: "held" when the
-  measured force grew by more than ``min_weight`` N, else "dropped" ("failed" above
-  ``max_weight``: the hand pushes on the table or the object); then DONE.
+* HOLD — keep still for ``hold_time``, weigh the object with the wrist F/T (the force's gain
+  over the open hand: :meth:`GraspSupervisorParams.hold_verdict`); then DONE.
 
 A candidate the arm does not reach in time is given up and FILTER goes on with the next;
 every mode has a timeout; every transition is logged (:class:`GraspStatus.log`, and at INFO
@@ -457,19 +455,9 @@ class GraspSupervisor(LeafSystem):
         if context.get_time() - s.t_mode < self._params.hold_time:
             return s
         weight = float(np.linalg.norm(self._wrench.Eval(context)[:3]) - np.linalg.norm(s.F_free))
-        if weight > self._params.max_weight:
-            verdict, reason = "failed", f"wrist F/T {weight:+.0f} N: the hand pushes on something"
-        else:
-            verdict = reason = "held" if weight > self._params.min_weight else "dropped"
-        return self._enter(
-            context,
-            s,
-            M.DONE,
-            f"{verdict}: wrist F/T {weight:+.2f} N",
-            weight_N=weight,
-            verdict=verdict,
-            reason=reason,
-        )
+        verdict, why = self._params.hold_verdict(weight)
+        note = f"{verdict}: wrist F/T {weight:+.2f} N"
+        return self._enter(context, s, M.DONE, note, weight_N=weight, verdict=verdict, reason=why)
 
     def _on_done(self, context, s):
         return s

@@ -51,6 +51,15 @@ class GraspSupervisorParams:
     # 580–770 N with a hand wedged against the table; the objects weigh up to 12 N)
     max_weight: float = 50.0
 
+    def hold_verdict(self, weight: float) -> tuple[str, str]:
+        """(verdict, reason) of the wrist F/T's gain ``weight`` (N) after the hold: "held"
+        above ``min_weight``, else "dropped"; "failed" above ``max_weight`` (the hand pushes
+        on the table or the object: no weight)."""
+        if weight > self.max_weight:
+            return "failed", f"wrist F/T {weight:+.0f} N: the hand pushes on something"
+        verdict = "held" if weight > self.min_weight else "dropped"
+        return verdict, verdict
+
     def __post_init__(self):
         for f in fields(self):  # every float is a positive length, time, force or angle
             v = getattr(self, f.name)
