@@ -68,6 +68,8 @@ def test_bad_input_is_refused():
         FootprintParams(strip=0.0)
     with pytest.raises(ValueError, match="yaws_deg"):
         FootprintParams(yaws_deg=())
+    with pytest.raises(ValueError, match="min_points"):
+        FootprintParams(min_points=1)
     mesh, _ = _box((0.09, 0.18, 0.05))
     params = PlannerParams(num_candidates=4, footprint=FootprintParams(preshape="fist"))
     with pytest.raises(ValueError, match="footprint.preshape: expected one of"):

@@ -102,6 +102,26 @@ def test_bad_arguments_raise():
         GraspPlanner(PlannerParams(num_candidates=0))
     with pytest.raises(ValueError, match="support_z"):
         GraspPlanner(support_z=float("nan"))
+    with pytest.raises(ValueError, match="planners: expected a non-empty subset"):
+        GraspPlanner(planners=("surface", "grid"))
+    with pytest.raises(ValueError, match="footprint planner needs support_z"):
+        GraspPlanner(planners=("footprint",))
+
+
+def test_footprint_planner_in_the_system(sphere_estimate):
+    """With planners=("footprint",) and the table, the system alone plans only the footprint
+    family: straight down, the TCP below the ball's top."""
+    table_z = CENTRE[2] - 0.035  # the ball rests on it
+    dut = GraspPlanner(PlannerParams(num_candidates=12), support_z=table_z, planners=("footprint",))
+    context = dut.CreateDefaultContext()
+    dut.estimate_input_port().FixValue(context, sphere_estimate)
+    dut.ExecuteInitializationEvents(context)
+    cands = dut.candidates_output_port().Eval(context)
+    assert cands and {c.planner for c in cands} == {"footprint"}
+    assert dut.status_output_port().Eval(context) == "ok"
+    for c in cands:
+        np.testing.assert_allclose(c.X_WT[:3, 2], [0.0, 0.0, -1.0], atol=1e-9)
+        assert table_z < c.X_WT[2, 3] < CENTRE[2] + 0.035
 
 
 def test_table_keeps_the_planned_hands_above_it(sphere_estimate):

@@ -206,12 +206,7 @@ def _close_and_rate(hand, sdf, X, pre, params, planner, support=None, limit=None
     )
     touched = np.flatnonzero(res.valid & (res.num_contacts > 0))
     idx = touched[:limit]
-    eps = np.zeros(len(X))
-    fc = np.zeros(len(X), dtype=bool)
-    if len(idx):
-        sub = _subset(res, idx)
-        eps[idx] = closing_epsilon(sub, sdf, params.mu, params.n_edges)
-        fc[idx] = closing_force_closure(sub, sdf, params.mu, params.n_edges)
+    eps, fc = _rate_closings(res, idx, sdf, params)
     out = [
         dict(
             X_WT=res.X_OT[i],
@@ -226,6 +221,17 @@ def _close_and_rate(hand, sdf, X, pre, params, planner, support=None, limit=None
         for i in idx
     ]
     return out, len(touched)
+
+
+def _rate_closings(res: ClosingResult, idx, sdf, params) -> tuple[np.ndarray, np.ndarray]:
+    """ε (L1) and force closure (N,) of the closings ``idx`` of ``res``; 0, False elsewhere."""
+    eps = np.zeros(len(res.X_OT))
+    fc = np.zeros(len(res.X_OT), dtype=bool)
+    if len(idx):
+        sub = _subset(res, idx)
+        eps[idx] = closing_epsilon(sub, sdf, params.mu, params.n_edges)
+        fc[idx] = closing_force_closure(sub, sdf, params.mu, params.n_edges)
+    return eps, fc
 
 
 def _subset(res: ClosingResult, idx: np.ndarray) -> ClosingResult:
@@ -447,13 +453,7 @@ def _plan_footprint(mesh, hand, params, sdf, support) -> list[dict]:
         return []
     tendon = np.asarray(params.preshapes[name], dtype=float)
     res = hand.close(sdf, X, advance=False, preshape=tendon, support=support)
-    ok = np.flatnonzero(res.valid & (res.num_contacts > 0))
-    eps = np.zeros(len(X))
-    fc = np.zeros(len(X), dtype=bool)
-    if len(ok):
-        sub = _subset(res, ok)
-        eps[ok] = closing_epsilon(sub, sdf, params.mu, params.n_edges)
-        fc[ok] = closing_force_closure(sub, sdf, params.mu, params.n_edges)
+    eps, fc = _rate_closings(res, np.flatnonzero(res.valid & (res.num_contacts > 0)), sdf, params)
     return [
         dict(
             X_WT=X[i],

@@ -7,9 +7,9 @@ instead comes straight down across the object's **footprint** (its vertices proj
 support plane) with the fingers (TCP x) along the footprint's minor axis and the TCP
 ``depth`` m below the local top, ``reach`` m beyond the grasp line towards the fingertips: the
 open thumb comes down beside the near side, the closing fingers curl around the far side and
-pull the object against the thumb and palm. On the station's simulated ARMAR-6 this lifts
-boxes, drills and hammers whose surface and skeleton candidates the hand closes beside
-(README, "Footprint grasps").
+pull the object against the thumb and palm. Started at the pose, the station's simulated
+ARMAR-6 lifts most low training objects this way; coming down onto it in the whole pipeline
+it does not yet lift more objects than the other planners (README, "Footprint grasps").
 
 :func:`footprint_poses` gives the family's TCP poses for one mesh in **preference order**:
 grasp lines through the footprint's centre first, then further along the major axis; for each,
@@ -46,7 +46,7 @@ class FootprintParams:
     yaws_deg: tuple[float, ...] = (0.0, -20.0, 20.0)  # finger directions about the minor axis
     # The hand's pre-shape (a key of PlannerParams.preshapes)
     preshape: str = "open"
-    min_points: int = 8  # fewest surface points on or above the support to grasp on
+    min_points: int = 8  # fewest surface points on or above the support to grasp on (≥ 3)
     # Tallest local top, m above the support: the fingers wrap only the top few cm of a
     # taller object, which a grasp from above does not hold
     max_height: float = 0.10
@@ -56,6 +56,10 @@ class FootprintParams:
             v = getattr(self, name)
             if not np.isfinite(v) or (name in ("strip", "max_height") and v <= 0):
                 raise ValueError(f"{name}: expected a finite length in m, got {v!r}")
+        if isinstance(self.min_points, bool) or not isinstance(self.min_points, int):
+            raise ValueError(f"min_points: expected an integer ≥ 3, got {self.min_points!r}")
+        if self.min_points < 3:
+            raise ValueError(f"min_points: expected an integer ≥ 3, got {self.min_points!r}")
         for name in ("along", "yaws_deg"):
             v = np.asarray(getattr(self, name), dtype=float)
             if v.ndim != 1 or len(v) == 0 or not np.all(np.isfinite(v)):
