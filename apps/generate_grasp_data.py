@@ -11,7 +11,8 @@ its hash, the package version and the split (``vhdrake.experiments.grasp_data_st
 Scenes are seeded by ``--seed`` and their index, so ``--resume`` (after any crash or
 ``kill -9``) regenerates exactly the missing scenes — finished = complete files; corrupt
 files are named and regenerated. Runs on Ray actors (``--workers``, ``--address`` joins a
-cluster; ``--workers 0``: in-process). ``--quick``: 4 scenes × 100 candidates. ``--json``: a
+cluster; ``--workers 0``: in-process); each actor is replaced by a fresh process after
+``--recycle_every`` scenes, since pydrake never frees a station it built. ``--quick``: 4 scenes × 100 candidates. ``--json``: a
 summary with scenes/s, labels per CPU-second, the per-stage time split and the storage.
 
 Example: ``python apps/generate_grasp_data.py --out /tmp/graspdata --scenes 20 --workers 1
@@ -59,6 +60,13 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="root seed (≥ 0)")
     p.add_argument("--workers", type=int, default=2, help="Ray actors (0: in-process)")
     p.add_argument("--address", default=None, help="Ray cluster to join, e.g. auto")
+    p.add_argument(
+        "--recycle_every",
+        type=int,
+        default=50,
+        help="replace each Ray actor by a fresh process after this many scenes (pydrake keeps "
+        "every station it built, ~48 MB per scene; in-process runs do not recycle)",
+    )
     p.add_argument("--resume", action="store_true", help="continue the dataset in --out")
     p.add_argument("--json", type=Path, default=None, help="write the run summary here")
     p.add_argument("--no_progress", action="store_true", help="no progress bar")
@@ -170,7 +178,7 @@ def main(argv=None) -> dict:
         out = store.check_out_dir(args.out)
     except ValueError as err:
         parser.error(str(err))
-    for flag in ("scenes", "num_candidates", "n_samples", "workers"):
+    for flag in ("scenes", "num_candidates", "n_samples", "workers", "recycle_every"):
         v = getattr(args, flag)
         if v is not None and v < (0 if flag == "workers" else 1):
             parser.error(
@@ -212,6 +220,7 @@ def main(argv=None) -> dict:
         address=args.address,
         desc="scenes",
         progress=not args.no_progress,
+        recycle_every=args.recycle_every,
     )
     wall = time.perf_counter() - t0
     done, bad = store.scan(out, verify=False)

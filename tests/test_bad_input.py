@@ -117,6 +117,12 @@ CASES = [
         "--workers",
     ),
     (
+        "generate_recycle_zero",
+        "generate_grasp_data.py --out {tmp}/gen_recycle --quick --recycle_every 0",
+        2,
+        "--recycle_every",
+    ),
+    (
         "bench_planner_params_value",
         'bench_candidates.py --json {tmp}/c.json --planner_params \'{{"robust_label":"lift"}}\'',
         2,

@@ -1,6 +1,7 @@
 """vhdrake.experiments.runner: incremental JSONL results, resume, errors per task, Ray actors."""
 
 import json
+import os
 
 import pytest
 
@@ -69,6 +70,38 @@ def test_ray_actors(tmp_path):
         tasks, "tests.test_exploration_runner:SquareWorker", out, num_workers=2, progress=False
     )
     assert sorted(r["result"]["y"] for r in records) == [i * i for i in range(6)]
+
+
+class PidWorker:
+    """A toy worker that reports its process; ``{"die": True}`` ends the process."""
+
+    def run(self, task):
+        if task.get("die"):
+            os._exit(1)
+        return {"pid": os.getpid(), "x": task["x"]}
+
+
+def test_ray_actors_are_recycled_and_a_dead_actor_is_replaced(tmp_path):
+    pytest.importorskip("ray")
+    out = tmp_path / "runs.jsonl"
+    tasks = [{"x": 0}, {"x": 1}, {"x": 2}, {"x": 3, "die": True}, {"x": 4}, {"x": 5}]
+    records = runner.run_tasks(
+        tasks,
+        "tests.test_exploration_runner:PidWorker",
+        out,
+        num_workers=1,
+        progress=False,
+        recycle_every=2,
+    )
+    by_x = {r["task"]["x"]: r for r in records}
+    assert sorted(by_x) == [0, 1, 2, 3, 4, 5]
+    assert "error" in by_x[3] and "result" not in by_x[3]
+    pids = [by_x[x]["result"]["pid"] for x in (0, 1, 2, 4, 5)]
+    # Tasks 0-1 on the first actor, 2 on the second (3 kills it), 4-5 on the third.
+    assert pids[0] == pids[1] != pids[2] != pids[3] == pids[4]
+    assert os.getpid() not in pids
+    with pytest.raises(ValueError, match="recycle_every"):
+        runner.run_tasks(tasks, "tests.test_exploration_runner:PidWorker", out, recycle_every=0)
 
 
 class TaskTypeWorker:

@@ -18,6 +18,11 @@ Ray: ``address=None`` starts a local instance with ``num_workers`` CPUs that lis
 ``"ray://host:10001"`` joins an existing cluster, so the same command scales past one machine.
 ``num_workers=0`` runs in-process without Ray (tests, debugging).
 
+Recycling: a Diagram that holds Python LeafSystems is never freed in pydrake (its systems are
+immortal), so a worker that builds a station per task grows by tens of MB per task.
+``recycle_every=N`` replaces each Ray actor (a fresh process) after N tasks; in-process runs
+do not recycle.
+
 JSONL line: ``{"key": str, "task": {...}, "result": {...}}`` or ``{"key", "task", "error"}``,
 ``task`` the JSON form; :func:`read_results` returns these records as written.
 
@@ -115,12 +120,19 @@ def run_tasks(
     resume: bool = False,
     desc: str = "runs",
     progress: bool = True,
+    recycle_every: int | None = None,
 ) -> list[dict]:
     """Run ``tasks`` (task dataclasses or dicts) and return all records of ``out_path`` (old
     ones too when resuming).
 
-    Without ``resume`` an existing ``out_path`` is replaced. Duplicated tasks run once."""
+    Without ``resume`` an existing ``out_path`` is replaced. Duplicated tasks run once.
+    ``recycle_every``: replace a Ray actor by a fresh one after this many tasks (None: never)."""
     from tqdm import tqdm
+
+    if recycle_every is not None and (
+        isinstance(recycle_every, bool) or not isinstance(recycle_every, int) or recycle_every < 1
+    ):
+        raise ValueError(f"recycle_every: expected an integer ≥ 1 or None, got {recycle_every!r}")
 
     out_path = Path(out_path)
     out_path.parent.mkdir(parents=True, exist_ok=True)
@@ -166,7 +178,9 @@ def run_tasks(
             for t in pending:
                 _write(_run_one(w, t))
         elif pending:
-            _run_ray(pending, worker, worker_kwargs or {}, num_workers, address, _write)
+            _run_ray(
+                pending, worker, worker_kwargs or {}, num_workers, address, _write, recycle_every
+            )
     bar.close()
     return read_results(out_path)
 
@@ -210,9 +224,8 @@ def loopback_only_ray():
             os.environ[LOCAL_RAY_ENV] = saved_env
 
 
-def _run_ray(pending, worker, worker_kwargs, num_workers, address, write) -> None:
+def _run_ray(pending, worker, worker_kwargs, num_workers, address, write, recycle_every) -> None:
     import ray
-    from ray.util import ActorPool
 
     started = False
     if not ray.is_initialized():
@@ -231,11 +244,50 @@ def _run_ray(pending, worker, worker_kwargs, num_workers, address, write) -> Non
         n = max(1, min(num_workers or cpus, len(pending)))
         logger.info("Ray: %d actors of %s for %d tasks", n, worker, len(pending))
         actor_cls = ray.remote(num_cpus=1)(_Actor)
-        actors = [actor_cls.remote(worker, worker_kwargs) for _ in range(n)]
-        pool = ActorPool(actors)
-        for record in pool.map_unordered(lambda a, t: a.run.remote(t), pending):
-            write(record)
+        _schedule(
+            pending,
+            lambda: actor_cls.remote(worker, worker_kwargs),
+            n,
+            write,
+            recycle_every,
+        )
     finally:
         if started:
             ray.shutdown()
             logger.info("Ray: shut down")
+
+
+def _schedule(pending, new_actor, n: int, write, recycle_every: int | None) -> None:
+    """Runs ``pending`` on ``n`` actors made by ``new_actor()``, in order, writing each record as
+    it arrives. An actor that has run ``recycle_every`` tasks is killed and replaced; one that
+    dies (e.g. killed for memory) fails its task with an error record and is replaced."""
+    import ray
+    from ray.exceptions import RayActorError
+
+    queue = list(reversed(pending))
+    slots = [[new_actor(), 0] for _ in range(n)]  # [actor, tasks run]
+    running = {}  # object ref → (slot index, task)
+
+    def submit(i):
+        if queue:
+            task = queue.pop()
+            running[slots[i][0].run.remote(task)] = (i, task)
+
+    for i in range(n):
+        submit(i)
+    while running:
+        (ref,), _ = ray.wait(list(running), num_returns=1)
+        i, task = running.pop(ref)
+        try:
+            record, died = ray.get(ref), False
+        except RayActorError as err:
+            record, died = {"key": task_key(task), "task": task_dict(task), "error": str(err)}, True
+        write(record)
+        slots[i][1] += 1
+        recycle = recycle_every is not None and slots[i][1] >= recycle_every
+        if died or recycle:
+            ray.kill(slots[i][0])
+            if queue:
+                slots[i] = [new_actor(), 0]
+                logger.info("Ray: actor %d %s", i, "died, replaced" if died else "recycled")
+        submit(i)
