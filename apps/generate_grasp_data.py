@@ -13,7 +13,8 @@ Scenes are seeded by ``--seed`` and their index, so ``--resume`` (after any cras
 files are named and regenerated. Runs on Ray actors (``--workers``, ``--address`` joins a
 cluster; ``--workers 0``: in-process); each actor is replaced by a fresh process after
 ``--recycle_every`` scenes, since pydrake never frees a station it built. ``--quick``: 4
-scenes × 100 candidates. ``--json``: a summary with scenes/s, labels per CPU-second, the per-stage time split and the storage.
+scenes × 100 candidates. ``--json``: a summary with scenes/s, labels per CPU-second, the
+per-stage time split and the storage.
 
 Example: ``python apps/generate_grasp_data.py --out /tmp/graspdata --scenes 20 --workers 1
 --json /tmp/graspdata_summary.json``
