@@ -57,7 +57,7 @@ def _parser() -> argparse.ArgumentParser:
         "--precision",
         choices=("auto", "bf16", "fp32"),
         default="auto",
-        help="bf16 autocast + channels_last_3d or float32 (auto: bf16 where the CPU has it "
+        help="bf16 autocast or float32 (auto: bf16 where the CPU has it "
         "natively, AVX-512 BF16 / AMX)",
     )
     p.add_argument("--checkpoint_every", type=int, default=2000, help="steps per checkpoint")

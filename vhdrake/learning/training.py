@@ -7,9 +7,10 @@ of ``batch_size``), computing the features of every batch on the fly. Every
 ``max_minutes``) it writes ``checkpoint.pt`` atomically (temporary file + ``os.replace``):
 the model, the optimizer, torch's RNG state (dropout), the sampler position (epoch, batch) and
 the history. ``resume=True`` restores all of it, so N steps straight and N/2 + resume + N/2
-give identical weights (same thread count and precision). With ``bf16`` the forward pass runs
-under CPU bf16 autocast with ``channels_last_3d`` grids (faster on CPUs with AMX/AVX-512
-bf16, much slower where bf16 is emulated; the default uses it where it is native,
+give identical weights (same thread count and precision). The network and its grids are in
+``channels_last_3d`` memory order (oneDNN's fast layout for conv3d, also in float32). With
+``bf16`` the forward pass runs under CPU bf16 autocast (faster on CPUs with AMX/AVX-512 bf16,
+much slower where bf16 is emulated; the default uses it where it is native,
 :func:`native_bf16`); weights and the optimizer stay float32.
 
 Validation (model in eval mode, no dropout) on a fixed subset of the validation rows every
@@ -50,7 +51,7 @@ class TrainConfig:
     batch_size: int = 64  # samples per step (count)
     lr: float = 1e-4  # Adam learning rate
     seed: int = 0  # initial weights, dropout and sample order
-    bf16: bool | None = None  # CPU bf16 autocast + channels_last_3d; None: native_bf16()
+    bf16: bool | None = None  # CPU bf16 autocast; None: native_bf16()
     threads: int = 1  # torch intra-op threads
     checkpoint_every: int = 2000  # steps between checkpoints
     val_every: int = 500  # steps between subset validations (0: epoch ends only)
@@ -94,14 +95,20 @@ def autocast(bf16: bool):
     return torch.autocast("cpu", dtype=torch.bfloat16) if bf16 else contextlib.nullcontext()
 
 
-def as_input(grid: torch.Tensor, bf16: bool) -> torch.Tensor:
-    return grid.contiguous(memory_format=torch.channels_last_3d) if bf16 else grid
+def as_input(grid: torch.Tensor) -> torch.Tensor:
+    """A grid batch (B, 2, s, s, s) in the network's memory order, ``channels_last_3d``."""
+    return grid.contiguous(memory_format=torch.channels_last_3d)
+
+
+def in_memory_order(model: GraspMetricNet) -> GraspMetricNet:
+    """The model with its weights in ``channels_last_3d`` order (in place), as it runs."""
+    return model.to(memory_format=torch.channels_last_3d)
 
 
 def predict(model: GraspMetricNet, grid, pose, preshape, bf16: bool) -> torch.Tensor:
     """Probabilities (B,) float32 in eval mode without gradients (the caller sets the mode)."""
     with torch.inference_mode(), autocast(bf16):
-        logits = model(as_input(grid, bf16), pose, preshape)
+        logits = model(as_input(grid), pose, preshape)
     return torch.sigmoid(logits.float())
 
 
@@ -147,7 +154,7 @@ def load_weights(path) -> tuple[GraspMetricNet, FeatureParams, dict]:
         d = torch.load(path, map_location="cpu", weights_only=True)
         if not isinstance(d, dict) or d.get("format") != WEIGHTS_FORMAT:
             raise ValueError(f"not a {WEIGHTS_FORMAT!r} file")
-        model = build_network(NetworkConfig.from_dict(d["network"]))
+        model = in_memory_order(build_network(NetworkConfig.from_dict(d["network"])))
         model.load_state_dict(d["state_dict"])
         features = FeatureParams(**d["features"])
     except Exception as err:  # torch raises many types on a torn or foreign file
@@ -229,9 +236,7 @@ def train(
         train_rows=int(len(split.train)),
     )
     torch.manual_seed(config.seed)
-    model = build_network(network)
-    if config.bf16:
-        model = model.to(memory_format=torch.channels_last_3d)
+    model = in_memory_order(build_network(network))
     opt = torch.optim.Adam(model.parameters(), lr=config.lr)
     state = TrainState()
     ckpt = out / CHECKPOINT
@@ -285,7 +290,7 @@ def train(
             b = dataset.batch(rows)
             t1 = time.perf_counter()
             with autocast(config.bf16):
-                logits = model(as_input(b.grid, config.bf16), b.pose, b.preshape)
+                logits = model(as_input(b.grid), b.pose, b.preshape)
             loss = F.binary_cross_entropy_with_logits(logits.float(), b.label)
             opt.zero_grad(set_to_none=True)
             loss.backward()
