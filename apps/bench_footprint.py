@@ -4,11 +4,11 @@ P(FC) labels say about them.
 For each object (default: eight training objects; ``--objects`` takes robot-validation
 labels, library names, ``validation`` or ``test``), at ``--placements`` random placements of
 the grasp app's spot (``grasp.yaml``, xy within ±3 cm, random yaw;
-``execution_worker.placement``), and for every (reach, depth, pre-shape) of the grid, the
-footprint grasp on the centre line of the object's **true** footprint
+``execution_worker.placement``), and for every (reach, depth, min height, pre-shape) of the
+grid, the footprint grasp on the centre line of the object's **true** footprint
 (``grasping.footprint``: straight down, fingers along the footprint's minor axis, the TCP
-``depth`` m below the local top and ``reach`` m beyond the centre) that the right arm reaches
-(either finger direction) is executed by
+``depth`` m below the local top but at least ``min height`` above the table, and ``reach`` m
+beyond the centre) that the right arm reaches (either finger direction) is executed by
 :class:`~vhdrake.station.grasp_execution.GraspExecution`: the hand pre-shaped 5 cm above the
 pose, down to it in 1 s as the pipeline's DESCEND, closed at once, lifted 10 cm, held 1 s,
 judged on the ground truth (``--close descend``; ``naive`` and ``coordinated`` start at the
@@ -82,7 +82,8 @@ PRESHAPES = PlannerParams().preshapes  # name -> (finger, thumb) tendon fraction
 
 
 def _execute_grid(name: str, args, hand: HandModel, bar) -> list[dict]:
-    """Every (placement, reach, depth) of one object, executed; one record each."""
+    """Every (placement, reach, depth, min height, pre-shape) of one object, executed; one
+    record each."""
     base = load_scenario(SCENARIO_DIR / "grasp.yaml")
     s = copy.deepcopy(base)
     set_grasp_object(s, name)
@@ -99,10 +100,16 @@ def _execute_grid(name: str, args, hand: HandModel, bar) -> list[dict]:
         mesh.apply_transform(X_WO.GetAsMatrix4())
         table = SupportPlane.table(top)
         X_OW = np.linalg.inv(X_WO.GetAsMatrix4())
-        for reach, depth, shape in itertools.product(args.reach, args.depth, args.preshape):
-            rec = dict(object=name, placement=k, reach=reach, depth=depth, preshape=shape)
+        for reach, depth, low, shape in itertools.product(
+            args.reach, args.depth, args.min_height, args.preshape
+        ):
+            rec = dict(
+                object=name, placement=k, reach=reach, depth=depth, min_height=low, preshape=shape
+            )
             pre = PRESHAPES[shape]
-            fp = FootprintParams(reach=reach, depth=depth, along=(0.0,), yaws_deg=(0.0,))
+            fp = FootprintParams(
+                reach=reach, depth=depth, min_height=low, along=(0.0,), yaws_deg=(0.0,)
+            )
             poses = mesh_footprint_poses(mesh, table, fp)
             chosen = next(((X, q) for X in poses if (q := ex.arm_positions(X)) is not None), None)
             if chosen is None:
@@ -147,15 +154,19 @@ def _rate(rows: list[dict]) -> dict:
     )
 
 
+def _cell(r: dict) -> tuple:
+    """A record's grid cell (reach, depth, min height, pre-shape); records written before the
+    min height was a grid axis had the family's default."""
+    low = r.get("min_height", FootprintParams().min_height)
+    return r["reach"], r["depth"], low, r["preshape"]
+
+
 def summarise(records: list[dict], args) -> dict:
     grid = {}
-    for reach, depth, shape in itertools.product(args.reach, args.depth, args.preshape):
-        rows = [
-            r
-            for r in records
-            if r["reach"] == reach and r["depth"] == depth and r["preshape"] == shape
-        ]
-        grid[f"reach {reach:g} m, depth {depth:g} m, {shape}"] = _rate(rows)
+    for cell in itertools.product(args.reach, args.depth, args.min_height, args.preshape):
+        rows = [r for r in records if _cell(r) == cell]
+        reach, depth, low, shape = cell
+        grid[f"reach {reach:g} m, depth {depth:g} m, min height {low:g} m, {shape}"] = _rate(rows)
     per_object = {}
     for name in args.objects:
         rows = [r for r in records if r["object"] == name]
@@ -190,6 +201,13 @@ def main(argv=None) -> int:
     p.add_argument("--placements", type=cli.positive_int, default=2, help="per object")
     p.add_argument("--reach", type=cli.nonnegative_float, nargs="+", default=None, help="m (grid)")
     p.add_argument("--depth", type=cli.nonnegative_float, nargs="+", default=None, help="m (grid)")
+    p.add_argument(
+        "--min_height",
+        type=cli.nonnegative_float,
+        nargs="+",
+        default=[FootprintParams().min_height],
+        help="lowest TCP height above the table, m (grid; default: the family's)",
+    )
     p.add_argument("--preshape", nargs="+", choices=tuple(PRESHAPES), default=None, help="(grid)")
     p.add_argument(
         "--close",
@@ -225,7 +243,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     hand = HandModel.armar6_right()
     n = len(args.objects) * args.placements * len(args.reach) * len(args.depth)
-    n *= len(args.preshape)
+    n *= len(args.min_height) * len(args.preshape)
     bar = tqdm(total=n, desc="grasps", disable=args.no_progress)
     records = []
     for name in args.objects:
@@ -237,6 +255,7 @@ def main(argv=None) -> int:
             placements=args.placements,
             reach_m=list(args.reach),
             depth_m=list(args.depth),
+            min_height_m=list(args.min_height),
             preshape=list(args.preshape),
             close=args.close,
             seed=args.seed,
@@ -247,7 +266,7 @@ def main(argv=None) -> int:
         records=records,
     )
     cli.write_text_atomic(args.json, json.dumps(out, indent=1))
-    print("| reach, depth, pre-shape | executed | lifted |")
+    print("| reach, depth, min height, pre-shape | executed | lifted |")
     print("|---|---|---|")
     for key, g in out["grid"].items():
         print(f"| {key} | {g['executed']} | {g['lifted']} |")

@@ -183,3 +183,30 @@ def test_motor_force_limit_sets_what_the_hand_can_hold(cylinder_side_grasp):
         assert hand.finger_motor.max_motor_force == hand.thumb_motor.max_motor_force == force
         lifted[force] = ex.run(_world_grasp(ex, cylinder_side_grasp), (0.0, 0.0)).lifted
     assert lifted == {48.0: False, 96.0: True}
+
+
+class _DivergingSimulator:
+    """Wraps a Simulator: after ``at`` s of simulated time, one step makes the plant's state
+    non-finite and raises as pydrake does when a system meets it."""
+
+    def __init__(self, sim, plant, at: float):
+        self._sim, self._plant, self._at = sim, plant, at
+
+    def __getattr__(self, name):
+        return getattr(self._sim, name)
+
+    def AdvanceTo(self, t):
+        if t > self._at:
+            ctx = self._plant.GetMyMutableContextFromRoot(self._sim.get_mutable_context())
+            state = ctx.get_mutable_discrete_state_vector()  # what a blown-up step leaves
+            state.SetFromVector(np.full(state.size(), np.nan))
+            raise SystemExit("condition 'AllFinite(q)' failed")
+        return self._sim.AdvanceTo(t)
+
+
+def test_a_diverged_simulation_is_a_failure_not_a_crash(cylinder_side_grasp):
+    ex = GraspExecution(load_scenario(SCENARIO_DIR / "grasp_cylinder.yaml"))
+    ex.simulator = _DivergingSimulator(ex.simulator, ex.station.plant(), at=1.0)
+    r = ex.run(_world_grasp(ex, cylinder_side_grasp), (0.0, 0.0))
+    assert not r.lifted and r.failure == "diverged" and r.failure in EXECUTION_FAILURES
+    assert "diverged after t = 0.95 s" in r.outcome and r.sim_time == pytest.approx(0.95)

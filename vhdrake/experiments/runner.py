@@ -90,7 +90,8 @@ def _run_one(worker, task) -> dict:
     key, data = task_key(task), task_dict(task)
     try:
         return {"key": key, "task": data, "result": worker.run(task)}
-    except Exception as err:  # reported per task; the run goes on
+    except (Exception, SystemExit) as err:  # per task (pydrake raises SystemExit for a failed
+        # Drake condition, e.g. a non-finite state); the run goes on
         return {
             "key": key,
             "task": data,

@@ -55,6 +55,7 @@ EXECUTION_FAILURES = (
     "toppled",  # it tilted > TOPPLED rad before the lift and was not lifted
     "slipped",  # it rose ≥ SLIP_RISE m with the hand but was not lifted in the end
     "not grasped",  # the hand closed and lifted without the object
+    "diverged",  # the simulation's state became non-finite (thin objects, stiff contact)
 )
 TOPPLED = np.radians(30.0)  # rad
 
@@ -83,6 +84,31 @@ class ExecutionResult:
 
     def to_dict(self) -> dict:
         return {k: (bool(v) if k == "lifted" else v) for k, v in self.__dict__.items()}
+
+
+class SimulationDiverged(RuntimeError):
+    """The station's state became non-finite between ``time`` and ``time`` + 0.1 s."""
+
+    def __init__(self, time: float):
+        super().__init__(f"the simulation diverged after t = {time:.2f} s")
+        self.time = float(time)
+
+
+def _not_executed(outcome: str, failure: str, sim_time: float, t_wall: float) -> ExecutionResult:
+    """The result of a grasp that was not (completely) executed."""
+    return ExecutionResult(
+        lifted=False,
+        outcome=outcome,
+        failure=failure,
+        shift_before_close_m=0.0,
+        shift_closing_m=0.0,
+        tilt_rad=0.0,
+        rise_m=0.0,
+        reach_error_m=float("nan"),
+        contacts={},
+        sim_time=float(sim_time),
+        wall_s=time.perf_counter() - t_wall,
+    )
 
 
 def _tilt(R_a: np.ndarray, R_b: np.ndarray) -> float:
@@ -165,19 +191,14 @@ class GraspExecution:
         if q_arm is None:
             q_arm = self.arm_positions(X)
         if q_arm is None:
-            return ExecutionResult(
-                lifted=False,
-                outcome="start or grasp pose out of the arm's reach",
-                failure="unreachable",
-                shift_before_close_m=0.0,
-                shift_closing_m=0.0,
-                tilt_rad=0.0,
-                rise_m=0.0,
-                reach_error_m=float("nan"),
-                contacts={},
-                sim_time=0.0,
-                wall_s=time.perf_counter() - t_wall,
-            )
+            outcome = "start or grasp pose out of the arm's reach"
+            return _not_executed(outcome, "unreachable", 0.0, t_wall)
+        try:
+            return self._simulate(X, preshape, X_WO, q_arm, t_wall)
+        except SimulationDiverged as err:
+            return _not_executed(str(err), "diverged", err.time, t_wall)
+
+    def _simulate(self, X: RigidTransform, preshape, X_WO, q_arm, t_wall: float):
         context = self.diagram.CreateDefaultContext()
         station, plant = self.station, self.station.plant()
         pctx = plant.GetMyMutableContextFromRoot(context)
@@ -201,8 +222,13 @@ class GraspExecution:
 
         def advance(t_end):
             nonlocal rise
-            while sim.get_context().get_time() < t_end - 1e-9:
-                sim.AdvanceTo(min(sim.get_context().get_time() + 0.1, t_end))
+            while (t := sim.get_context().get_time()) < t_end - 1e-9:
+                try:
+                    sim.AdvanceTo(min(t + 0.1, t_end))
+                except (RuntimeError, SystemExit) as err:  # pydrake raises either from a calc
+                    if np.all(np.isfinite(plant.GetPositions(pctx))):
+                        raise
+                    raise SimulationDiverged(t) from err
                 rise = max(rise, float(object_position(station, context)[2] - p0[2]))
 
         advance(self.preshape_time)
