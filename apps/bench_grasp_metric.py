@@ -60,7 +60,9 @@ METRICS = (
     "top1_success",
     "top1_mean_pfc",
     "roc_auc",
+    "average_precision",
 )
+PR_POINTS = 300  # at most this many points of each precision–recall curve in the JSON
 
 
 def roc_auc(score: np.ndarray, good: np.ndarray) -> float | None:
@@ -68,6 +70,70 @@ def roc_auc(score: np.ndarray, good: np.ndarray) -> float | None:
     when a class is empty."""
     auc = metrics.roc_auc(score, good)
     return None if np.isnan(auc) else auc
+
+
+def average_precision(score: np.ndarray, good: np.ndarray) -> float | None:
+    """Average precision of ``score`` for ``good``; None without a positive."""
+    ap = metrics.precision_recall_curve(score, good)["ap"]
+    return None if np.isnan(ap) else ap
+
+
+def pr_curves(results: list[dict]) -> dict:
+    """Per metric, the precision–recall curve pooled over all candidates of all scenes
+    (thinned to ≤ ``PR_POINTS`` points), its average precision, and the operating point of
+    the selection rule (``SELECT``)."""
+    scenes = [s for s in results if s["num_candidates"]]
+    if not scenes:
+        return {}
+    good = np.concatenate([s["pfc"] for s in scenes]) > THRESHOLD_PFC
+    out = {}
+    for rater, (key, threshold) in SELECT.items():
+        score = np.concatenate([s[key] for s in scenes])
+        c = metrics.precision_recall_curve(score, good)
+        keep = np.unique(np.linspace(0, len(c["recall"]) - 1, PR_POINTS).astype(int))
+        keep = keep[keep >= 0]  # no positive: empty curves
+        sel = score > threshold
+        out[rater] = dict(
+            average_precision=None if np.isnan(c["ap"]) else c["ap"],
+            recall=c["recall"][keep].tolist(),
+            precision=c["precision"][keep].tolist(),
+            threshold=c["threshold"][keep].tolist(),
+            rule=dict(
+                precision=float(good[sel].mean()) if sel.any() else None,
+                recall=float((good & sel).sum() / good.sum()) if good.any() else None,
+            ),
+        )
+    return out
+
+
+def plot_pr(curves: dict, path: Path) -> None:
+    """The pooled precision–recall curves of ``pr_curves``, each rule's point marked, to
+    ``path``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(4.8, 3.8))
+    for rater, label in (("baseline", "ε (baseline)"), ("learned", "learned P_G")):
+        c = curves.get(rater)
+        if not c or not c["recall"]:
+            continue
+        ap = c["average_precision"]
+        (line,) = ax.step(c["recall"], c["precision"], where="post", label=f"{label}, AP {ap:.2f}")
+        r = c["rule"]
+        if r["precision"] is not None:
+            rule = "{} > {:g}".format(*SELECT[rater])
+            ax.plot(r["recall"], r["precision"], "o", color=line.get_color(), label=rule)
+    ax.set_xlabel("recall (of the candidates with P(FC) > 0.8)")
+    ax.set_ylabel("precision")
+    ax.set_xlim(0, 1)
+    ax.set_ylim(0, 1.02)
+    ax.set_title("precision–recall, all test candidates pooled", fontsize=9)
+    ax.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
 
 
 def rater_metrics(scenes: list[dict], key: str, threshold: float) -> dict:
@@ -88,6 +154,7 @@ def rater_metrics(scenes: list[dict], key: str, threshold: float) -> dict:
         top1_success=float(np.mean(top > THRESHOLD_PFC)),
         top1_mean_pfc=float(np.mean(top)),
         roc_auc=roc_auc(score, good),
+        average_precision=average_precision(score, good),
     )
 
 
@@ -119,7 +186,7 @@ def summarise(results: list[dict], names: list[str]) -> dict:
             r[rater]["fraction_selected"] for r in rows if r[rater]["fraction_selected"] is not None
         ]
         mean[rater]["min_fraction_selected"] = min(fr) if fr else None
-    return dict(per_object=per_object, mean_of_objects=mean)
+    return dict(per_object=per_object, mean_of_objects=mean, pr_curves=pr_curves(results))
 
 
 def touch_table(results: list[dict], names: list[str], max_touches: int) -> list[dict]:
@@ -232,9 +299,9 @@ def _fmt(v, pct=True) -> str:
 def print_table(summary: dict) -> None:
     print(
         "| object | scenes | cand. | truly good | failure ε / learned | selected ε / learned "
-        "| top-1 ε / learned | top-1 P(FC) ε / learned | AUC ε / learned |"
+        "| top-1 ε / learned | top-1 P(FC) ε / learned | AUC ε / learned | AP ε / learned |"
     )
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     rows = dict(summary["per_object"], **{"**mean of objects**": summary["mean_of_objects"]})
     for name, r in rows.items():
         b, lr = r["baseline"], r["learned"]
@@ -250,7 +317,8 @@ def print_table(summary: dict) -> None:
             f"{_fmt(lr['failure_rate'])} | {sel} | {_fmt(b['top1_success'])} / "
             f"{_fmt(lr['top1_success'])} | {_fmt(b['top1_mean_pfc'], False)} / "
             f"{_fmt(lr['top1_mean_pfc'], False)} | {_fmt(b['roc_auc'], False)} / "
-            f"{_fmt(lr['roc_auc'], False)} |"
+            f"{_fmt(lr['roc_auc'], False)} | {_fmt(b['average_precision'], False)} / "
+            f"{_fmt(lr['average_precision'], False)} |"
         )
 
 
@@ -349,13 +417,14 @@ def main(argv=None) -> int:
     )
     cli.write_text_atomic(args.json, json.dumps(out, indent=1))
     plot(summary, Path(f"{args.json}.png"))
+    plot_pr(summary["pr_curves"], Path(f"{args.json}.pr.png"))
     print_table(summary)
     if args.touch_sweep:
         plot_touch_table(summary["touch_table"], Path(f"{args.json}.touches.png"))
         print_touch_table(summary["touch_table"])
     if errors:
         print(f"{len(errors)} scenes failed; see {args.json}")
-    print(f"wrote {args.json} and {args.json}.png ({wall:.0f} s)")
+    print(f"wrote {args.json}, {args.json}.png and {args.json}.pr.png ({wall:.0f} s)")
     return 0
 
 

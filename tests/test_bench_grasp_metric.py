@@ -24,6 +24,7 @@ def test_bench_grasp_metric_rates_the_same_candidates(tmp_path):
     subprocess.run(cmd, check=True, capture_output=True, text=True, timeout=300)
     data = json.loads(out.read_text())
     assert (tmp_path / "m.json.png").stat().st_size > 1000
+    assert (tmp_path / "m.json.pr.png").stat().st_size > 1000
     assert data["errors"] == [] and data["same_candidates"] is True
     (scene,) = data["scenes"]
     n = scene["num_candidates"]
@@ -44,6 +45,12 @@ def test_bench_grasp_metric_rates_the_same_candidates(tmp_path):
         assert m["top1_mean_pfc"] == pytest.approx(top)
         assert m["top1_success"] == float(top > 0.8)
         assert set(data["mean_of_objects"][rater]) >= {"precision", "roc_auc", "top1_success"}
+        curve = data["pr_curves"][rater]
+        if good.any():
+            assert curve["recall"][-1] == 1.0 and len(curve["recall"]) <= 300
+            assert curve["average_precision"] == pytest.approx(m["average_precision"])
+            rule = curve["rule"]["precision"]
+            assert rule == (pytest.approx(m["precision"]) if sel.any() else None)
     # --resume finds the scene done: the same figures without running it again
     subprocess.run(cmd + ["--resume"], check=True, capture_output=True, text=True, timeout=300)
     again = json.loads(out.read_text())

@@ -17,6 +17,7 @@ from vhdrake.learning.dataset import GraspDataset
 from vhdrake.learning.features import FeatureParams
 from vhdrake.learning.metrics import (
     per_scene_top1,
+    precision_recall_curve,
     roc_auc,
     selection_metrics,
     soft_bce,
@@ -94,6 +95,25 @@ def test_metrics():
     assert top["bad"]["top1_success"] == 0.0 and top["oracle"]["top1_mean_pfc"] == 0.95
     v = validation_metrics(np.array([0.99, 0.1]), np.array([0.9, 0.1]))
     assert v["auc"] == 1.0 and v["at_0.95"]["precision"] == 1.0 and v["success_rate"] == 0.5
+
+
+def test_precision_recall_curve_selects_tied_scores_together():
+    rng = np.random.default_rng(2)
+    score, pos = rng.integers(0, 20, 300) / 20, rng.random(300) < 0.3
+    c = precision_recall_curve(score, pos)
+    assert np.array_equal(c["threshold"], np.unique(score)[::-1])
+    for t, p, r in zip(c["threshold"], c["precision"], c["recall"], strict=True):
+        assert p == pytest.approx(pos[score >= t].mean())
+        assert r == pytest.approx(pos[score >= t].sum() / pos.sum())
+    assert c["recall"][-1] == 1.0 and c["precision"][-1] == pytest.approx(pos.mean())
+    perfect = precision_recall_curve([0.9, 0.8, 0.1], [True, True, False])
+    assert perfect["ap"] == 1.0 and perfect["precision"].tolist() == [1.0, 1.0, 2 / 3]
+    # the step integral: recall 1/2 at precision 1, the tie adds recall 1/2 at precision 2/3
+    tied = precision_recall_curve([0.9, 0.5, 0.5, 0.1], [1, 0, 1, 0])
+    assert tied["ap"] == pytest.approx(0.5 + 0.5 * 2 / 3)
+    assert np.isnan(precision_recall_curve(score, np.zeros(300, bool))["ap"])
+    with pytest.raises(ValueError, match="length"):
+        precision_recall_curve([0.1, 0.2], [True])
 
 
 def test_training_app_writes_weights_curves_and_summary(data, tmp_path):

@@ -1,6 +1,7 @@
-"""Validation metrics of the grasp metric: soft BCE, precision/recall at selection thresholds,
-ROC AUC. A grasp is a *success* when its ground-truth P(FC) label exceeds ``success`` (0.8,
-issue 12 §5); the metric *selects* it when its predicted probability exceeds a threshold."""
+"""Validation metrics of the grasp metric: soft BCE, precision/recall at selection thresholds
+and as a curve, ROC AUC. A grasp is a *success* when its ground-truth P(FC) label exceeds
+``success`` (0.8, issue 12 §5); the metric *selects* it when its predicted probability exceeds
+a threshold."""
 
 from __future__ import annotations
 
@@ -35,6 +36,25 @@ def roc_auc(score, positive) -> float:
         ranks[order[a:b]] = 0.5 * (a + b - 1) + 1
     u = ranks[pos].sum() - n_pos * (n_pos + 1) / 2
     return float(u / (n_pos * n_neg))
+
+
+def precision_recall_curve(score, positive) -> dict:
+    """Precision and recall of selecting ``score ≥ t`` for every distinct score ``t`` (highest
+    first; tied scores are selected together), and the average precision (the step integral
+    of precision over recall). Empty arrays and NaN AP when there is no positive."""
+    s = np.asarray(score, np.float64).reshape(-1)
+    pos = np.asarray(positive, bool).reshape(-1)
+    if len(s) != len(pos):
+        raise ValueError(f"score and positive differ in length: {len(s)} != {len(pos)}")
+    if not pos.any():
+        return dict(threshold=np.zeros(0), precision=np.zeros(0), recall=np.zeros(0), ap=np.nan)
+    order = np.argsort(-s, kind="mergesort")
+    s, pos = s[order], pos[order]
+    last = np.r_[np.flatnonzero(np.diff(s)), len(s) - 1]  # last index of each tied group
+    tp = np.cumsum(pos)[last]
+    precision, recall = tp / (last + 1), tp / pos.sum()
+    ap = float(np.sum(np.diff(np.r_[0.0, recall]) * precision))
+    return dict(threshold=s[last], precision=precision, recall=recall, ap=ap)
 
 
 def selection_metrics(prob, label, threshold: float, success: float = SUCCESS_PFC) -> dict:
