@@ -187,15 +187,18 @@ def test_motor_force_limit_sets_what_the_hand_can_hold(cylinder_side_grasp):
 
 class _DivergingSimulator:
     """Wraps a Simulator: after ``at`` s of simulated time, one step makes the plant's state
-    non-finite and raises as pydrake does when a system meets it."""
+    non-finite and raises as pydrake does when a system meets it (``blow_up``), or raises a
+    Drake error with the state finite."""
 
-    def __init__(self, sim, plant, at: float):
-        self._sim, self._plant, self._at = sim, plant, at
+    def __init__(self, sim, plant, at: float, blow_up: bool = True):
+        self._sim, self._plant, self._at, self._blow_up = sim, plant, at, blow_up
 
     def __getattr__(self, name):
         return getattr(self._sim, name)
 
     def AdvanceTo(self, t):
+        if t > self._at and not self._blow_up:  # a Drake error with a finite state
+            raise RuntimeError("Cannot instantiate plane from normal n_F = [0 0 -4.8e-11]\nmore")
         if t > self._at:
             ctx = self._plant.GetMyMutableContextFromRoot(self._sim.get_mutable_context())
             state = ctx.get_mutable_discrete_state_vector()  # what a blown-up step leaves
@@ -204,9 +207,16 @@ class _DivergingSimulator:
         return self._sim.AdvanceTo(t)
 
 
-def test_a_diverged_simulation_is_a_failure_not_a_crash(cylinder_side_grasp):
+def test_a_diverged_or_failed_simulation_is_a_failure_not_a_crash(cylinder_side_grasp):
     ex = GraspExecution(load_scenario(SCENARIO_DIR / "grasp_cylinder.yaml"))
     ex.simulator = _DivergingSimulator(ex.simulator, ex.station.plant(), at=1.0)
     r = ex.run(_world_grasp(ex, cylinder_side_grasp), (0.0, 0.0))
     assert not r.lifted and r.failure == "diverged" and r.failure in EXECUTION_FAILURES
     assert "diverged after t = 0.95 s" in r.outcome and r.sim_time == pytest.approx(0.95)
+    ex.simulator = _DivergingSimulator(ex.simulator._sim, ex.station.plant(), 1.0, False)
+    r = ex.run(_world_grasp(ex, cylinder_side_grasp), (0.0, 0.0))
+    assert not r.lifted and r.failure == "sim error" and r.failure in EXECUTION_FAILURES
+    assert r.outcome == (
+        "the simulation failed (Cannot instantiate plane from normal n_F = [0 0 -4.8e-11]) "
+        "after t = 0.95 s"
+    )

@@ -56,6 +56,7 @@ EXECUTION_FAILURES = (
     "slipped",  # it rose ≥ SLIP_RISE m with the hand but was not lifted in the end
     "not grasped",  # the hand closed and lifted without the object
     "diverged",  # the simulation's state became non-finite (thin objects, stiff contact)
+    "sim error",  # Drake stopped the simulation with an error (e.g. a degenerate contact patch)
 )
 TOPPLED = np.radians(30.0)  # rad
 
@@ -86,12 +87,14 @@ class ExecutionResult:
         return {k: (bool(v) if k == "lifted" else v) for k, v in self.__dict__.items()}
 
 
-class SimulationDiverged(RuntimeError):
-    """The station's state became non-finite between ``time`` and ``time`` + 0.1 s."""
+class SimulationFailed(RuntimeError):
+    """The simulation stopped between ``time`` and ``time`` + 0.1 s: its state became non-finite
+    (``failure`` "diverged") or Drake raised an error ("sim error", its message in ``reason``)."""
 
-    def __init__(self, time: float):
-        super().__init__(f"the simulation diverged after t = {time:.2f} s")
-        self.time = float(time)
+    def __init__(self, time: float, failure: str, reason: str = ""):
+        what = "diverged" if failure == "diverged" else f"failed ({reason})"
+        super().__init__(f"the simulation {what} after t = {time:.2f} s")
+        self.time, self.failure = float(time), failure
 
 
 def _not_executed(outcome: str, failure: str, sim_time: float, t_wall: float) -> ExecutionResult:
@@ -195,8 +198,8 @@ class GraspExecution:
             return _not_executed(outcome, "unreachable", 0.0, t_wall)
         try:
             return self._simulate(X, preshape, X_WO, q_arm, t_wall)
-        except SimulationDiverged as err:
-            return _not_executed(str(err), "diverged", err.time, t_wall)
+        except SimulationFailed as err:
+            return _not_executed(str(err), err.failure, err.time, t_wall)
 
     def _simulate(self, X: RigidTransform, preshape, X_WO, q_arm, t_wall: float):
         context = self.diagram.CreateDefaultContext()
@@ -226,9 +229,9 @@ class GraspExecution:
                 try:
                     sim.AdvanceTo(min(t + 0.1, t_end))
                 except (RuntimeError, SystemExit) as err:  # pydrake raises either from a calc
-                    if np.all(np.isfinite(plant.GetPositions(pctx))):
-                        raise
-                    raise SimulationDiverged(t) from err
+                    if not np.all(np.isfinite(plant.GetPositions(pctx))):
+                        raise SimulationFailed(t, "diverged") from err
+                    raise SimulationFailed(t, "sim error", str(err).splitlines()[0]) from err
                 rise = max(rise, float(object_position(station, context)[2] - p0[2]))
 
         advance(self.preshape_time)
