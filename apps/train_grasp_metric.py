@@ -60,6 +60,12 @@ def _parser() -> argparse.ArgumentParser:
         help="bf16 autocast or float32 (auto: bf16 where the CPU has it "
         "natively, AVX-512 BF16 / AMX)",
     )
+    p.add_argument(
+        "--no_prefetch",
+        action="store_true",
+        help="compute each batch's features in the training thread (default: the next batch's "
+        "in a background thread, on a second core)",
+    )
     p.add_argument("--checkpoint_every", type=int, default=2000, help="steps per checkpoint")
     p.add_argument("--val_every", type=int, default=500, help="steps per subset validation")
     p.add_argument("--val_subset", type=int, default=2048, help="rows of the subset validation")
@@ -189,6 +195,7 @@ def main(argv=None) -> int:
             epoch_val=not args.no_epoch_val,
             max_steps=args.max_steps,
             max_minutes=args.max_minutes,
+            prefetch=not args.no_prefetch,
         )
     except ValueError as err:
         parser.error(f"--{err}")

@@ -15,6 +15,7 @@ from vhdrake.learning.features import (
     feature_lattice,
     fused_points,
     grasp_grids,
+    grasp_grids_torch,
 )
 from vhdrake.surface.estimate import GpisParams, estimate_surface
 from vhdrake.surface.gpis import fibonacci_sphere
@@ -112,6 +113,26 @@ def test_the_grid_rotates_with_the_grasp_frame(sphere):
     a, b, c = np.meshgrid(np.arange(s), np.arange(s), np.arange(s), indexing="ij")
     expect = g0[:, s - 1 - b, a, c]
     torch.testing.assert_close(g1, expect, atol=1e-4, rtol=0)
+
+
+def test_the_compiled_kernel_samples_as_grid_sample_does():
+    # a random lattice and grasps inside it, across its faces and corners, and outside it
+    rng = np.random.default_rng(3)
+    n, spacing, origin = 20, 0.02, np.array([0.4, -0.3, 0.8])
+    lattice = torch.rand(2, n, n, n)
+    poses = np.stack(
+        [
+            np.c_[np.linalg.qr(rng.normal(size=(3, 3)))[0], origin + rng.uniform(-0.1, 0.45, 3)]
+            for _ in range(24)
+        ]
+    )
+    params = FeatureParams(size=12, side=0.3)
+    a = grasp_grids(lattice, origin, spacing, poses, params)
+    b = grasp_grids_torch(lattice, origin, spacing, poses, params)
+    assert a.dtype == b.dtype == torch.float32 and a.shape == b.shape == (24, 2, 12, 12, 12)
+    inside, zero = (b != 0).float().mean(), (b == 0).float().mean()
+    assert inside > 0.2 and zero > 0.2  # both regimes are exercised
+    torch.testing.assert_close(a, b, atol=5e-5, rtol=0)
 
 
 def test_batch_grids_uses_each_grasps_scene(sphere):

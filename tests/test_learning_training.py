@@ -65,6 +65,15 @@ def test_resume_continues_exactly(data, tmp_path):
         train(ds, split, tmp_path / "b", _config(batch_size=8), resume=True, progress=False)
 
 
+def test_prefetched_features_train_the_same_weights(data, tmp_path):
+    _, ds, split = data
+    n = -(-len(split.train) // 16) + 2  # across an epoch end, where the next order begins
+    a, _ = train(ds, split, tmp_path / "a", _config(max_steps=n, prefetch=True), progress=False)
+    b, _ = train(ds, split, tmp_path / "b", _config(max_steps=n, prefetch=False), progress=False)
+    sa, sb = a.state_dict(), b.state_dict()
+    assert all(torch.equal(sa[k], sb[k]) for k in sa)
+
+
 def test_training_lowers_the_loss_and_reports_validation_metrics(data, tmp_path):
     _, ds, split = data
     _, s = train(ds, split, tmp_path, _config(epochs=4, bf16=False, lr=1e-3), progress=False)

@@ -16,8 +16,9 @@ and the potential is taken as free space (no data can put a surface that far out
 
 Exact features (the GPIS mean at every grid point and the exact nearest-point distance) cost
 ~20 ms per grasp; :func:`grasp_grids` instead resamples the per-scene lattice (encoded once,
-:func:`encode_lattice`) trilinearly with ``torch.nn.functional.grid_sample``, batched over
-grasps. :func:`exact_grids` computes the exact features for validation (:func:`compare_grids`).
+:func:`encode_lattice`) trilinearly in a compiled kernel, batched over grasps
+(:func:`grasp_grids_torch` does the same with ``torch.nn.functional.grid_sample``).
+:func:`exact_grids` computes the exact features for validation (:func:`compare_grids`).
 Frames: W world, T the grasp (TCP) frame; poses are (N, 3, 4) ``[R | t]`` of T in W, metres.
 The output grid is ``[n, channel, a, b, c]`` with voxel ``(a, b, c)`` at
 ``t + R · (u_a, u_b, u_c)``, ``u_i = (i + ½) · side / size − side / 2``.
@@ -27,6 +28,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 import torch
 import torch.nn.functional as F
@@ -132,19 +134,103 @@ def grid_points_W(poses, params: FeatureParams) -> np.ndarray:
     return np.einsum("nij,mj->nmi", p[:, :, :3], u) + p[:, None, :, 3]
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _corner(lattice, i, j, k, ch):  # pragma: no cover (compiled)
+    """``lattice[i, j, k, ch]``, 0 outside the lattice."""
+    n = lattice.shape[0]
+    if 0 <= i < n and 0 <= j < n and 0 <= k < n:
+        return lattice[i, j, k, ch]
+    return 0.0
+
+
+@numba.njit(cache=True, nogil=True, fastmath=True)
+def _sample_lattice(lattice, t, r, u, out):  # pragma: no cover (compiled)
+    """Trilinear samples of ``lattice`` (n, n, n, c), channels last, at ``t[m] + r[m] @ (u_a,
+    u_b, u_c)`` for every grasp m and voxel (a, b, c), into ``out`` (N, c, s, s, s); all in
+    lattice index units. A corner outside the lattice contributes 0 (``grid_sample``'s zero
+    padding)."""
+    n, n_ch = lattice.shape[0], lattice.shape[3]
+    s = len(u)
+    for m in range(t.shape[0]):
+        for a in range(s):
+            for b in range(s):
+                for c in range(s):
+                    x = t[m, 0] + r[m, 0, 0] * u[a] + r[m, 0, 1] * u[b] + r[m, 0, 2] * u[c]
+                    y = t[m, 1] + r[m, 1, 0] * u[a] + r[m, 1, 1] * u[b] + r[m, 1, 2] * u[c]
+                    z = t[m, 2] + r[m, 2, 0] * u[a] + r[m, 2, 1] * u[b] + r[m, 2, 2] * u[c]
+                    if 0.0 <= x < n - 1 and 0.0 <= y < n - 1 and 0.0 <= z < n - 1:  # all 8 in
+                        i, j, k = int(x), int(y), int(z)
+                        tx, ty, tz = x - i, y - j, z - k
+                        for ch in range(n_ch):
+                            g000, g001 = lattice[i, j, k, ch], lattice[i, j, k + 1, ch]
+                            g010, g011 = lattice[i, j + 1, k, ch], lattice[i, j + 1, k + 1, ch]
+                            g100, g101 = lattice[i + 1, j, k, ch], lattice[i + 1, j, k + 1, ch]
+                            g110 = lattice[i + 1, j + 1, k, ch]
+                            g111 = lattice[i + 1, j + 1, k + 1, ch]
+                            c0 = (
+                                g000
+                                + tz * (g001 - g000)
+                                + ty * (g010 + tz * (g011 - g010) - g000 - tz * (g001 - g000))
+                            )
+                            c1 = (
+                                g100
+                                + tz * (g101 - g100)
+                                + ty * (g110 + tz * (g111 - g110) - g100 - tz * (g101 - g100))
+                            )
+                            out[m, ch, a, b, c] = c0 + tx * (c1 - c0)
+                    elif -1.0 < x < n and -1.0 < y < n and -1.0 < z < n:  # at the border
+                        fx, fy, fz = np.floor(x), np.floor(y), np.floor(z)
+                        i, j, k = int(fx), int(fy), int(fz)
+                        tx, ty, tz = x - fx, y - fy, z - fz
+                        for ch in range(n_ch):
+                            v = 0.0
+                            for q in range(8):  # corner (di, dj, dk) = the bits of q
+                                di, dj, dk = q >> 2, (q >> 1) & 1, q & 1
+                                w = (tx if di else 1.0 - tx) * (ty if dj else 1.0 - ty)
+                                w *= tz if dk else 1.0 - tz
+                                v += w * _corner(lattice, i + di, j + dj, k + dk, ch)
+                            out[m, ch, a, b, c] = v
+                    else:
+                        for ch in range(n_ch):
+                            out[m, ch, a, b, c] = 0.0
+
+
 def grasp_grids(lattice: torch.Tensor, origin, spacing: float, poses, params: FeatureParams):
     """Features (N, 2, size, size, size) float32 of N grasps (poses (N, 3, 4) of T in W) from
     one scene's encoded ``lattice`` (2, n, n, n) with corner ``origin`` (3,, W, m) and
-    ``spacing`` m: trilinear, 0 outside the lattice (free space, see the module docstring)."""
+    ``spacing`` m: trilinear, 0 outside the lattice (free space, see the module docstring).
+    A compiled kernel (:func:`_sample_lattice`, ~6× ``grid_sample``'s time on one core; the
+    same values to float32 rounding, :func:`grasp_grids_torch`); it releases the GIL."""
     p = _as_poses(poses)
     n_grasps, s = len(p), params.size
     if n_grasps == 0:
         return torch.zeros((0, 2, s, s, s))
+    _check_lattice(lattice, spacing)
+    # Lattice index coordinates of the voxels: t + R·u in W → (t − origin + R·u) / spacing.
+    t = (p[:, :, 3] - np.asarray(origin, np.float64).reshape(3)) / spacing
+    r = np.ascontiguousarray(p[:, :, :3] / spacing)
+    u = params.local_points()[:s, 2].copy()
+    out = np.empty((n_grasps, 2, s, s, s), np.float32)
+    lat = np.ascontiguousarray(lattice.detach().numpy().transpose(1, 2, 3, 0), dtype=np.float32)
+    _sample_lattice(lat, t, r, u, out)
+    return torch.from_numpy(out)
+
+
+def _check_lattice(lattice: torch.Tensor, spacing: float) -> None:
     if lattice.ndim != 4 or lattice.shape[0] != 2:
         raise ValueError(f"lattice: expected an encoded (2, n, n, n) lattice, got {lattice.shape}")
-    n = lattice.shape[1]
     if not (np.isfinite(spacing) and spacing > 0):
         raise ValueError(f"spacing: expected a positive lattice spacing in m, got {spacing!r}")
+
+
+def grasp_grids_torch(lattice: torch.Tensor, origin, spacing: float, poses, params):
+    """:func:`grasp_grids` with ``torch.nn.functional.grid_sample`` (the reference)."""
+    p = _as_poses(poses)
+    n_grasps, s = len(p), params.size
+    if n_grasps == 0:
+        return torch.zeros((0, 2, s, s, s))
+    _check_lattice(lattice, spacing)
+    n = lattice.shape[1]
     # Lattice index coordinates (i, j, k) of every voxel, computed in float64 then normalised
     # to [-1, 1] (align_corners=True: -1 and 1 are the first and last lattice nodes).
     rel = p.copy()

@@ -2,7 +2,9 @@
 
 :func:`train` runs epochs over the training rows of a :class:`~vhdrake.learning.dataset.Split`
 in a seeded order (epoch ``e`` visits ``default_rng([seed, e]).permutation(train)`` in batches
-of ``batch_size``), computing the features of every batch on the fly. Every
+of ``batch_size``), computing the features of every batch on the fly — with ``prefetch``
+(default) the next batch's in a background thread while the network trains on this one, so the
+summary's ``feature_s_per_sample`` is then the time spent *waiting* for features. Every
 ``checkpoint_every`` steps, at the end of every epoch and when it stops early (``max_steps``,
 ``max_minutes``) it writes ``checkpoint.pt`` atomically (temporary file + ``os.replace``):
 the model, the optimizer, torch's RNG state (dropout), the sampler position (epoch, batch) and
@@ -25,6 +27,7 @@ import dataclasses
 import io
 import math
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -33,7 +36,7 @@ import torch
 import torch.nn.functional as F
 
 from vhdrake.core.files import write_atomic
-from vhdrake.learning.dataset import GraspDataset, Split
+from vhdrake.learning.dataset import Batch, GraspDataset, Split
 from vhdrake.learning.features import FeatureParams
 from vhdrake.learning.metrics import SUCCESS_PFC, per_scene_top1, roc_auc, validation_metrics
 from vhdrake.learning.network import GraspMetricNet, NetworkConfig, build_network
@@ -60,6 +63,7 @@ class TrainConfig:
     log_every: int = 50  # steps per training-loss point of the history
     max_steps: int | None = None  # stop after this many steps in all (then checkpoint)
     max_minutes: float | None = None  # stop after this wall time of this call, min
+    prefetch: bool = True  # the next batch's features in a background thread (a second core)
 
     def __post_init__(self):
         if self.bf16 is None:
@@ -164,6 +168,33 @@ def load_weights(path) -> tuple[GraspMetricNet, FeatureParams, dict]:
         ) from err
     model.eval()
     return model, features, dict(d.get("info", {}))
+
+
+class _Batches:
+    """Training batches: ``get(rows, ahead)`` returns the batch of ``rows`` and, with
+    ``prefetch``, starts computing the batch of ``ahead`` (the next rows) in a background thread
+    (the features' ``grid_sample`` and numpy release the GIL), so the next batch's features
+    overlap this step's network. Batches are pure functions of their rows: the weights do not
+    depend on it."""
+
+    def __init__(self, dataset: GraspDataset, prefetch: bool):
+        self._dataset = dataset
+        self._pool = ThreadPoolExecutor(1, thread_name_prefix="features") if prefetch else None
+        self._ahead: tuple[np.ndarray, Future] | None = None
+
+    def get(self, rows: np.ndarray, ahead: np.ndarray) -> Batch:
+        if self._ahead is not None and np.array_equal(self._ahead[0], rows):
+            batch = self._ahead[1].result()
+        else:
+            batch = self._dataset.batch(rows)
+        self._ahead = None
+        if self._pool is not None and len(ahead):
+            self._ahead = (ahead, self._pool.submit(self._dataset.batch, ahead))
+        return batch
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
 
 
 @dataclass
@@ -276,6 +307,7 @@ def train(
         state.history["val"].append(dict(step=state.step, epoch=state.epoch, full=full, **m))
         return m
 
+    batches = _Batches(dataset, config.prefetch)
     while state.epoch < config.epochs and stopped == "done":
         order = _order(split, config.seed, state.epoch)
         while state.batch < steps_per_epoch:
@@ -286,8 +318,11 @@ def train(
                 stopped = "max_minutes"
                 break
             rows = order[state.batch * config.batch_size : (state.batch + 1) * config.batch_size]
+            ahead = order[
+                (state.batch + 1) * config.batch_size : (state.batch + 2) * config.batch_size
+            ]
             t0 = time.perf_counter()
-            b = dataset.batch(rows)
+            b = batches.get(rows, ahead)
             t1 = time.perf_counter()
             with autocast(config.bf16):
                 logits = model(as_input(b.grid), b.pose, b.preshape)
@@ -320,6 +355,7 @@ def train(
             if len(split.val) and config.epoch_val:
                 validate(split.val, True)
             _checkpoint(ckpt, model, opt, state, meta)
+    batches.close()
     if bar is not None:
         bar.close()
     _checkpoint(ckpt, model, opt, state, meta)
