@@ -37,10 +37,11 @@ class FootprintParams:
     """The footprint family (m, deg)."""
 
     # Chosen on training objects (README, "Footprint grasps"): the best of reach 0.04–0.10 m
-    # and depth 0.01–0.03 m executed on the station
+    # and depth 0.01–0.03 m executed on the station, then of min_height 0.01–0.04 m with the
+    # hand descending onto the pose (the open thumb's tip stands 1.4 cm beyond the TCP)
     reach: float = 0.08  # TCP beyond the grasp line along the fingers, m
     depth: float = 0.01  # TCP below the object's local top, m
-    min_height: float = 0.01  # lowest TCP height above the support, m
+    min_height: float = 0.03  # lowest TCP height above the support, m
     strip: float = 0.03  # half-width of the strip along the fingers whose top counts, m
     along: tuple[float, ...] = (0.0, -0.25, 0.25, -0.5, 0.5)  # grasp lines, × major half-extent
     yaws_deg: tuple[float, ...] = (0.0, -20.0, 20.0)  # finger directions about the minor axis
