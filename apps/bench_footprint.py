@@ -155,10 +155,8 @@ def _rate(rows: list[dict]) -> dict:
 
 
 def _cell(r: dict) -> tuple:
-    """A record's grid cell (reach, depth, min height, pre-shape); records written before the
-    min height was a grid axis had the family's default."""
-    low = r.get("min_height", FootprintParams().min_height)
-    return r["reach"], r["depth"], low, r["preshape"]
+    """A record's grid cell (reach, depth, min height, pre-shape)."""
+    return r["reach"], r["depth"], r["min_height"], r["preshape"]
 
 
 def summarise(records: list[dict], args) -> dict:

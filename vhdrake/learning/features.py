@@ -135,21 +135,20 @@ def grid_points_W(poses, params: FeatureParams) -> np.ndarray:
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _corner(lattice, i, j, k, ch):  # pragma: no cover (compiled)
-    """``lattice[i, j, k, ch]``, 0 outside the lattice."""
-    n = lattice.shape[0]
+def _corner(lattice, ch, i, j, k):  # pragma: no cover (compiled)
+    """``lattice[ch, i, j, k]``, 0 outside the lattice."""
+    n = lattice.shape[1]
     if 0 <= i < n and 0 <= j < n and 0 <= k < n:
-        return lattice[i, j, k, ch]
+        return lattice[ch, i, j, k]
     return 0.0
 
 
 @numba.njit(cache=True, nogil=True, fastmath=True)
 def _sample_lattice(lattice, t, r, u, out):  # pragma: no cover (compiled)
-    """Trilinear samples of ``lattice`` (n, n, n, c), channels last, at ``t[m] + r[m] @ (u_a,
-    u_b, u_c)`` for every grasp m and voxel (a, b, c), into ``out`` (N, c, s, s, s); all in
-    lattice index units. A corner outside the lattice contributes 0 (``grid_sample``'s zero
-    padding)."""
-    n, n_ch = lattice.shape[0], lattice.shape[3]
+    """Trilinear samples of ``lattice`` (c, n, n, n) at ``t[m] + r[m] @ (u_a, u_b, u_c)`` for
+    every grasp m and voxel (a, b, c), into ``out`` (N, c, s, s, s); all in lattice index
+    units. A corner outside the lattice contributes 0 (``grid_sample``'s zero padding)."""
+    n_ch, n = lattice.shape[0], lattice.shape[1]
     s = len(u)
     for m in range(t.shape[0]):
         for a in range(s):
@@ -162,22 +161,15 @@ def _sample_lattice(lattice, t, r, u, out):  # pragma: no cover (compiled)
                         i, j, k = int(x), int(y), int(z)
                         tx, ty, tz = x - i, y - j, z - k
                         for ch in range(n_ch):
-                            g000, g001 = lattice[i, j, k, ch], lattice[i, j, k + 1, ch]
-                            g010, g011 = lattice[i, j + 1, k, ch], lattice[i, j + 1, k + 1, ch]
-                            g100, g101 = lattice[i + 1, j, k, ch], lattice[i + 1, j, k + 1, ch]
-                            g110 = lattice[i + 1, j + 1, k, ch]
-                            g111 = lattice[i + 1, j + 1, k + 1, ch]
-                            c0 = (
-                                g000
-                                + tz * (g001 - g000)
-                                + ty * (g010 + tz * (g011 - g010) - g000 - tz * (g001 - g000))
+                            g = lattice[ch]
+                            c00 = g[i, j, k] + tz * (g[i, j, k + 1] - g[i, j, k])
+                            c01 = g[i, j + 1, k] + tz * (g[i, j + 1, k + 1] - g[i, j + 1, k])
+                            c10 = g[i + 1, j, k] + tz * (g[i + 1, j, k + 1] - g[i + 1, j, k])
+                            c11 = g[i + 1, j + 1, k] + tz * (
+                                g[i + 1, j + 1, k + 1] - g[i + 1, j + 1, k]
                             )
-                            c1 = (
-                                g100
-                                + tz * (g101 - g100)
-                                + ty * (g110 + tz * (g111 - g110) - g100 - tz * (g101 - g100))
-                            )
-                            out[m, ch, a, b, c] = c0 + tx * (c1 - c0)
+                            c0 = c00 + ty * (c01 - c00)
+                            out[m, ch, a, b, c] = c0 + tx * (c10 + ty * (c11 - c10) - c0)
                     elif -1.0 < x < n and -1.0 < y < n and -1.0 < z < n:  # at the border
                         fx, fy, fz = np.floor(x), np.floor(y), np.floor(z)
                         i, j, k = int(fx), int(fy), int(fz)
@@ -188,7 +180,7 @@ def _sample_lattice(lattice, t, r, u, out):  # pragma: no cover (compiled)
                                 di, dj, dk = q >> 2, (q >> 1) & 1, q & 1
                                 w = (tx if di else 1.0 - tx) * (ty if dj else 1.0 - ty)
                                 w *= tz if dk else 1.0 - tz
-                                v += w * _corner(lattice, i + di, j + dj, k + dk, ch)
+                                v += w * _corner(lattice, ch, i + di, j + dj, k + dk)
                             out[m, ch, a, b, c] = v
                     else:
                         for ch in range(n_ch):
@@ -199,8 +191,9 @@ def grasp_grids(lattice: torch.Tensor, origin, spacing: float, poses, params: Fe
     """Features (N, 2, size, size, size) float32 of N grasps (poses (N, 3, 4) of T in W) from
     one scene's encoded ``lattice`` (2, n, n, n) with corner ``origin`` (3,, W, m) and
     ``spacing`` m: trilinear, 0 outside the lattice (free space, see the module docstring).
-    A compiled kernel (:func:`_sample_lattice`, ~6× ``grid_sample``'s time on one core; the
-    same values to float32 rounding, :func:`grasp_grids_torch`); it releases the GIL."""
+    A compiled kernel (:func:`_sample_lattice`: 1.5–2× faster than ``grid_sample`` on one
+    core, the same values to float32 rounding, :func:`grasp_grids_torch`); it releases the
+    GIL."""
     p = _as_poses(poses)
     n_grasps, s = len(p), params.size
     if n_grasps == 0:
@@ -211,7 +204,7 @@ def grasp_grids(lattice: torch.Tensor, origin, spacing: float, poses, params: Fe
     r = np.ascontiguousarray(p[:, :, :3] / spacing)
     u = params.local_points()[:s, 2].copy()
     out = np.empty((n_grasps, 2, s, s, s), np.float32)
-    lat = np.ascontiguousarray(lattice.detach().numpy().transpose(1, 2, 3, 0), dtype=np.float32)
+    lat = np.ascontiguousarray(lattice.detach().numpy(), dtype=np.float32)  # no copy if encoded
     _sample_lattice(lat, t, r, u, out)
     return torch.from_numpy(out)
 

@@ -173,7 +173,7 @@ def load_weights(path) -> tuple[GraspMetricNet, FeatureParams, dict]:
 class _Batches:
     """Training batches: ``get(rows, ahead)`` returns the batch of ``rows`` and, with
     ``prefetch``, starts computing the batch of ``ahead`` (the next rows) in a background thread
-    (the features' ``grid_sample`` and numpy release the GIL), so the next batch's features
+    (the features' compiled kernel releases the GIL), so the next batch's features
     overlap this step's network. Batches are pure functions of their rows: the weights do not
     depend on it."""
 
