@@ -24,7 +24,8 @@ the estimate (``robust``), its P(FC_env) variant (``robust_env``) or the shipped
 scene priors in S2 and the GPIS), ``--descend_to_contact`` (descend through the grasp pose
 until the wrist F/T feels contact and grasp there), ``--robust_pool`` (S4 keeps the most
 robust of that many times the candidates), ``--footprint`` (S4 also plans footprint grasps
-and tries them first), ``--min_tilt``, ``--any_approach``.
+and tries them first), ``--pitch_fallback`` (half or no wrist pitch where the pitched start
+is out of reach), ``--min_tilt``, ``--any_approach``.
 
 Runs on Ray actors via ``vhdrake.experiments.runner`` (``--workers``; 0 = in-process), one
 :class:`~vhdrake.experiments.tasks.ExecutionTask` per placement and variant; records go to
@@ -347,6 +348,7 @@ def main(argv=None):
             descend_to_contact=args.descend_to_contact,
             robust_pool=args.robust_pool,
             footprint=args.footprint,
+            pitch_fallback=args.pitch_fallback,
         )
         for name in names
         for rater in raters
@@ -387,6 +389,7 @@ def main(argv=None):
             descend_to_contact=args.descend_to_contact,
             robust_pool=args.robust_pool,
             footprint=args.footprint,
+            pitch_fallback=args.pitch_fallback,
             workers=args.workers,
             seed=args.seed,
             quick=args.quick,

@@ -33,7 +33,10 @@ from vhdrake.learning.rater import RATER_NAMES, rater_by_name
 from vhdrake.station import SCENARIO_DIR, load_scenario
 from vhdrake.station.grasp_pipeline import StationGrasping, set_grasp_object
 from vhdrake.systems.supervisors.grasp_status import GraspMode
-from vhdrake.systems.supervisors.grasp_supervisor_params import GraspSupervisorParams
+from vhdrake.systems.supervisors.grasp_supervisor_params import (
+    PITCH_FALLBACK,
+    GraspSupervisorParams,
+)
 from vhdrake.visualization import (
     add_meshcat_arguments,
     draw_legend,
@@ -161,6 +164,7 @@ def main(argv=None) -> int:
                 top_only=not args.any_approach,
                 min_tilt=args.min_tilt,
                 descend_to_contact=args.descend_to_contact,
+                pitch_scales=PITCH_FALLBACK if args.pitch_fallback else (1.0,),
             ),
             priors=args.priors,
             robust_pool=args.robust_pool,

@@ -130,12 +130,16 @@ def test_execution_task_round_trip_and_checks():
     t = ExecutionTask(object="hammer", placement=2, seed=1, rater="robust", attempts=1)
     assert t.to_dict() == dict(object="hammer", placement=2, seed=1, rater="robust", attempts=1)
     assert ExecutionTask.from_dict(t.to_dict()) == t
-    variant = dict(min_tilt=10.0, priors=True, descend_to_contact=0.02, robust_pool=5)
+    variant = dict(
+        min_tilt=10.0, priors=True, descend_to_contact=0.02, robust_pool=5, pitch_fallback=True
+    )
     tilted = ExecutionTask(object="hammer", placement=2, seed=1, **variant)
     assert (
         tilted.to_dict() == dict(object="hammer", placement=2, seed=1, **variant)
         and ExecutionTask.from_dict(tilted.to_dict()) == tilted
     )
+    assert tilted.supervisor_params().pitch_scales == (1.0, 0.5, 0.0)
+    assert t.supervisor_params().pitch_scales == (1.0,)
     for bad, match in (
         (dict(close="slow"), "close"),
         (dict(rater="best"), "rater"),
@@ -147,6 +151,7 @@ def test_execution_task_round_trip_and_checks():
         (dict(priors=1), "priors"),
         (dict(descend_to_contact=-0.01), "descend_to_contact"),
         (dict(robust_pool=0), "robust_pool"),
+        (dict(pitch_fallback=1), "pitch_fallback"),
     ):
         with pytest.raises(ValueError, match=match):
             ExecutionTask(**{"object": "box", "placement": 0, "seed": 0, **bad})

@@ -273,6 +273,7 @@ def test_supervisor_sequences_s1_to_the_approach(robot, ball):
     # The pre-shape is held and offered to the trajectory, and the approach starts upwards.
     pre = cands[0].preshape_tendon
     assert list(dut.GetOutputPort("grasp_preshape").Eval(ctx)) == list(pre)
+    assert s.pitch_scale == 1.0 and dut.GetOutputPort("grasp_pitch_scale").Eval(ctx)[0] == 1.0
     assert dut.GetOutputPort("thumb_command").Eval(ctx)[0] == pre[1]
     X = dut.X_WG_desired_output_port().Eval(ctx)
     assert X.IsExactlyEqualTo(s.waypoints[0]) and s.waypoints[-1].IsExactlyEqualTo(s.X_pre)
@@ -362,6 +363,9 @@ def test_supervisor_params_are_checked():
         GraspSupervisorParams(max_ik_candidates=0)
     with pytest.raises(ValueError, match="descend_to_contact"):
         GraspSupervisorParams(descend_to_contact=-0.01)
+    for bad in ((), [1.0], (1.0, 1.5), (0.5, "none")):
+        with pytest.raises(ValueError, match="pitch_scales"):
+            GraspSupervisorParams(pitch_scales=bad)
 
 
 @pytest.mark.parametrize(

@@ -265,6 +265,44 @@ def test_system_applies_the_preshape_input_as_a_lower_bound():
         dut.thumb_command_output_port().Eval(fresh)
 
 
+def test_pitch_scale_scales_the_start_pose_pitch():
+    """Half the pitch starts the hand 12.5° back, none keeps the grasp orientation (backed
+    off along the approach only); the end is the grasp pose either way."""
+    top = RigidTransform(RotationMatrix.MakeXRotation(np.pi), [0.55, -0.25, 0.95])
+    kp = COORDINATED_KEY_POINTS
+    assert kp.with_pitch_scale(1.0) is kp
+    for scale, deg in ((0.5, 12.5), (0.0, 0.0)):
+        scaled = kp.with_pitch_scale(scale)
+        assert scaled.advance == kp.advance and scaled.finger == kp.finger
+        X0 = top.inverse().multiply(grasp_trajectory_at(scaled, top, 0.0).X_WD)
+        assert np.degrees(_angle(X0.rotation(), RotationMatrix())) == pytest.approx(deg)
+        end = grasp_trajectory_at(scaled, top, scaled.closing_end).X_WD
+        assert end.IsExactlyEqualTo(top)
+    for bad in (-0.1, 1.5, float("nan"), "half"):
+        with pytest.raises(ValueError, match="pitch scale"):
+            kp.with_pitch_scale(bad)
+
+
+def test_system_latches_the_pitch_scale_input():
+    top = RigidTransform(RotationMatrix.MakeXRotation(np.pi), [0.55, -0.25, 0.95])
+    dut = CoordinatedGraspTrajectory()
+    ctx = dut.CreateDefaultContext()
+    dut.X_WG_grasp_input_port().FixValue(ctx, AbstractValue.Make(top))
+    dut.start_input_port().FixValue(ctx, [0.0])
+    full = dut.X_WG_desired_output_port().Eval(ctx)
+    assert full.IsNearlyEqualTo(grasp_trajectory_at(COORDINATED_KEY_POINTS, top, 0.0).X_WD, 1e-12)
+    dut.pitch_scale_input_port().FixValue(ctx, [0.0])
+    flat = grasp_trajectory_at(COORDINATED_KEY_POINTS.with_pitch_scale(0.0), top, 0.0).X_WD
+    assert dut.X_WG_desired_output_port().Eval(ctx).IsNearlyEqualTo(flat, 1e-12)
+    dut.start_input_port().FixValue(ctx, [1.0])
+    sim = Simulator(dut, ctx)
+    sim.AdvanceTo(1.0)  # started at t = 0 without pitch; a later input changes nothing
+    dut.pitch_scale_input_port().FixValue(ctx, [1.0])
+    X = dut.X_WG_desired_output_port().Eval(ctx)
+    expected = grasp_trajectory_at(COORDINATED_KEY_POINTS.with_pitch_scale(0.0), top, 1.0).X_WD
+    assert X.IsNearlyEqualTo(expected, 1e-12)
+
+
 _PRESHAPE = (0.0, 0.0)
 
 

@@ -196,6 +196,16 @@ class GraspKeyPoints:
             thumb=tuple(np.maximum(self.thumb, pre[1])),
         )
 
+    def with_pitch_scale(self, scale: float) -> GraspKeyPoints:
+        """These key points with the wrist pitch scaled by ``scale`` in [0, 1] (0: no pitch,
+        the hand keeps the grasp orientation on the way in; 1: unchanged). The supervisor
+        scales it down where the arm cannot reach the fully pitched start pose."""
+        if not (isinstance(scale, int | float) and 0.0 <= scale <= 1.0):
+            raise ValueError(f"pitch scale: expected a fraction in [0, 1], got {scale!r}")
+        if scale == 1.0:
+            return self
+        return replace(self, pitch=tuple(scale * x for x in self.pitch))
+
     @property
     def num_key_points(self) -> int:
         return len(self.times)

@@ -286,8 +286,9 @@ class _VerboseAction(argparse.Action):
 
 
 def add_grasp_selection_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--any_approach``, ``--min_tilt`` (deg), ``--descend_to_contact`` (m), ``--priors``,
-    ``--robust_pool`` and ``--footprint``: the grasp supervisor's choices, the scene priors,
+    """``--any_approach``, ``--min_tilt`` (deg), ``--descend_to_contact`` (m),
+    ``--pitch_fallback``, ``--priors``, ``--robust_pool`` and ``--footprint``: the grasp
+    supervisor's choices, the scene priors,
     S4's robust pool and footprint grasps, shared by the apps that run the whole grasp
     pipeline (``apps/grasp.py``, ``apps/bench_execution.py``)."""
     parser.add_argument(
@@ -307,6 +308,12 @@ def add_grasp_selection_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="m: descend through the grasp pose until the wrist F/T feels contact, at most this "
         "far beyond it, and grasp there (default: the descent ends at the trajectory's start)",
+    )
+    parser.add_argument(
+        "--pitch_fallback",
+        action="store_true",
+        help="where the arm cannot reach the coordinated close's start pose (pitched back 25°), "
+        "try half and then no wrist pitch (default: give the candidate up)",
     )
     parser.add_argument(
         "--priors", action="store_true", help="scene priors in S2 and the GPIS (not in the thesis)"

@@ -159,7 +159,7 @@ class ExecutionWorker:
         time (s; 0 when cached)."""
         key = (task.object, task.rater, task.close, task.num_candidates, task.top_only)
         key += (task.min_tilt, task.priors, task.descend_to_contact, task.robust_pool)
-        key += (task.footprint,)
+        key += (task.footprint, task.pitch_fallback)
         if key in self._cache:
             self._cache.move_to_end(key)
             return self._cache[key], 0.0
@@ -221,6 +221,7 @@ class ExecutionWorker:
             descend_to_contact=task.descend_to_contact,
             robust_pool=task.robust_pool,
             footprint=task.footprint,
+            pitch_fallback=task.pitch_fallback,
             num_touches=task.num_touches,
             build_s=build_s,
             lifted_within_2=any(r["lifted"] for r in runs[:2]) if task.attempts >= 2 else None,

@@ -14,7 +14,10 @@ from dataclasses import MISSING, dataclass
 from typing import Any
 
 from vhdrake import exploration as ex
-from vhdrake.systems.supervisors.grasp_supervisor_params import GraspSupervisorParams
+from vhdrake.systems.supervisors.grasp_supervisor_params import (
+    PITCH_FALLBACK,
+    GraspSupervisorParams,
+)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -133,9 +136,12 @@ class ExecutionTask(Task):
     # S4 also plans the footprint family and the rating tries it first
     # (StationGrasping(footprint=True))
     footprint: bool = False
+    # FILTER also tries half and no wrist pitch where the arm cannot reach the coordinated
+    # trajectory's pitched start (GraspSupervisorParams.pitch_scales = PITCH_FALLBACK)
+    pitch_fallback: bool = False
 
     def __post_init__(self):
-        for name in ("top_only", "priors", "footprint"):
+        for name in ("top_only", "priors", "footprint", "pitch_fallback"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name}: expected a bool, got {getattr(self, name)!r}")
         self.supervisor_params()  # min_tilt, descend_to_contact: the supervisor's checks
@@ -166,6 +172,7 @@ class ExecutionTask(Task):
             top_only=self.top_only,
             min_tilt=self.min_tilt,
             descend_to_contact=self.descend_to_contact,
+            pitch_scales=PITCH_FALLBACK if self.pitch_fallback else (1.0,),
         )
 
 

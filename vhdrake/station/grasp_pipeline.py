@@ -210,6 +210,7 @@ class StationGrasping:
         c(o("X_WG_grasp"), trajectory.GetInputPort("X_WG_grasp"))
         c(o("grasp_start"), trajectory.GetInputPort("start"))
         c(o("grasp_preshape"), trajectory.GetInputPort("preshape"))
+        c(o("grasp_pitch_scale"), trajectory.GetInputPort("pitch_scale"))
         for name in ("X_WG", "finger", "thumb"):
             port = "X_WG_desired" if name == "X_WG" else f"{name}_command"
             c(trajectory.GetOutputPort(port), i(f"trajectory_{name}"))

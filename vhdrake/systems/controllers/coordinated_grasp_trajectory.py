@@ -19,8 +19,8 @@ from vhdrake.control.grasp_trajectory import (
 
 @dataclass(frozen=True)
 class _Latch:
-    """Start time (s), the grasp pose and the key points (pre-shape applied) latched with
-    it; None before the start."""
+    """Start time (s), the grasp pose and the key points (pre-shape and pitch scale applied)
+    latched with it; None before the start."""
 
     t_start: float | None = None
     X_WG: RigidTransform | None = None
@@ -40,6 +40,10 @@ class CoordinatedGraspTrajectory(LeafSystem):
             fractions in [0, 1], a lower bound on the commands
             (:meth:`GraspKeyPoints.with_preshape`); latched with the start. Unconnected: the
             key points as given.
+        pitch_scale: vector(1), optional: the fraction in [0, 1] of the key points' wrist
+            pitch to run (:meth:`GraspKeyPoints.with_pitch_scale`; the supervisor lowers it
+            where the arm cannot reach the fully pitched start); latched with the start.
+            Unconnected: the full pitch.
     Output ports:
         X_WG_desired: ``RigidTransform``, commanded ``right_tcp`` pose in W. Before the start:
             the trajectory at t = 0 for the current ``X_WG_grasp`` (backed off and pitched
@@ -49,7 +53,8 @@ class CoordinatedGraspTrajectory(LeafSystem):
         done: vector(1), 1 from ``start + key_points.lift_end`` on (the lift has ended),
             else 0.
     State:
-        one abstract latch (start time in s, grasp pose, key points with the pre-shape).
+        one abstract latch (start time in s, grasp pose, key points with the pre-shape and
+        the pitch scale).
     """
 
     def __init__(self, key_points: GraspKeyPoints | None = None, period: float = 0.01):
@@ -64,12 +69,14 @@ class CoordinatedGraspTrajectory(LeafSystem):
         )
         self._start_port = self.DeclareVectorInputPort("start", 1)
         self._preshape_port = self.DeclareVectorInputPort("preshape", 2)
+        self._pitch_port = self.DeclareVectorInputPort("pitch_scale", 1)
         self._latch = self.DeclareAbstractState(AbstractValue.Make(_Latch()))
         ticket = {
             self.abstract_state_ticket(self._latch),
             self.time_ticket(),
             self.input_port_ticket(self._grasp_port.get_index()),
             self.input_port_ticket(self._preshape_port.get_index()),
+            self.input_port_ticket(self._pitch_port.get_index()),
         }
         self._X_port = self.DeclareAbstractOutputPort(
             "X_WG_desired",
@@ -107,6 +114,9 @@ class CoordinatedGraspTrajectory(LeafSystem):
     def preshape_input_port(self):
         return self._preshape_port
 
+    def pitch_scale_input_port(self):
+        return self._pitch_port
+
     def X_WG_desired_output_port(self):
         return self._X_port
 
@@ -137,9 +147,12 @@ class CoordinatedGraspTrajectory(LeafSystem):
         return grasp_trajectory_at(latch.key_points, latch.X_WG, context.get_time() - latch.t_start)
 
     def _current_key_points(self, context: Context) -> GraspKeyPoints:
-        if not self._preshape_port.HasValue(context):
-            return self._kp
-        return self._kp.with_preshape(self._preshape_port.Eval(context))
+        kp = self._kp
+        if self._pitch_port.HasValue(context):
+            kp = kp.with_pitch_scale(float(self._pitch_port.Eval(context)[0]))
+        if self._preshape_port.HasValue(context):
+            kp = kp.with_preshape(self._preshape_port.Eval(context))
+        return kp
 
     def is_done(self, context: Context) -> bool:
         """True once the lift has ended (this system's ``context``)."""

@@ -49,7 +49,8 @@ class GraspStatus:
     rated and executed on); ``order`` the candidate indices by decreasing score and ``scores``
     their scores; ``chosen`` the index of the candidate being executed and ``X_grasp`` its TCP
     pose in W (moved back along the approach where the descent felt contact early),
-    ``X_pre`` the pre-grasp pose; ``tried`` the candidates given up (unreachable by IK or by
+    ``X_pre`` the pre-grasp pose, ``pitch_scale`` the fraction of the trajectory's wrist
+    pitch it starts with; ``tried`` the candidates given up (unreachable by IK or by
     the arm); ``weight_N`` the weight the wrist F/T measured on the held object (N, after
     HOLD); ``verdict`` "held", "dropped" or "failed" and ``reason`` once DONE.
     """
@@ -62,6 +63,7 @@ class GraspStatus:
     chosen: int | None = None
     X_grasp: RigidTransform | None = None
     X_pre: RigidTransform | None = None
+    pitch_scale: float = 1.0
     tried: tuple[int, ...] = ()
     weight_N: float | None = None
     verdict: str = ""
@@ -79,6 +81,11 @@ class GraspStatus:
 
     def __deepcopy__(self, memo):
         return self  # immutable
+
+    def moved_grasp(self, shift: float) -> RigidTransform:
+        """The grasp pose moved ``shift`` m along the descent (negative: back)."""
+        u = self.X_descent.rotation().col(2)
+        return RigidTransform(self.X_grasp.rotation(), self.X_grasp.translation() + shift * u)
 
     def durations(self, end: float) -> dict[GraspMode, float]:
         """Simulated time (s) spent in each mode entered so far, from the log (the current

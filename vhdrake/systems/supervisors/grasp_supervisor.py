@@ -8,7 +8,8 @@ Modes (:class:`~vhdrake.systems.supervisors.grasp_status.GraspMode`), in order:
 * PLAN (S4), RATE (S5) — the planner's candidates, the ``GraspRating`` scores.
 * FILTER — the top grasps (``top_only``, as on the robot, §4.5.6; ``min_tilt`` drops those
   near straight down) by decreasing score: the first whose pre-grasp, trajectory start and
-  grasp poses the right arm reaches (IK within joint limits; IK only until one passes).
+  grasp poses the right arm reaches (IK within joint limits; IK only until one passes) at
+  the first of ``pitch_scales`` that does (:mod:`vhdrake.control.grasp_start`).
 * APPROACH — up, across and down to the pre-grasp pose (``pregrasp_distance`` behind the
   trajectory's start pose), holding the candidate's pre-shape.
 * DESCEND — along the approach (``descend_speed``, starting and stopping at ``descend_accel``)
@@ -42,11 +43,8 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Context, EventStatus, LeafSystem, State
 
-from vhdrake.control.grasp_trajectory import (
-    COORDINATED_KEY_POINTS,
-    GraspKeyPoints,
-    grasp_trajectory_at,
-)
+from vhdrake.control.grasp_start import reachable_grasp_start
+from vhdrake.control.grasp_trajectory import COORDINATED_KEY_POINTS, GraspKeyPoints
 from vhdrake.control.motion_profile import trapezoid_duration, trapezoid_travel
 from vhdrake.control.reach import (
     RightArmReach,
@@ -92,6 +90,8 @@ class GraspSupervisor(LeafSystem):
         grasp_preshape: vector(2), its pre-shape (finger, thumb tendon fractions; 0 before
             one is chosen), held during the approach and a lower bound of the trajectory's
             commands.
+        grasp_pitch_scale: vector(1), the fraction of the trajectory's wrist pitch the
+            chosen grasp starts with (1 before one is chosen; to the trajectory).
         grasp_start: vector(1), 1 from GRASP on (the trajectory's ``start``).
         status: :class:`GraspStatus`.
     State: one abstract :class:`GraspStatus`; a periodic unrestricted update every
@@ -172,6 +172,12 @@ class GraspSupervisor(LeafSystem):
             2,
             lambda c, o: o.SetFromVector(self._preshape(c, self._status(c))),
             prerequisites_of_calc=st | {self._candidates.ticket()},
+        )
+        self.DeclareVectorOutputPort(
+            "grasp_pitch_scale",
+            1,
+            lambda c, o: o.SetFromVector([self._status(c).pitch_scale]),
+            prerequisites_of_calc=st,
         )
         self._start_port = self.DeclareVectorOutputPort(
             "grasp_start",
@@ -303,19 +309,19 @@ class GraspSupervisor(LeafSystem):
         tried = s.tried
         for i in left:
             X_grasp = RigidTransform(candidates[i].X_WT)
-            X_start = grasp_trajectory_at(self._key_points, X_grasp, 0.0).X_WD
-            X_pre = backed_off(X_start, p.pregrasp_distance)
-            q_pre = self._reach.solve_tcp(X_pre, q_now)
-            q_start = None if q_pre is None else self._reach.solve_tcp(X_start, q_pre)
-            if q_start is None or self._reach.solve_tcp(X_grasp, q_start) is None:
+            start = reachable_grasp_start(
+                self._reach, self._key_points, X_grasp, q_now, p.pregrasp_distance, p.pitch_scales
+            )
+            if start is None:
                 tried += (i,)
                 continue
             top = float(s.estimate.mesh.vertices[:, 2].max()) if s.estimate.mesh is not None else 0
+            pitch = f", pitch × {start.pitch_scale:g}" if start.pitch_scale != 1.0 else ""
             waypoints = safe_waypoints(
                 self._tcp_pose(context),
                 q_now,
-                X_pre,
-                q_pre,
+                start.X_pre,
+                start.q_pre,
                 self._reach,
                 self._reach.touching_part,
                 top + p.clearance,
@@ -325,11 +331,12 @@ class GraspSupervisor(LeafSystem):
                 s,
                 M.APPROACH,
                 f"candidate {i} (rank {s.order.index(i) + 1}, {len(tried) - len(s.tried)} "
-                "unreachable before it)",
+                f"unreachable before it{pitch})",
                 chosen=i,
                 X_grasp=X_grasp,
-                X_pre=X_pre,
-                X_descent=backed_off(X_start, -self._descent_beyond_start()),
+                X_pre=start.X_pre,
+                pitch_scale=start.pitch_scale,
+                X_descent=backed_off(start.X_start, -self._descent_beyond_start()),
                 waypoints=tuple(waypoints),
                 tried=tried,
             )
@@ -410,7 +417,7 @@ class GraspSupervisor(LeafSystem):
                 shift = travel - length
                 note = f"contact felt {100 * -shift:.1f} cm early"
             return self._enter(
-                context, s, M.GRASP, f"{note} (ΔF {force:.1f} N)", X_grasp=self._moved(s, shift)
+                context, s, M.GRASP, f"{note} (ΔF {force:.1f} N)", X_grasp=s.moved_grasp(shift)
             )
         travel = self._descent_travel(t, s)
         if (
@@ -426,16 +433,10 @@ class GraspSupervisor(LeafSystem):
                     f"no contact within {100 * p.descend_to_contact:.1f} cm beyond the grasp pose"
                 )
                 return self._enter(
-                    context, s, M.GRASP, note, X_grasp=self._moved(s, p.descend_to_contact)
+                    context, s, M.GRASP, note, X_grasp=s.moved_grasp(p.descend_to_contact)
                 )
             return self._enter(context, s, M.GRASP, "start pose reached")
         return s
-
-    @staticmethod
-    def _moved(s, shift: float) -> RigidTransform:
-        """The grasp pose moved ``shift`` m along the descent (negative: back)."""
-        u = s.X_descent.rotation().col(2)
-        return RigidTransform(s.X_grasp.rotation(), s.X_grasp.translation() + shift * u)
 
     def _on_grasp(self, context, s):
         if context.get_time() - s.t_mode >= self._key_points.closing_end:

@@ -9,6 +9,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+PITCH_FALLBACK = (1.0, 0.5, 0.0)  # GraspSupervisorParams.pitch_scales: full, half, no pitch
+
 
 @dataclass(frozen=True, kw_only=True)
 class GraspSupervisorParams:
@@ -41,6 +43,10 @@ class GraspSupervisorParams:
     # deg: also drop grasps within this angle of straight down (None: keep them; executed,
     # they almost never lift: README, "Label validity")
     min_tilt: float | None = None
+    # Fractions of the trajectory's wrist pitch (its start pose pitched back from the grasp
+    # pose) tried in order until the arm reaches the start pose (default: the full pitch only;
+    # PITCH_FALLBACK also tries half and none)
+    pitch_scales: tuple[float, ...] = (1.0,)
     fuse_timeout: float = 5.0  # s for the GPIS to include every contact
     plan_timeout: float = 5.0  # s for the planner to answer
     grasp_timeout: float = 3.0  # s beyond the trajectory's duration
@@ -74,6 +80,16 @@ class GraspSupervisorParams:
         if self.min_tilt is not None and not (0.0 < self.min_tilt < 90.0):
             msg = f"expected an angle in (0, 90) deg or None, got {self.min_tilt!r}"
             raise ValueError(f"GraspSupervisorParams.min_tilt: {msg}")
+        ps = self.pitch_scales
+        if not (
+            isinstance(ps, tuple)
+            and ps
+            and all(isinstance(x, int | float) and 0.0 <= x <= 1.0 for x in ps)
+        ):
+            raise ValueError(
+                "GraspSupervisorParams.pitch_scales: expected a non-empty tuple of fractions "
+                f"in [0, 1], got {ps!r}"
+            )
         if self.max_weight <= self.min_weight:
             raise ValueError(
                 f"GraspSupervisorParams.max_weight: expected more than min_weight "
