@@ -466,9 +466,11 @@ def test_hold_weighs_the_object_and_refuses_a_wedged_hand(robot, ball, gain, ver
     )
     ctx.get_mutable_abstract_state(0).set_value(state)
     dut.GetInputPort("wrench").FixValue(ctx, [0.0, 0.0, 7.0 + gain, 0.0, 0.0, 0.0])
+    dut.GetInputPort("hand_tendon_state").FixValue(ctx, [0.7, 1.0, 0.4, 1.0])
     sim.AdvanceTo(GraspSupervisorParams().hold_time + 0.2)
     s = dut.status_output_port().Eval(ctx)
     assert s.mode is GraspMode.DONE and s.verdict == verdict
     assert s.weight_N == pytest.approx(gain)
+    assert s.hand_closure == (0.7, 0.4)  # finger and thumb closure after the hold
     with pytest.raises(ValueError, match="max_weight"):
         GraspSupervisorParams(min_weight=2.0, max_weight=1.5)

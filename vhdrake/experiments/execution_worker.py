@@ -126,6 +126,7 @@ def _run_record(result: GraspRunResult, seed: int, wall: float) -> dict:
         verdict=status.verdict,
         reason=status.reason,
         weight_N=None if status.weight_N is None else float(status.weight_N),
+        hand_closure=None if status.hand_closure is None else list(status.hand_closure),
         chosen=cand,
         num_candidates=len(result.candidates),
         tried=len(status.tried),

@@ -216,6 +216,7 @@ class StationGrasping:
             c(trajectory.GetOutputPort(port), i(f"trajectory_{name}"))
         c(trajectory.GetOutputPort("done"), i("trajectory_done"))
         c(station.GetOutputPort("wrist_ft.wrench"), i("wrench"))
+        c(station.GetOutputPort("hand.tendon_state"), i("hand_tendon_state"))
         c(station.GetOutputPort("plant.body_poses"), i("body_poses"))
         c(station.GetOutputPort("plant.state"), i("plant_state"))
         c(o("X_WG_desired"), station.GetInputPort("arm.X_WG_desired"))

@@ -52,7 +52,9 @@ class GraspStatus:
     ``X_pre`` the pre-grasp pose, ``pitch_scale`` the fraction of the trajectory's wrist
     pitch it starts with; ``tried`` the candidates given up (unreachable by IK or by
     the arm); ``weight_N`` the weight the wrist F/T measured on the held object (N, after
-    HOLD); ``verdict`` "held", "dropped" or "failed" and ``reason`` once DONE.
+    HOLD) and ``hand_closure`` the finger and thumb tendon closures then (fractions of their
+    travel; None without the hand's tendon state); ``verdict`` "held", "dropped" or
+    "failed" and ``reason`` once DONE.
     """
 
     mode: GraspMode = GraspMode.LOOK
@@ -66,6 +68,7 @@ class GraspStatus:
     pitch_scale: float = 1.0
     tried: tuple[int, ...] = ()
     weight_N: float | None = None
+    hand_closure: tuple[float, float] | None = None
     verdict: str = ""
     reason: str = ""
 

@@ -80,6 +80,7 @@ class GraspSupervisor(LeafSystem):
         trajectory_X_WG: ``RigidTransform``; trajectory_finger, trajectory_thumb: vector(1);
             trajectory_done: vector(1) (CoordinatedGraspTrajectory).
         wrench: 6-vector [f; τ], N, N·m, sensor frame (the station's ``wrist_ft.wrench``).
+        hand_tendon_state: vector(4), optional (``hand.tendon_state``), recorded after HOLD.
         body_poses: the plant's body poses; plant_state: the plant's [q; v].
     Output ports:
         X_WG_desired: ``RigidTransform``, commanded right TCP pose in W (to the station).
@@ -135,6 +136,7 @@ class GraspSupervisor(LeafSystem):
         self._traj_thumb = self.DeclareVectorInputPort("trajectory_thumb", 1)
         self._traj_done = self.DeclareVectorInputPort("trajectory_done", 1)
         self._wrench = self.DeclareVectorInputPort("wrench", 6)
+        self._tendons = self.DeclareVectorInputPort("hand_tendon_state", 4)
         self._poses = port("body_poses", AbstractValue.Make([RigidTransform()]))
         self._plant_state = self.DeclareVectorInputPort(
             "plant_state", plant.num_positions() + plant.num_velocities()
@@ -458,7 +460,9 @@ class GraspSupervisor(LeafSystem):
         weight = float(np.linalg.norm(self._wrench.Eval(context)[:3]) - np.linalg.norm(s.F_free))
         verdict, why = self._params.hold_verdict(weight)
         note = f"{verdict}: wrist F/T {weight:+.2f} N"
-        return self._enter(context, s, M.DONE, note, weight_N=weight, verdict=verdict, reason=why)
+        t = self._tendons.Eval(context)[::2] if self._tendons.HasValue(context) else None
+        s = replace(s, weight_N=weight, hand_closure=None if t is None else tuple(map(float, t)))
+        return self._enter(context, s, M.DONE, note, verdict=verdict, reason=why)
 
     def _on_done(self, context, s):
         return s
