@@ -85,6 +85,16 @@ class GraspStatus:
     def __deepcopy__(self, memo):
         return self  # immutable
 
+    @property
+    def descent_length(self) -> float:
+        """m from the pre-grasp to the descent's end."""
+        return float(np.linalg.norm(self.X_descent.translation() - self.X_pre.translation()))
+
+    def descent_pose(self, travel: float) -> RigidTransform:
+        """The TCP pose ``travel`` m down the descent from the pre-grasp (along its approach)."""
+        R = self.X_pre.rotation()
+        return RigidTransform(R, self.X_pre.translation() + travel * R.col(2))
+
     def moved_grasp(self, shift: float) -> RigidTransform:
         """The grasp pose moved ``shift`` m along the descent (negative: back)."""
         u = self.X_descent.rotation().col(2)

@@ -382,27 +382,17 @@ class GraspSupervisor(LeafSystem):
         d = self._params.descend_to_contact
         return 0.0 if d is None else self._key_points.advance_total + d
 
-    def _descent_length(self, s) -> float:
-        return float(np.linalg.norm(s.X_descent.translation() - s.X_pre.translation()))
-
     def _descent_travel(self, t: float, s) -> float:
         """m along the descent at time ``t`` s (a rest-to-rest trapezoidal profile)."""
         p = self._params
-        return trapezoid_travel(
-            t - s.t_mode, self._descent_length(s), p.descend_speed, p.descend_accel
-        )
-
-    def _descent_pose(self, context, s) -> RigidTransform:
-        travel = self._descent_travel(context.get_time(), s)
-        R = s.X_pre.rotation()
-        return RigidTransform(R, s.X_pre.translation() + travel * R.col(2))
+        return trapezoid_travel(t - s.t_mode, s.descent_length, p.descend_speed, p.descend_accel)
 
     def _on_descend(self, context, s):
         p, t = self._params, context.get_time()
         force = np.linalg.norm(self._wrench.Eval(context)[:3] - s.F_free)
         if self._candidates.Eval(context)[s.chosen].planner == "footprint":
             force = 0.0  # its open thumb lands on the object's top by design: not a stop
-        length = self._descent_length(s)
+        length = s.descent_length
         to_contact = p.descend_to_contact is not None
         if force <= p.contact_threshold and s.t_contact is not None:
             s = replace(s, t_contact=None)  # a jolt, not a contact
@@ -475,7 +465,7 @@ class GraspSupervisor(LeafSystem):
         elif s.mode is M.APPROACH or (s.mode is M.DONE and s.weight_N is None):
             X = s.waypoints[0]
         elif s.mode is M.DESCEND:
-            X = self._descent_pose(context, s)
+            X = s.descent_pose(self._descent_travel(context.get_time(), s))
         else:
             X = self._traj_X.Eval(context)
         output.set_value(X)
