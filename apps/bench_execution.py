@@ -6,7 +6,8 @@ the placement index, so every variant sees the same placements and seeds). For e
 the station runs S1–S6 (head camera, ``--touches`` touches, GPIS, 500 candidates, rating,
 grasp, lift, hold; ``vhdrake.station.grasp_pipeline.StationGrasping``). The grasp is judged on
 the ground truth (``lifted``: the object ≥ 5 cm above the table, held by the hand) and by the
-supervisor from the wrist F/T alone (``verdict``: held / dropped / failed). As in Table 4.6
+supervisor from its own sensors, the wrist F/T and the hand's tendon closures (``verdict``:
+held / dropped / failed; ``GraspSupervisorParams.hold_verdict``). As in Table 4.6
 ("with up to 2 attempts") a placement not lifted is run once more from a fresh context with
 the next seed (the simulator puts the object back); ``--quick`` makes 1 attempt.
 

@@ -466,11 +466,31 @@ def test_hold_weighs_the_object_and_refuses_a_wedged_hand(robot, ball, gain, ver
     )
     ctx.get_mutable_abstract_state(0).set_value(state)
     dut.GetInputPort("wrench").FixValue(ctx, [0.0, 0.0, 7.0 + gain, 0.0, 0.0, 0.0])
-    dut.GetInputPort("hand_tendon_state").FixValue(ctx, [0.7, 1.0, 0.4, 1.0])
+    dut.GetInputPort("hand_tendon_state").FixValue(ctx, [1.0, 1.0, 0.999, 1.0])  # empty hand
     sim.AdvanceTo(GraspSupervisorParams().hold_time + 0.2)
     s = dut.status_output_port().Eval(ctx)
     assert s.mode is GraspMode.DONE and s.verdict == verdict
     assert s.weight_N == pytest.approx(gain)
-    assert s.hand_closure == (0.7, 0.4)  # finger and thumb closure after the hold
+    assert s.hand_closure == (1.0, 0.999)  # finger and thumb closure after the hold
+    assert s.log[-1].note.endswith("closure 1.00/1.00")
     with pytest.raises(ValueError, match="max_weight"):
         GraspSupervisorParams(min_weight=2.0, max_weight=1.5)
+
+
+def test_hold_verdict_counts_a_hand_closed_on_something_as_held():
+    """A light object (below min_weight) in the hand stops a digit short of full closure: held;
+    a hand closed on nothing (closure 1) is dropped; a wedged hand fails whatever the closure;
+    without the closure (or with max_held_closure None) the weight alone decides."""
+    p = GraspSupervisorParams()
+    assert p.hold_verdict(0.6, (0.92, 0.62))[0] == "held"
+    assert "closed on something" in p.hold_verdict(0.6, (0.92, 0.62))[1]
+    assert p.hold_verdict(0.6, (1.0, 1.0)) == ("dropped", "dropped")
+    assert p.hold_verdict(0.6) == ("dropped", "dropped")
+    assert p.hold_verdict(700.0, (0.5, 0.5))[0] == "failed"
+    assert p.hold_verdict(3.0, (1.0, 1.0))[0] == "held"
+    assert GraspSupervisorParams(max_held_closure=None).hold_verdict(0.6, (0.5, 0.5))[0] == (
+        "dropped"
+    )
+    for bad in (0.0, 1.5, "high"):
+        with pytest.raises(ValueError, match="max_held_closure"):
+            GraspSupervisorParams(max_held_closure=bad)

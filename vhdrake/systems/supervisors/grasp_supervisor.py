@@ -23,7 +23,8 @@ Modes (:class:`~vhdrake.systems.supervisors.grasp_status.GraspMode`), in order:
 * GRASP, LIFT (S6) — the :class:`~vhdrake.systems.controllers.coordinated_grasp_trajectory.
   CoordinatedGraspTrajectory`, with the pre-shape as the lower bound of its tendon commands.
 * HOLD — keep still for ``hold_time``, weigh the object with the wrist F/T (the force's gain
-  over the open hand: :meth:`GraspSupervisorParams.hold_verdict`); then DONE.
+  over the open hand) and feel whether the hand closed on something (its tendon closures):
+  :meth:`GraspSupervisorParams.hold_verdict`; then DONE.
 
 A candidate the arm does not reach in time is given up and FILTER goes on with the next;
 every mode has a timeout; every transition is logged (:class:`GraspStatus.log`, and at INFO
@@ -448,10 +449,13 @@ class GraspSupervisor(LeafSystem):
         if context.get_time() - s.t_mode < self._params.hold_time:
             return s
         weight = float(np.linalg.norm(self._wrench.Eval(context)[:3]) - np.linalg.norm(s.F_free))
-        verdict, why = self._params.hold_verdict(weight)
-        note = f"{verdict}: wrist F/T {weight:+.2f} N"
         t = self._tendons.Eval(context)[::2] if self._tendons.HasValue(context) else None
         s = replace(s, weight_N=weight, hand_closure=None if t is None else tuple(map(float, t)))
+        verdict, why = self._params.hold_verdict(weight, s.hand_closure)
+        c = s.hand_closure
+        note = f"{verdict}: wrist F/T {weight:+.2f} N" + (
+            f", closure {c[0]:.2f}/{c[1]:.2f}" if c else ""
+        )
         return self._enter(context, s, M.DONE, note, verdict=verdict, reason=why)
 
     def _on_done(self, context, s):

@@ -56,15 +56,25 @@ class GraspSupervisorParams:
     # N: a larger gain is no weight but the hand pushing on the table or the object (seen:
     # 580–770 N with a hand wedged against the table; the objects weigh up to 12 N)
     max_weight: float = 50.0
+    # Tendon closure (fraction of the travel) below which a finger or the thumb is stopped by
+    # something in the hand after the hold, 10 cm above the table: "held" whatever the weight
+    # (light objects weigh less than min_weight). The closed empty hand reaches 1.0. None: the
+    # weight alone decides.
+    max_held_closure: float | None = 0.98
 
-    def hold_verdict(self, weight: float) -> tuple[str, str]:
-        """(verdict, reason) of the wrist F/T's gain ``weight`` (N) after the hold: "held"
-        above ``min_weight``, else "dropped"; "failed" above ``max_weight`` (the hand pushes
-        on the table or the object: no weight)."""
+    def hold_verdict(self, weight: float, closure=None) -> tuple[str, str]:
+        """(verdict, reason) after the hold, from the wrist F/T's gain ``weight`` (N) and the
+        hand's (finger, thumb) tendon ``closure`` (fractions; None: unknown): "failed" above
+        ``max_weight`` (the hand pushes on the table or the object: no weight), "held" above
+        ``min_weight`` or with a digit stopped below ``max_held_closure``, else "dropped"."""
         if weight > self.max_weight:
             return "failed", f"wrist F/T {weight:+.0f} N: the hand pushes on something"
-        verdict = "held" if weight > self.min_weight else "dropped"
-        return verdict, verdict
+        if weight > self.min_weight:
+            return "held", "held"
+        c = self.max_held_closure
+        if c is not None and closure is not None and min(closure) < c:
+            return "held", f"held: the hand closed on something (closure {min(closure):.2f})"
+        return "dropped", "dropped"
 
     def __post_init__(self):
         for f in fields(self):  # every float is a positive length, time, force or angle
@@ -89,6 +99,12 @@ class GraspSupervisorParams:
             raise ValueError(
                 "GraspSupervisorParams.pitch_scales: expected a non-empty tuple of fractions "
                 f"in [0, 1], got {ps!r}"
+            )
+        c = self.max_held_closure
+        if c is not None and not (isinstance(c, int | float) and 0.0 < c <= 1.0):
+            raise ValueError(
+                "GraspSupervisorParams.max_held_closure: expected a fraction in (0, 1] or None, "
+                f"got {c!r}"
             )
         if self.max_weight <= self.min_weight:
             raise ValueError(
