@@ -449,6 +449,7 @@ class GraspSupervisor(LeafSystem):
         if context.get_time() - s.t_mode < self._params.hold_time:
             return s
         weight = float(np.linalg.norm(self._wrench.Eval(context)[:3]) - np.linalg.norm(s.F_free))
+        # [finger closure, reference, thumb closure, reference] → the two closures
         t = self._tendons.Eval(context)[::2] if self._tendons.HasValue(context) else None
         s = replace(s, weight_N=weight, hand_closure=None if t is None else tuple(map(float, t)))
         verdict, why = self._params.hold_verdict(weight, s.hand_closure)
