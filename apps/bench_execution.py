@@ -290,6 +290,12 @@ def main(argv=None):
     )
     parser.add_argument("--max_time", type=float, default=120.0, help="simulated s per run")
     parser.add_argument("--num_candidates", type=int, default=500, help="S4 grasp candidates")
+    parser.add_argument(
+        "--near_rigid_threshold",
+        type=cli.nonnegative_float,
+        default=None,
+        help="SAP's near-rigid threshold β of the plant (the scenario's: 1)",
+    )
     parser.add_argument("--workers", type=int, default=1, help="Ray actors (0: in-process)")
     parser.add_argument("--seed", type=int, default=0, help="seeds placements and runs")
     parser.add_argument("--resume", action="store_true", help="continue <json>.jsonl")
@@ -350,6 +356,7 @@ def main(argv=None):
             robust_pool=args.robust_pool,
             footprint=args.footprint,
             pitch_fallback=args.pitch_fallback,
+            near_rigid_threshold=args.near_rigid_threshold,
         )
         for name in names
         for rater in raters
@@ -391,6 +398,7 @@ def main(argv=None):
             robust_pool=args.robust_pool,
             footprint=args.footprint,
             pitch_fallback=args.pitch_fallback,
+            near_rigid_threshold=args.near_rigid_threshold,
             workers=args.workers,
             seed=args.seed,
             quick=args.quick,

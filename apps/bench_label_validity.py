@@ -184,6 +184,12 @@ def main(argv=None) -> int:
     p.add_argument(
         "--max_motor_force", type=cli.positive_float, default=None, help="N per hand motor"
     )
+    p.add_argument(
+        "--near_rigid_threshold",
+        type=cli.nonnegative_float,
+        default=None,
+        help="SAP's near-rigid threshold β of the plant (the scenario's: 1)",
+    )
     p.add_argument("--workers", type=cli.nonnegative_int, default=1, help="Ray actors")
     p.add_argument("--seed", type=cli.nonnegative_int, default=0, help="placements, planner")
     p.add_argument("--resume", action="store_true", help="continue <json>.jsonl")
@@ -210,6 +216,7 @@ def main(argv=None) -> int:
             per_placement=per,
             close=args.close,
             max_motor_force=args.max_motor_force,
+            near_rigid_threshold=args.near_rigid_threshold,
         )
         for n in names
         for k in range(placements)
@@ -241,6 +248,7 @@ def main(argv=None) -> int:
             per_placement=per,
             close=args.close,
             max_motor_force=args.max_motor_force,
+            near_rigid_threshold=args.near_rigid_threshold,
             seed=args.seed,
             workers=args.workers,
             quick=args.quick,

@@ -131,7 +131,12 @@ def test_execution_task_round_trip_and_checks():
     assert t.to_dict() == dict(object="hammer", placement=2, seed=1, rater="robust", attempts=1)
     assert ExecutionTask.from_dict(t.to_dict()) == t
     variant = dict(
-        min_tilt=10.0, priors=True, descend_to_contact=0.02, robust_pool=5, pitch_fallback=True
+        min_tilt=10.0,
+        priors=True,
+        descend_to_contact=0.02,
+        robust_pool=5,
+        pitch_fallback=True,
+        near_rigid_threshold=0.1,
     )
     tilted = ExecutionTask(object="hammer", placement=2, seed=1, **variant)
     assert (
@@ -152,6 +157,9 @@ def test_execution_task_round_trip_and_checks():
         (dict(descend_to_contact=-0.01), "descend_to_contact"),
         (dict(robust_pool=0), "robust_pool"),
         (dict(pitch_fallback=1), "pitch_fallback"),
+        (dict(near_rigid_threshold=-0.1), "near_rigid_threshold"),
+        (dict(near_rigid_threshold=True), "near_rigid_threshold"),
+        (dict(near_rigid_threshold=float("nan")), "near_rigid_threshold"),
     ):
         with pytest.raises(ValueError, match=match):
             ExecutionTask(**{"object": "box", "placement": 0, "seed": 0, **bad})

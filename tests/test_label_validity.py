@@ -136,6 +136,19 @@ def test_label_task_validates_its_fields():
         LabelTask(object="multimeter", placement=0, seed=0, slot=3, per_placement=3)
     with pytest.raises(ValueError, match="close"):
         LabelTask(object="multimeter", placement=0, seed=0, slot=0, per_placement=1, close="x")
+    with pytest.raises(ValueError, match="near_rigid_threshold"):
+        LabelTask(
+            object="multimeter",
+            placement=0,
+            seed=0,
+            slot=0,
+            per_placement=1,
+            near_rigid_threshold=-1.0,
+        )
+    task = LabelTask(
+        object="multimeter", placement=0, seed=0, slot=0, per_placement=1, near_rigid_threshold=0.1
+    )
+    assert LabelTask.from_dict(task.to_dict()) == task
 
 
 def test_bench_label_validity_app(tmp_path):

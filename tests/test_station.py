@@ -268,6 +268,42 @@ def test_station_simulates_one_second_hand_closing_on_ycb_object():
     assert np.all(np.isfinite(w)) and np.linalg.norm(w[:3]) > 1.0
 
 
+@pytest.mark.parametrize("beta", [1.0, 0.1])
+def test_how_far_the_squeezing_hand_sinks_into_the_object(beta):
+    """Fingers and thumb closed with full tendon force on the soup can for 2 s. The hand's links
+    weigh 5–40 g; SAP softens a contact whose time scale is below β × the 2 ms step, so with
+    Drake's β = 1 (the scenario's) the thumb sinks 5.4 mm at 34 N and keeps sinking, while
+    with β = 0.1 (``--near_rigid_threshold 0.1`` of the execution benchmarks) no link sinks
+    more than 0.3 mm and the thumb presses twice as hard."""
+    s = load_scenario(SCENARIO_DIR / "grasp_soup_can.yaml")
+    s.camera.enabled = False
+    s.plant_config.sap_near_rigid_threshold = beta
+    station = MakeVhStation(s)
+    plant = station.plant()
+    sim = Simulator(station)
+    ctx = sim.get_mutable_context()
+    pctx = plant.GetMyContextFromRoot(ctx)
+    X0 = plant.GetFrameByName("right_tcp").CalcPoseInWorld(pctx)
+    target = RigidTransform(X0.rotation(), [0.551, -0.249, 0.93])
+    fix_station_inputs(station, ctx, X_WG_desired=target, finger_command=1.0, thumb_command=1.0)
+    obj = station.info.object_body.index()
+    deepest, force = 0.0, 0.0
+    for t in np.arange(0.25, 2.0 + 1e-9, 0.25):
+        sim.AdvanceTo(t)
+        cr = station.GetOutputPort("plant.contact_results").Eval(ctx)
+        for i in range(cr.num_point_pair_contacts()):
+            c = cr.point_pair_contact_info(i)
+            other = c.bodyB_index() if c.bodyA_index() == obj else c.bodyA_index()
+            name = plant.get_body(other).name()
+            if obj in (c.bodyA_index(), c.bodyB_index()) and name.startswith("HandR_"):
+                deepest = max(deepest, c.point_pair().depth)
+                force = max(force, float(np.linalg.norm(c.contact_force())))
+    if beta == 1.0:
+        assert deepest > 3e-3 and force < 50.0, (deepest, force)
+    else:
+        assert deepest < 1e-3 and force > 50.0, (deepest, force)
+
+
 def test_arm_holds_pose_and_ft_reads_hand_weight():
     s = Scenario()
     s.camera.enabled = False

@@ -160,12 +160,14 @@ class ExecutionWorker:
         time (s; 0 when cached)."""
         key = (task.object, task.rater, task.close, task.num_candidates, task.top_only)
         key += (task.min_tilt, task.priors, task.descend_to_contact, task.robust_pool)
-        key += (task.footprint, task.pitch_fallback)
+        key += (task.footprint, task.pitch_fallback, task.near_rigid_threshold)
         if key in self._cache:
             self._cache.move_to_end(key)
             return self._cache[key], 0.0
         t = time.perf_counter()
         scenario = task_scenario(task.object, copy.deepcopy(self._base))
+        if task.near_rigid_threshold is not None:
+            scenario.plant_config.sap_near_rigid_threshold = float(task.near_rigid_threshold)
         top = scenario.table.top_height
         rater = rater_by_name(task.rater, top)
         grasping = StationGrasping(
@@ -223,6 +225,7 @@ class ExecutionWorker:
             robust_pool=task.robust_pool,
             footprint=task.footprint,
             pitch_fallback=task.pitch_fallback,
+            near_rigid_threshold=task.near_rigid_threshold,
             num_touches=task.num_touches,
             build_s=build_s,
             lifted_within_2=any(r["lifted"] for r in runs[:2]) if task.attempts >= 2 else None,

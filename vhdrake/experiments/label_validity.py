@@ -93,12 +93,15 @@ class LabelValidityWorker:
         self._sdf_cache: tuple = (None, None)  # (object model, its MeshSdf)
 
     def execution(self, task: LabelTask) -> GraspExecution:
-        key = (task.object, task.close, task.max_motor_force)
+        key = (task.object, task.close, task.max_motor_force, task.near_rigid_threshold)
         if key not in self._executions:
             self._executions.clear()  # one object at a time: tasks come sorted by object
             scenario = task_scenario(task.object, copy.deepcopy(self._base))
             if task.max_motor_force is not None:
                 scenario.hand.max_motor_force = float(task.max_motor_force)
+            if task.near_rigid_threshold is not None:
+                beta = float(task.near_rigid_threshold)
+                scenario.plant_config.sap_near_rigid_threshold = beta
             self._executions[key] = GraspExecution(scenario, KEY_POINTS[task.close])
         return self._executions[key]
 
@@ -109,6 +112,7 @@ class LabelValidityWorker:
             task.object,
             task.close,
             task.max_motor_force,
+            task.near_rigid_threshold,
             task.placement,
             task.seed,
             task.per_placement,

@@ -47,6 +47,17 @@ class Task:
         return cls(**data)
 
 
+def check_near_rigid_threshold(beta) -> None:
+    """Raises ValueError unless ``beta`` is None or a finite number ≥ 0: SAP's near-rigid
+    threshold (``MultibodyPlantConfig.sap_near_rigid_threshold``, dimensionless; a contact
+    whose time scale is below β × the time step is softened)."""
+    ok = beta is None or (
+        isinstance(beta, int | float) and not isinstance(beta, bool) and 0 <= beta < float("inf")
+    )
+    if not ok:
+        raise ValueError(f"near_rigid_threshold: expected a number ≥ 0 or None, got {beta!r}")
+
+
 @dataclass(frozen=True, kw_only=True)
 class ExplorationTask(Task):
     """One free-fingertip exploration (``vhdrake.experiments.exploration_worker``)."""
@@ -139,8 +150,12 @@ class ExecutionTask(Task):
     # FILTER also tries half and no wrist pitch where the arm cannot reach the coordinated
     # trajectory's pitched start (GraspSupervisorParams.pitch_scales = PITCH_FALLBACK)
     pitch_fallback: bool = False
+    # SAP's near-rigid threshold β of the station's plant (check_near_rigid_threshold); None:
+    # the scenario's
+    near_rigid_threshold: float | None = None
 
     def __post_init__(self):
+        check_near_rigid_threshold(self.near_rigid_threshold)
         for name in ("top_only", "priors", "footprint", "pitch_fallback"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name}: expected a bool, got {getattr(self, name)!r}")
@@ -190,8 +205,10 @@ class LabelTask(Task):
     n_samples: int = 16  # pose perturbations per P(FC) label (count)
     close: str = "coordinated"  # grasp trajectory: "coordinated" or "naive" key points
     max_motor_force: float | None = None  # N, each hand motor's limit; None: the scenario's
+    near_rigid_threshold: float | None = None  # SAP's β (as in ExecutionTask); None: scenario's
 
     def __post_init__(self):
+        check_near_rigid_threshold(self.near_rigid_threshold)
         if self.close not in EXECUTION_CLOSE:
             raise ValueError(f"close: expected one of {EXECUTION_CLOSE}, got {self.close!r}")
         f = self.max_motor_force
