@@ -234,9 +234,14 @@ def test_head_camera_sees_object_with_true_depth(station):
     assert rgb.shape == (480, 640, 4) and rgb[mask][:, :3].std() < rgb[:, :, :3].std()
 
 
-def test_station_simulates_one_second_hand_closing_on_ycb_object():
+def _close_on_soup_can(thumb_command: float, near_rigid_threshold: float | None = None):
+    """The station of ``grasp_soup_can.yaml`` (no camera: it has its own test) with the hand
+    commanded down onto the can, fingers closed and the thumb at ``thumb_command``; SAP's β
+    replaced where given. Returns (station, simulator, root context, plant context)."""
     s = load_scenario(SCENARIO_DIR / "grasp_soup_can.yaml")
-    s.camera.enabled = False  # the camera has its own test; keep this one fast
+    s.camera.enabled = False
+    if near_rigid_threshold is not None:
+        s.plant_config.sap_near_rigid_threshold = near_rigid_threshold
     station = MakeVhStation(s)
     plant = station.plant()
     sim = Simulator(station)
@@ -244,7 +249,15 @@ def test_station_simulates_one_second_hand_closing_on_ycb_object():
     pctx = plant.GetMyContextFromRoot(ctx)
     X0 = plant.GetFrameByName("right_tcp").CalcPoseInWorld(pctx)
     target = RigidTransform(X0.rotation(), [0.551, -0.249, 0.93])
-    fix_station_inputs(station, ctx, X_WG_desired=target, finger_command=1.0, thumb_command=0.6)
+    fix_station_inputs(
+        station, ctx, X_WG_desired=target, finger_command=1.0, thumb_command=thumb_command
+    )
+    return station, sim, ctx, pctx
+
+
+def test_station_simulates_one_second_hand_closing_on_ycb_object():
+    station, sim, ctx, pctx = _close_on_soup_can(thumb_command=0.6)
+    plant = station.plant()
     hand_bodies = {
         int(b)
         for b in plant.GetBodyIndices(station.info.robot_instance)
@@ -275,17 +288,8 @@ def test_how_far_the_squeezing_hand_sinks_into_the_object(beta):
     Drake's β = 1 (the scenario's) the thumb sinks 5.4 mm at 34 N and keeps sinking, while
     with β = 0.1 (``--near_rigid_threshold 0.1`` of the execution benchmarks) no link sinks
     more than 0.3 mm and the thumb presses twice as hard."""
-    s = load_scenario(SCENARIO_DIR / "grasp_soup_can.yaml")
-    s.camera.enabled = False
-    s.plant_config.sap_near_rigid_threshold = beta
-    station = MakeVhStation(s)
+    station, sim, ctx, _ = _close_on_soup_can(thumb_command=1.0, near_rigid_threshold=beta)
     plant = station.plant()
-    sim = Simulator(station)
-    ctx = sim.get_mutable_context()
-    pctx = plant.GetMyContextFromRoot(ctx)
-    X0 = plant.GetFrameByName("right_tcp").CalcPoseInWorld(pctx)
-    target = RigidTransform(X0.rotation(), [0.551, -0.249, 0.93])
-    fix_station_inputs(station, ctx, X_WG_desired=target, finger_command=1.0, thumb_command=1.0)
     obj = station.info.object_body.index()
     deepest, force = 0.0, 0.0
     for t in np.arange(0.25, 2.0 + 1e-9, 0.25):
