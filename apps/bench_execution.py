@@ -50,7 +50,7 @@ from vhdrake import objects
 from vhdrake.core import cli
 from vhdrake.experiments.execution_worker import resolve_grasp_objects
 from vhdrake.experiments.runner import run_tasks, task_key
-from vhdrake.experiments.tasks import ExecutionTask
+from vhdrake.experiments.tasks import HAND_CONTACTS, ExecutionTask
 
 # Thesis Table 4.6: validation on the real ARMAR-6 (Ottenhaus et al. 2019): mass, lifted,
 # attempts needed (of at most 2).
@@ -296,6 +296,13 @@ def main(argv=None):
         default=None,
         help="SAP's near-rigid threshold β of the plant (the scenario's: 1)",
     )
+    parser.add_argument(
+        "--hand_contact",
+        choices=HAND_CONTACTS,
+        default="point",
+        help="hand–object contact: the rigid capsules' point contacts or compliant "
+        "hydroelastic pads",
+    )
     parser.add_argument("--workers", type=int, default=1, help="Ray actors (0: in-process)")
     parser.add_argument("--seed", type=int, default=0, help="seeds placements and runs")
     parser.add_argument("--resume", action="store_true", help="continue <json>.jsonl")
@@ -357,6 +364,7 @@ def main(argv=None):
             footprint=args.footprint,
             pitch_fallback=args.pitch_fallback,
             near_rigid_threshold=args.near_rigid_threshold,
+            hand_contact=args.hand_contact,
         )
         for name in names
         for rater in raters
@@ -399,6 +407,7 @@ def main(argv=None):
             footprint=args.footprint,
             pitch_fallback=args.pitch_fallback,
             near_rigid_threshold=args.near_rigid_threshold,
+            hand_contact=args.hand_contact,
             workers=args.workers,
             seed=args.seed,
             quick=args.quick,

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vhdrake.experiments.execution_worker import resolve_grasp_objects
+from vhdrake.experiments.execution_worker import resolve_grasp_objects, task_scenario
 from vhdrake.experiments.tasks import ExecutionTask
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -137,6 +137,7 @@ def test_execution_task_round_trip_and_checks():
         robust_pool=5,
         pitch_fallback=True,
         near_rigid_threshold=0.1,
+        hand_contact="hydroelastic",
     )
     tilted = ExecutionTask(object="hammer", placement=2, seed=1, **variant)
     assert (
@@ -160,6 +161,7 @@ def test_execution_task_round_trip_and_checks():
         (dict(near_rigid_threshold=-0.1), "near_rigid_threshold"),
         (dict(near_rigid_threshold=True), "near_rigid_threshold"),
         (dict(near_rigid_threshold=float("nan")), "near_rigid_threshold"),
+        (dict(hand_contact="rubber"), "hand_contact"),
     ):
         with pytest.raises(ValueError, match=match):
             ExecutionTask(**{"object": "box", "placement": 0, "seed": 0, **bad})
@@ -258,3 +260,12 @@ def test_one_grasp_of_a_cylinder(tmp_path, run_app):
     o = out["per_object"]["cylinder"]
     assert o["lift_first"] == float(rec["lifted"])
     assert o["ft_agreement"] == float((rec["verdict"] == "held") == rec["lifted"])
+
+
+def test_task_scenario_applies_the_physics_of_the_task():
+    s = task_scenario("multimeter", near_rigid_threshold=0.1, hand_contact="hydroelastic")
+    assert s.plant_config.sap_near_rigid_threshold == 0.1 and s.hand.contact == "hydroelastic"
+    default = task_scenario("multimeter")
+    assert default.plant_config.sap_near_rigid_threshold == 1.0 and default.hand.contact == "point"
+    with pytest.raises(ValueError, match="hand.contact"):
+        task_scenario("multimeter", hand_contact="rubber")

@@ -145,8 +145,18 @@ def test_label_task_validates_its_fields():
             per_placement=1,
             near_rigid_threshold=-1.0,
         )
+    with pytest.raises(ValueError, match="hand_contact"):
+        LabelTask(
+            object="multimeter", placement=0, seed=0, slot=0, per_placement=1, hand_contact="x"
+        )
     task = LabelTask(
-        object="multimeter", placement=0, seed=0, slot=0, per_placement=1, near_rigid_threshold=0.1
+        object="multimeter",
+        placement=0,
+        seed=0,
+        slot=0,
+        per_placement=1,
+        near_rigid_threshold=0.1,
+        hand_contact="hydroelastic",
     )
     assert LabelTask.from_dict(task.to_dict()) == task
 

@@ -46,6 +46,9 @@ def test_scenario_files_load_and_round_trip():
         ("hand: {finger_command: 1.5}", "hand.finger_command"),
         ("hand: {max_motor_force: -5}", "hand.max_motor_force"),
         ("hand: {max_motor_force: .nan}", "hand.max_motor_force"),
+        ("hand: {contact: rubber}", "hand.contact"),
+        ("hand: {pad_modulus: 0}", "hand.pad_modulus"),
+        ("hand: {pad_resolution: .nan}", "hand.pad_resolution"),
         ("robot: {posture: dance}", "dance"),
     ],
 )
@@ -234,12 +237,15 @@ def test_head_camera_sees_object_with_true_depth(station):
     assert rgb.shape == (480, 640, 4) and rgb[mask][:, :3].std() < rgb[:, :, :3].std()
 
 
-def _close_on_soup_can(thumb_command: float, near_rigid_threshold: float | None = None):
+def _close_on_soup_can(
+    thumb_command: float, near_rigid_threshold: float | None = None, hand_contact: str = "point"
+):
     """The station of ``grasp_soup_can.yaml`` (no camera: it has its own test) with the hand
     commanded down onto the can, fingers closed and the thumb at ``thumb_command``; SAP's β
     replaced where given. Returns (station, simulator, root context, plant context)."""
     s = load_scenario(SCENARIO_DIR / "grasp_soup_can.yaml")
     s.camera.enabled = False
+    s.hand.contact = hand_contact
     if near_rigid_threshold is not None:
         s.plant_config.sap_near_rigid_threshold = near_rigid_threshold
     station = MakeVhStation(s)
@@ -279,6 +285,32 @@ def test_station_simulates_one_second_hand_closing_on_ycb_object():
     assert closure[0] > 0.3  # fingers closed (as far as the object lets them)
     w = station.GetOutputPort("wrist_ft.wrench").Eval(ctx)
     assert np.all(np.isfinite(w)) and np.linalg.norm(w[:3]) > 1.0
+
+
+def test_compliant_hand_pads_touch_the_object_over_patches():
+    """With ``hand.contact: hydroelastic`` the closing digits meet the (compliant) can in
+    hydroelastic contact patches, not in the rigid capsules' point contacts."""
+    station, sim, ctx, _ = _close_on_soup_can(thumb_command=0.6, hand_contact="hydroelastic")
+    plant, inspector = station.plant(), station.scene_graph().model_inspector()
+    obj = station.info.object_body.index()
+
+    def hand_and_object(bodies):
+        names = [plant.get_body(b).name() for b in bodies if b != obj]
+        return obj in bodies and any(n.startswith("HandR_") for n in names)
+
+    patches = points = 0
+    for t in np.arange(0.1, 1.0 + 1e-9, 0.1):
+        sim.AdvanceTo(t)
+        cr = station.GetOutputPort("plant.contact_results").Eval(ctx)
+        for i in range(cr.num_hydroelastic_contacts()):
+            surface = cr.hydroelastic_contact_info(i).contact_surface()
+            ids = (surface.id_M(), surface.id_N())
+            bodies = [plant.GetBodyFromFrameId(inspector.GetFrameId(g)).index() for g in ids]
+            patches += hand_and_object(bodies) and surface.num_faces() > 0
+        for i in range(cr.num_point_pair_contacts()):
+            c = cr.point_pair_contact_info(i)
+            points += hand_and_object([c.bodyA_index(), c.bodyB_index()])
+    assert patches > 0 and points == 0, (patches, points)
 
 
 @pytest.mark.parametrize("beta", [1.0, 0.1])

@@ -92,12 +92,21 @@ def resolve_grasp_objects(names: list[str]) -> list[str]:
     return list(dict.fromkeys(out))
 
 
-def task_scenario(name: str, base: Scenario | None = None) -> Scenario:
-    """The main app's scenario (``grasp.yaml``) with the object ``name`` (a robot-validation
-    label or a library name, :func:`~vhdrake.station.grasp_pipeline.set_grasp_object`)
-    resting on the table at the scenario's xy and yaw."""
+def task_scenario(
+    name: str,
+    base: Scenario | None = None,
+    near_rigid_threshold: float | None = None,
+    hand_contact: str = "point",
+) -> Scenario:
+    """The main app's scenario (``grasp.yaml``; ``base`` is changed in place where given) with
+    the object ``name`` (a robot-validation label or a library name,
+    :func:`~vhdrake.station.grasp_pipeline.set_grasp_object`) resting on the table at the
+    scenario's xy and yaw, SAP's β where given and the hand–object contact model."""
     s = base if base is not None else load_scenario(SCENARIO_DIR / "grasp.yaml")
     set_grasp_object(s, name)
+    if near_rigid_threshold is not None:
+        s.plant_config.sap_near_rigid_threshold = float(near_rigid_threshold)
+    s.hand.contact = hand_contact
     validate_scenario(s)
     return s
 
@@ -160,14 +169,14 @@ class ExecutionWorker:
         time (s; 0 when cached)."""
         key = (task.object, task.rater, task.close, task.num_candidates, task.top_only)
         key += (task.min_tilt, task.priors, task.descend_to_contact, task.robust_pool)
-        key += (task.footprint, task.pitch_fallback, task.near_rigid_threshold)
+        key += (task.footprint, task.pitch_fallback, task.near_rigid_threshold, task.hand_contact)
         if key in self._cache:
             self._cache.move_to_end(key)
             return self._cache[key], 0.0
         t = time.perf_counter()
-        scenario = task_scenario(task.object, copy.deepcopy(self._base))
-        if task.near_rigid_threshold is not None:
-            scenario.plant_config.sap_near_rigid_threshold = float(task.near_rigid_threshold)
+        scenario = task_scenario(
+            task.object, copy.deepcopy(self._base), task.near_rigid_threshold, task.hand_contact
+        )
         top = scenario.table.top_height
         rater = rater_by_name(task.rater, top)
         grasping = StationGrasping(
@@ -226,6 +235,7 @@ class ExecutionWorker:
             footprint=task.footprint,
             pitch_fallback=task.pitch_fallback,
             near_rigid_threshold=task.near_rigid_threshold,
+            hand_contact=task.hand_contact,
             num_touches=task.num_touches,
             build_s=build_s,
             lifted_within_2=any(r["lifted"] for r in runs[:2]) if task.attempts >= 2 else None,

@@ -94,14 +94,14 @@ class LabelValidityWorker:
 
     def execution(self, task: LabelTask) -> GraspExecution:
         key = (task.object, task.close, task.max_motor_force, task.near_rigid_threshold)
+        key += (task.hand_contact,)
         if key not in self._executions:
             self._executions.clear()  # one object at a time: tasks come sorted by object
-            scenario = task_scenario(task.object, copy.deepcopy(self._base))
+            scenario = task_scenario(
+                task.object, copy.deepcopy(self._base), task.near_rigid_threshold, task.hand_contact
+            )
             if task.max_motor_force is not None:
                 scenario.hand.max_motor_force = float(task.max_motor_force)
-            if task.near_rigid_threshold is not None:
-                beta = float(task.near_rigid_threshold)
-                scenario.plant_config.sap_near_rigid_threshold = beta
             self._executions[key] = GraspExecution(scenario, KEY_POINTS[task.close])
         return self._executions[key]
 
@@ -113,6 +113,7 @@ class LabelValidityWorker:
             task.close,
             task.max_motor_force,
             task.near_rigid_threshold,
+            task.hand_contact,
             task.placement,
             task.seed,
             task.per_placement,

@@ -14,6 +14,7 @@ from dataclasses import MISSING, dataclass
 from typing import Any
 
 from vhdrake import exploration as ex
+from vhdrake.robot.hand_contact import HAND_CONTACTS
 from vhdrake.systems.supervisors.grasp_supervisor_params import (
     PITCH_FALLBACK,
     GraspSupervisorParams,
@@ -56,6 +57,13 @@ def check_near_rigid_threshold(beta) -> None:
     )
     if not ok:
         raise ValueError(f"near_rigid_threshold: expected a number ≥ 0 or None, got {beta!r}")
+
+
+def check_hand_contact(contact) -> None:
+    """Raises ValueError unless ``contact`` is one of :data:`HAND_CONTACTS` (the hand–object
+    contact model of the station, ``HandConfig.contact``)."""
+    if contact not in HAND_CONTACTS:
+        raise ValueError(f"hand_contact: expected one of {HAND_CONTACTS}, got {contact!r}")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -153,9 +161,13 @@ class ExecutionTask(Task):
     # SAP's near-rigid threshold β of the station's plant (check_near_rigid_threshold); None:
     # the scenario's
     near_rigid_threshold: float | None = None
+    # the hand–object contact model: "point" (rigid capsules) or "hydroelastic" (compliant
+    # pads, vhdrake.robot.hand_contact)
+    hand_contact: str = "point"
 
     def __post_init__(self):
         check_near_rigid_threshold(self.near_rigid_threshold)
+        check_hand_contact(self.hand_contact)
         for name in ("top_only", "priors", "footprint", "pitch_fallback"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name}: expected a bool, got {getattr(self, name)!r}")
@@ -206,9 +218,11 @@ class LabelTask(Task):
     close: str = "coordinated"  # grasp trajectory: "coordinated" or "naive" key points
     max_motor_force: float | None = None  # N, each hand motor's limit; None: the scenario's
     near_rigid_threshold: float | None = None  # SAP's β (as in ExecutionTask); None: scenario's
+    hand_contact: str = "point"  # the hand–object contact model (as in ExecutionTask)
 
     def __post_init__(self):
         check_near_rigid_threshold(self.near_rigid_threshold)
+        check_hand_contact(self.hand_contact)
         if self.close not in EXECUTION_CLOSE:
             raise ValueError(f"close: expected one of {EXECUTION_CLOSE}, got {self.close!r}")
         f = self.max_motor_force

@@ -80,6 +80,7 @@ from pydrake.systems.sensors import ImageDepth32F, ImageLabel16I, ImageRgba8U, R
 from vhdrake import objects
 from vhdrake.control.cartesian import CartesianGains
 from vhdrake.robot import armar6 as A
+from vhdrake.robot.hand_contact import make_hand_compliant
 from vhdrake.station.scenario import (
     ObjectConfig,
     RobotConfig,
@@ -167,6 +168,8 @@ def MakeVhStation(scenario: Scenario | None = None, meshcat: Meshcat | None = No
     robot = A.add_armar6(plant, posture=s.robot.posture)
     if s.robot.joint_positions:
         A.set_default_posture(plant, robot, s.robot.joint_positions)
+    if s.hand.contact == "hydroelastic":
+        make_hand_compliant(plant, scene_graph, robot, s.hand.pad_modulus, s.hand.pad_resolution)
     _add_table(plant, s.table)
     object_instance = objects.add_object_to_plant(
         plant, obj, name="object", X_WO=_object_pose(s.object, obj, s.table)

@@ -26,6 +26,7 @@ from pydrake.systems.sensors import CameraInfo
 from vhdrake.core import resources
 from vhdrake.core.config_types import misfit_field
 from vhdrake.robot import armar6 as A
+from vhdrake.robot.hand_contact import HAND_CONTACTS
 
 SCENARIO_DIR = resources.scenarios_dir()  # the default scenarios (vhdrake/station/scenarios)
 HEAD_CAMERA_CLIPPING = (0.05, 10.0)  # m, near and far clipping planes of the head camera
@@ -104,6 +105,11 @@ class HandConfig:
     thumb_command: float = 0.0  # initial thumb tendon command, 0 – 1
     # N, force limit of each hand motor (finger and thumb); None: TendonMotorParams' default
     max_motor_force: float | None = None
+    # hand–object contact: "point" (the model's rigid capsules and palm box) or "hydroelastic"
+    # (compliant pads, vhdrake.robot.hand_contact)
+    contact: str = "point"
+    pad_modulus: float = 1.0e6  # Pa, hydroelastic modulus of the pads (contact "hydroelastic")
+    pad_resolution: float = 0.004  # m, resolution hint of the pads' tetrahedral meshes
 
 
 @dataclass(kw_only=True)
@@ -195,6 +201,13 @@ def validate_scenario(s: Scenario) -> None:
         need(0.0 <= v <= 1.0, f"hand.{name} must be in [0, 1], got {v}")
     f = s.hand.max_motor_force
     need(f is None or f > 0, f"hand.max_motor_force must be > 0 N or null, got {f}")
+    need(
+        s.hand.contact in HAND_CONTACTS,
+        f"hand.contact must be one of {HAND_CONTACTS}, got {s.hand.contact!r}",
+    )
+    need(s.hand.pad_modulus > 0, f"hand.pad_modulus must be > 0 Pa, got {s.hand.pad_modulus}")
+    r = s.hand.pad_resolution
+    need(r > 0, f"hand.pad_resolution must be > 0 m, got {r}")
     need(s.controller.period > 0, "controller.period must be > 0")
     need(s.random_seed >= 0, f"random_seed must be >= 0, got {s.random_seed}")
     A.posture_dict(s.robot.posture)  # raises on unknown posture names
