@@ -375,6 +375,30 @@ def test_apps_run_loop_once(app, tmp_path):
         assert data["rtf_without_camera"] > 0 and data["camera_ms_per_frame"] > 0
 
 
+@pytest.mark.parametrize("snapshot", [False, True])
+def test_a_snapshot_camera_keeps_its_first_frame(snapshot):
+    """The object is moved 10 cm at t = 0.1 s: the streaming camera's depth image shows it
+    by t = 0.2 s, the snapshot camera (``camera.snapshot``) keeps the frame of t = 0."""
+    s = Scenario()
+    s.camera.snapshot = snapshot
+    station = MakeVhStation(s)
+    ctx = station.CreateDefaultContext()
+    fix_station_inputs(station, ctx)
+    sim = Simulator(station, ctx)
+    sim.AdvanceTo(1e-4)
+    first = station.GetOutputPort("head_camera.depth_image").Eval(ctx).data.copy()
+    sim.AdvanceTo(0.1)
+    plant = station.plant()
+    pctx = plant.GetMyMutableContextFromRoot(ctx)
+    body = station.info.object_body
+    X = plant.EvalBodyPoseInWorld(pctx, body)
+    plant.SetFreeBodyPose(pctx, body, RigidTransform(X.rotation(), X.translation() + [0, 0.1, 0]))
+    sim.AdvanceTo(0.2)
+    later = station.GetOutputPort("head_camera.depth_image").Eval(ctx).data
+    changed = int(np.sum(np.abs(later - first) > 0.01))
+    assert (changed == 0) if snapshot else (changed > 500), changed
+
+
 def test_depth_camera_noise_unit():
     from pydrake.common.value import AbstractValue
     from pydrake.systems.sensors import ImageDepth32F

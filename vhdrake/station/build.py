@@ -33,10 +33,12 @@ same diagram runs any seed. (pydrake does not call Python overrides of
 ``SetRandomParameters``, so ``SetRandomContext`` leaves the seed at its default.)
 
 Camera timing: the depth image is rendered every ``1/rate_hz`` s and held; the held image is
-empty until the first sample, which the first simulation step takes (t = 0). The colour and
-label images render on demand when evaluated (set ``camera.sample_color_and_label`` to hold
-them too). Known limitation: RenderEngineVtk rejects OBJ files without vertex normals, which
-is how :mod:`vhdrake.objects` currently caches YCB meshes; use primitives in camera scenes.
+empty until the first sample, which the first simulation step takes (t = 0); with
+``camera.snapshot`` that first sample is the only one (the grasp pipeline looks once). The
+colour and label images render on demand when evaluated (set
+``camera.sample_color_and_label`` to hold them too). Known limitation: RenderEngineVtk
+rejects OBJ files without vertex normals, which is how :mod:`vhdrake.objects` currently caches
+YCB meshes; use primitives in camera scenes.
 
 Arm actuation: Drake PD-controlled joint actuators (implicit in SAP) take the controller's
 [q_cmd; v_cmd]; the other actuated joints (torso, neck, left arm) hold the scenario posture;
@@ -427,11 +429,15 @@ def _add_wrist_ft(
     return ft
 
 
+SNAPSHOT_PERIOD = 1e9  # s, the depth hold's period with camera.snapshot: one sample, at t = 0
+
+
 def _add_head_camera(
     builder: DiagramBuilder, plant: MultibodyPlant, scene_graph: SceneGraph, robot, s: Scenario
 ) -> tuple[RgbdSensor, ZeroOrderHold, DepthCameraNoise]:
-    """The head RGB-D camera: depth rendered every 1/rate_hz s, held and made noisy; colour
-    and label on demand (or held too, with ``camera.sample_color_and_label``)."""
+    """The head RGB-D camera: depth rendered every 1/rate_hz s (with ``camera.snapshot`` once,
+    at t = 0), held and made noisy; colour and label on demand (or held too, with
+    ``camera.sample_color_and_label``)."""
     scene_graph.AddRenderer("vtk", MakeRenderEngineVtk(RenderEngineVtkParams()))
     C = plant.GetFrameByName("head_camera", robot)
     color_camera, depth_camera = drake_camera_config(s.camera).MakeCameras()
@@ -449,7 +455,8 @@ def _add_head_camera(
     # perception pipeline. Colour and label images render on demand when evaluated (each
     # render costs about as much as a depth frame, so sampling them all triples the cost).
     period = 1.0 / s.camera.rate_hz
-    depth_hold = builder.AddSystem(ZeroOrderHold(period, AbstractValue.Make(ImageDepth32F())))
+    depth_period = SNAPSHOT_PERIOD if s.camera.snapshot else period
+    depth_hold = builder.AddSystem(ZeroOrderHold(depth_period, AbstractValue.Make(ImageDepth32F())))
     depth_hold.set_name("head_camera_depth_hold")
     builder.Connect(camera.depth_image_32F_output_port(), depth_hold.get_input_port())
     noise = builder.AddSystem(

@@ -90,6 +90,9 @@ class CameraConfig:
     dropout_probability: float = 0.0  # probability a valid depth pixel reads 0
     sample_color_and_label: bool = False  # also sample colour and label images at rate_hz
     # (otherwise they render on demand when evaluated)
+    # True: the depth image is rendered once, at t = 0, and held for the whole run (for apps
+    # that look once at the start, as the grasp pipeline's S1; later frames only cost time)
+    snapshot: bool = False
 
 
 @dataclass(kw_only=True)

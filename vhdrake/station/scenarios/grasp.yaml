@@ -14,3 +14,4 @@ object:
 camera:
   enabled: true
   rate_hz: 30.0
+  snapshot: true  # S1 looks once, at the start: no later depth frames are rendered
