@@ -152,6 +152,14 @@ def test_bad_inputs(default_s2):
         )
 
 
+def test_touch_attempts_are_capped():
+    assert TouchSupervisorParams().attempts(1) == 3 and TouchSupervisorParams().attempts(5) == 7
+    assert TouchSupervisorParams(max_attempts=10).attempts(1) == 10
+    for bad in (0, 2.5, True):
+        with pytest.raises(ValueError, match="max_attempts"):
+            TouchSupervisorParams(max_attempts=bad)
+
+
 def test_targets_rejected_by_ik_are_replanned_around():
     # The default box moved 3 cm closer and 10 cm to the robot's left: its best-rated target
     # fails IK; with one plan per round, the supervisor stops at once without replanning and

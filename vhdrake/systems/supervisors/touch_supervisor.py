@@ -90,7 +90,9 @@ class TouchSupervisorParams:
     waypoint_tolerance: float = 0.01  # m, intermediate waypoint reached
     pretouch_tolerance: float = 0.003  # m (and 10 × this in rad), pre-touch pose reached
     move_timeout: float = 8.0  # s, a waypoint not reached by then: the target is unreachable
-    max_attempts: int | None = None  # planned touches before giving up (3 × touches + 5)
+    # planned touches before giving up; None: touches + 2 (on the station's training runs no
+    # touch ever landed after a first miss, and each miss costs 8–20 s of simulated time)
+    max_attempts: int | None = None
     # Planning rounds after one whose plan.max_plans plans all failed IK (their targets
     # excluded) before giving up with "no target".
     ik_replans: int = 2
@@ -107,6 +109,13 @@ class TouchSupervisorParams:
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"TouchSupervisorParams.{name}: expected > 0, got {v!r}")
+        m = self.max_attempts
+        if m is not None and (isinstance(m, bool) or not isinstance(m, int) or m < 1):
+            raise ValueError(f"TouchSupervisorParams.max_attempts: expected ≥ 1, got {m!r}")
+
+    def attempts(self, touches: int) -> int:
+        """Planned touches allowed for ``touches`` contacts before giving up (count)."""
+        return self.max_attempts if self.max_attempts is not None else touches + 2
 
 
 class TouchSupervisor(LeafSystem):
@@ -343,8 +352,7 @@ class TouchSupervisor(LeafSystem):
         estimate = self._estimate_port.Eval(context)
         if len(contacts) >= touches:
             return replace(s, mode="done", plan=None, reason="touches done")
-        attempts = p.max_attempts if p.max_attempts is not None else 3 * touches + 5
-        if len(s.plans) >= attempts:
+        if len(s.plans) >= p.attempts(touches):
             return replace(s, mode="done", plan=None, reason="out of attempts")
         if estimate.is_empty or estimate.num_contacts != len(contacts):
             return s  # the estimator has not fused the latest contact yet
