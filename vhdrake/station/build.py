@@ -36,9 +36,8 @@ Camera timing: the depth image is rendered every ``1/rate_hz`` s and held; the h
 empty until the first sample, which the first simulation step takes (t = 0); with
 ``camera.snapshot`` that first sample is the only one (the grasp pipeline looks once). The
 colour and label images render on demand when evaluated (set
-``camera.sample_color_and_label`` to hold them too). Known limitation: RenderEngineVtk
-rejects OBJ files without vertex normals, which is how :mod:`vhdrake.objects` currently caches
-YCB meshes; use primitives in camera scenes.
+``camera.sample_color_and_label`` to hold them too). RenderEngineVtk needs OBJ files with
+vertex normals, which is how :mod:`vhdrake.objects` caches meshes.
 
 Arm actuation: Drake PD-controlled joint actuators (implicit in SAP) take the controller's
 [q_cmd; v_cmd]; the other actuated joints (torso, neck, left arm) hold the scenario posture;
