@@ -70,6 +70,12 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--val_every", type=int, default=500, help="steps per subset validation")
     p.add_argument("--val_subset", type=int, default=2048, help="rows of the subset validation")
     p.add_argument("--no_epoch_val", action="store_true", help="full validation at the end only")
+    p.add_argument(
+        "--subset_val_at_stop",
+        action="store_true",
+        help="an early stop (--max_minutes, --max_steps) validates the subset only; the full "
+        "validation runs when the training ends (for a training spread over many calls)",
+    )
     p.add_argument("--max_steps", type=int, default=None, help="stop after N steps in all")
     p.add_argument("--max_minutes", type=float, default=None, help="stop after this wall time")
     p.add_argument("--max_scenes", type=int, default=None, help="use the first N scenes only")
@@ -193,6 +199,7 @@ def main(argv=None) -> int:
             val_every=args.val_every,
             val_subset=args.val_subset,
             epoch_val=not args.no_epoch_val,
+            stop_val="subset" if args.subset_val_at_stop else "full",
             max_steps=args.max_steps,
             max_minutes=args.max_minutes,
             prefetch=not args.no_prefetch,

@@ -65,6 +65,18 @@ def test_resume_continues_exactly(data, tmp_path):
         train(ds, split, tmp_path / "b", _config(batch_size=8), resume=True, progress=False)
 
 
+def test_an_early_stop_validates_the_subset_or_everything(data, tmp_path):
+    _, ds, split = data
+    for stop_val, rows in (("subset", 16), ("full", len(split.val))):
+        config = _config(max_steps=3, val_every=0, stop_val=stop_val)
+        _, summary = train(ds, split, tmp_path / stop_val, config, progress=False)
+        last = summary["history"]["val"][-1]
+        assert summary["stopped"] == "max_steps" and last["step"] == 3
+        assert last["full"] == (stop_val == "full") and last["samples"] == rows, last
+    with pytest.raises(ValueError, match="stop_val"):
+        TrainConfig(stop_val="never")
+
+
 def test_prefetched_features_train_the_same_weights(data, tmp_path):
     _, ds, split = data
     n = -(-len(split.train) // 16) + 2  # across an epoch end, where the next order begins

@@ -16,8 +16,8 @@ much slower where bf16 is emulated; the default uses it where it is native,
 :func:`native_bf16`); weights and the optimizer stay float32.
 
 Validation (model in eval mode, no dropout) on a fixed subset of the validation rows every
-``val_every`` steps and on all of them after every epoch (``epoch_val``) and at the end:
-:mod:`~vhdrake.learning.metrics`.
+``val_every`` steps and on all of them after every epoch (``epoch_val``) and at the end (an
+early stop with ``stop_val="subset"`` validates the subset only): :mod:`~vhdrake.learning.metrics`.
 """
 
 from __future__ import annotations
@@ -44,6 +44,7 @@ from vhdrake.learning.network import GraspMetricNet, NetworkConfig, build_networ
 CHECKPOINT = "checkpoint.pt"
 WEIGHTS = "grasp_metric.pt"
 WEIGHTS_FORMAT = "vhdrake grasp metric v1"
+STOP_VALIDATIONS = ("full", "subset")  # TrainConfig.stop_val
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -64,6 +65,10 @@ class TrainConfig:
     max_steps: int | None = None  # stop after this many steps in all (then checkpoint)
     max_minutes: float | None = None  # stop after this wall time of this call, min
     prefetch: bool = True  # the next batch's features in a background thread (a second core)
+    # validation when a call stops early (max_steps, max_minutes): "full" (all validation
+    # rows) or "subset" (val_subset rows; a training spread over many calls then validates
+    # fully once, when it ends)
+    stop_val: str = "full"
 
     def __post_init__(self):
         if self.bf16 is None:
@@ -80,6 +85,8 @@ class TrainConfig:
             raise ValueError(f"max_steps: expected ≥ 1 or None, got {self.max_steps}")
         if self.max_minutes is not None and not self.max_minutes > 0:
             raise ValueError(f"max_minutes: expected > 0 or None, got {self.max_minutes}")
+        if self.stop_val not in STOP_VALIDATIONS:
+            raise ValueError(f"stop_val: expected one of {STOP_VALIDATIONS}, got {self.stop_val!r}")
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -363,8 +370,9 @@ def train(
     final = None
     if len(split.val):
         last = state.history["val"][-1] if state.history["val"] else None
-        if last is None or not last["full"] or last["step"] != state.step:
-            final = validate(split.val, True)
+        full = stopped == "done" or config.stop_val == "full" or not len(val_rows)
+        if last is None or last["full"] < full or last["step"] != state.step:
+            final = validate(split.val if full else val_rows, full)
         else:
             final = {k: v for k, v in last.items() if k not in ("step", "epoch", "full")}
         _checkpoint(ckpt, model, opt, state, meta)
