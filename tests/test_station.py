@@ -395,7 +395,7 @@ def test_a_snapshot_camera_keeps_its_first_frame(snapshot):
     plant.SetFreeBodyPose(pctx, body, RigidTransform(X.rotation(), X.translation() + [0, 0.1, 0]))
     sim.AdvanceTo(0.2)
     later = station.GetOutputPort("head_camera.depth_image").Eval(ctx).data
-    changed = int(np.sum(np.abs(later - first) > 0.01))
+    changed = int(np.sum(~np.isclose(later, first, rtol=0.0, atol=0.01)))  # inf: no return
     assert (changed == 0) if snapshot else (changed > 500), changed
 
 

@@ -90,31 +90,24 @@ class TouchSupervisorParams:
     waypoint_tolerance: float = 0.01  # m, intermediate waypoint reached
     pretouch_tolerance: float = 0.003  # m (and 10 × this in rad), pre-touch pose reached
     move_timeout: float = 8.0  # s, a waypoint not reached by then: the target is unreachable
-    # planned touches before giving up; None: touches + 2 (on the station's training runs no
-    # touch ever landed after a first miss, and each miss costs 8–20 s of simulated time)
-    max_attempts: int | None = None
-    # Planning rounds after one whose plan.max_plans plans all failed IK (their targets
-    # excluded) before giving up with "no target".
-    ik_replans: int = 2
+    max_attempts: int | None = None  # planned touches before giving up (None: touches + 2)
+    ik_replans: int = 2  # replanning rounds (targets that failed IK excluded), then "no target"
     seed: int = 0  # default of the context parameter: rng of the RND strategy and IGEF's ties
 
     def __post_init__(self):
         if self.num_touches < 0:
             raise ValueError(f"num_touches: expected ≥ 0, got {self.num_touches}")
         if self.ik_replans < 0:
-            raise ValueError(
-                f"TouchSupervisorParams.ik_replans: expected ≥ 0, got {self.ik_replans}"
-            )
+            raise ValueError(f"ik_replans: expected ≥ 0, got {self.ik_replans}")
         for name in ("touch_speed", "settle_time", "clearance", "waypoint_tolerance"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"TouchSupervisorParams.{name}: expected > 0, got {v!r}")
-        m = self.max_attempts
-        if m is not None and (isinstance(m, bool) or not isinstance(m, int) or m < 1):
+        if (m := self.max_attempts) is not None and (type(m) is not int or m < 1):
             raise ValueError(f"TouchSupervisorParams.max_attempts: expected ≥ 1, got {m!r}")
 
     def attempts(self, touches: int) -> int:
-        """Planned touches allowed for ``touches`` contacts before giving up (count)."""
+        """Planned touches allowed for ``touches`` contacts (a miss costs 8–20 s simulated)."""
         return self.max_attempts if self.max_attempts is not None else touches + 2
 
 
