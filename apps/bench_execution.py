@@ -50,7 +50,7 @@ from vhdrake import objects
 from vhdrake.core import cli
 from vhdrake.experiments.execution_worker import resolve_grasp_objects
 from vhdrake.experiments.runner import run_tasks, task_key
-from vhdrake.experiments.tasks import HAND_CONTACTS, ExecutionTask
+from vhdrake.experiments.tasks import ExecutionTask, add_contact_model_arguments
 
 # Thesis Table 4.6: validation on the real ARMAR-6 (Ottenhaus et al. 2019): mass, lifted,
 # attempts needed (of at most 2).
@@ -290,19 +290,7 @@ def main(argv=None):
     )
     parser.add_argument("--max_time", type=float, default=120.0, help="simulated s per run")
     parser.add_argument("--num_candidates", type=int, default=500, help="S4 grasp candidates")
-    parser.add_argument(
-        "--near_rigid_threshold",
-        type=cli.nonnegative_float,
-        default=None,
-        help="SAP's near-rigid threshold β of the plant (the scenario's: 1)",
-    )
-    parser.add_argument(
-        "--hand_contact",
-        choices=HAND_CONTACTS,
-        default="point",
-        help="hand–object contact: the rigid capsules' point contacts or compliant "
-        "hydroelastic pads",
-    )
+    add_contact_model_arguments(parser)
     parser.add_argument("--workers", type=int, default=1, help="Ray actors (0: in-process)")
     parser.add_argument("--seed", type=int, default=0, help="seeds placements and runs")
     parser.add_argument("--resume", action="store_true", help="continue <json>.jsonl")

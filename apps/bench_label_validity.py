@@ -42,7 +42,7 @@ from vhdrake.core import cli
 from vhdrake.experiments.execution_worker import resolve_grasp_objects
 from vhdrake.experiments.label_validity import summarize
 from vhdrake.experiments.runner import run_tasks, task_key
-from vhdrake.experiments.tasks import EXECUTION_CLOSE, HAND_CONTACTS, LabelTask
+from vhdrake.experiments.tasks import EXECUTION_CLOSE, LabelTask, add_contact_model_arguments
 
 QUICK_OBJECTS = ("multimeter", "spray_bottle")
 TOP_ANGLE = 60.0  # deg: "top grasp" = approach within this angle of straight down
@@ -184,19 +184,7 @@ def main(argv=None) -> int:
     p.add_argument(
         "--max_motor_force", type=cli.positive_float, default=None, help="N per hand motor"
     )
-    p.add_argument(
-        "--near_rigid_threshold",
-        type=cli.nonnegative_float,
-        default=None,
-        help="SAP's near-rigid threshold β of the plant (the scenario's: 1)",
-    )
-    p.add_argument(
-        "--hand_contact",
-        choices=HAND_CONTACTS,
-        default="point",
-        help="hand–object contact: the rigid capsules' point contacts or compliant "
-        "hydroelastic pads",
-    )
+    add_contact_model_arguments(p)
     p.add_argument("--workers", type=cli.nonnegative_int, default=1, help="Ray actors")
     p.add_argument("--seed", type=cli.nonnegative_int, default=0, help="placements, planner")
     p.add_argument("--resume", action="store_true", help="continue <json>.jsonl")

@@ -34,6 +34,7 @@ from vhdrake.station import SCENARIO_DIR, load_scenario
 from vhdrake.station.grasp_pipeline import StationGrasping, set_grasp_object
 from vhdrake.systems.supervisors.grasp_status import GraspMode
 from vhdrake.systems.supervisors.grasp_supervisor_params import (
+    FULL_PITCH,
     PITCH_FALLBACK,
     GraspSupervisorParams,
 )
@@ -164,7 +165,7 @@ def main(argv=None) -> int:
                 top_only=not args.any_approach,
                 min_tilt=args.min_tilt,
                 descend_to_contact=args.descend_to_contact,
-                pitch_scales=PITCH_FALLBACK if args.pitch_fallback else (1.0,),
+                pitch_scales=PITCH_FALLBACK if args.pitch_fallback else FULL_PITCH,
             ),
             priors=args.priors,
             robust_pool=args.robust_pool,

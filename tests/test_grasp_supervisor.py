@@ -480,7 +480,8 @@ def test_hold_weighs_the_object_and_refuses_a_wedged_hand(robot, ball, gain, ver
 def test_hold_verdict_counts_a_hand_closed_on_something_as_held():
     """A light object (below min_weight) in the hand stops a digit short of full closure: held;
     a hand closed on nothing (closure 1) is dropped; a wedged hand fails whatever the closure;
-    without the closure (or with max_held_closure None) the weight alone decides."""
+    without the closure (or with max_held_closure None) the weight alone decides; a NaN state
+    (a diverged simulation) fails."""
     p = GraspSupervisorParams()
     assert p.hold_verdict(0.6, (0.92, 0.62))[0] == "held"
     assert "closed on something" in p.hold_verdict(0.6, (0.92, 0.62))[1]
@@ -488,6 +489,9 @@ def test_hold_verdict_counts_a_hand_closed_on_something_as_held():
     assert p.hold_verdict(0.6) == ("dropped", "dropped")
     assert p.hold_verdict(700.0, (0.5, 0.5))[0] == "failed"
     assert p.hold_verdict(3.0, (1.0, 1.0))[0] == "held"
+    # a diverged simulation is no drop
+    assert p.hold_verdict(0.6, (np.nan, 1.0))[0] == "failed"
+    assert "diverged" in p.hold_verdict(np.nan)[1]
     assert GraspSupervisorParams(max_held_closure=None).hold_verdict(0.6, (0.5, 0.5))[0] == (
         "dropped"
     )

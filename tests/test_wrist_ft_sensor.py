@@ -14,6 +14,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from vhdrake.robot import armar6 as A
+from vhdrake.robot.hand_contact import hand_bodies
 from vhdrake.systems.sensors.wrist_ft_sensor import (
     FORCE,
     TORQUE,
@@ -113,11 +114,9 @@ def test_static_hand_reads_its_weight():
     sim.AdvanceTo(0.01)
     w = sensor.wrench_output_port().Eval(sensor.GetMyContextFromRoot(ctx))
     # Mass of everything outboard of the weld: palm and digits.
-    hand_bodies = [
-        b for b in plant.GetBodyIndices(inst) if plant.get_body(b).name().startswith("HandR_")
-    ]
-    assert len(hand_bodies) == 1 + 12 + 2
-    m = sum(plant.get_body(b).get_mass(pctx) for b in hand_bodies)
+    hand = hand_bodies(plant, inst)
+    assert len(hand) == 1 + 12 + 2
+    m = sum(plant.get_body(b).get_mass(pctx) for b in hand)
     assert 0.6 < m < 1.5
     X_WS = S.CalcPoseInWorld(pctx)
     g = plant.gravity_field().gravity_vector()
@@ -129,7 +128,7 @@ def test_static_hand_reads_its_weight():
     assert f_W[2] < 0 and abs(f_W[2]) > 0.99 * np.linalg.norm(f_W)
     # Torque = p_SHcm x f, the hand's centre of mass offset from the flange.
     num = np.zeros(3)
-    for b in hand_bodies:
+    for b in hand:
         body = plant.get_body(b)
         X_WB = body.EvalPoseInWorld(pctx)
         num += body.get_mass(pctx) * (X_WB @ body.CalcCenterOfMassInBodyFrame(pctx))

@@ -9,13 +9,16 @@ new optional fields are added, and results written before stay resumable.
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 from dataclasses import MISSING, dataclass
 from typing import Any
 
 from vhdrake import exploration as ex
+from vhdrake.core import cli
 from vhdrake.robot.hand_contact import HAND_CONTACTS
 from vhdrake.systems.supervisors.grasp_supervisor_params import (
+    FULL_PITCH,
     PITCH_FALLBACK,
     GraspSupervisorParams,
 )
@@ -64,6 +67,24 @@ def check_hand_contact(contact) -> None:
     contact model of the station, ``HandConfig.contact``)."""
     if contact not in HAND_CONTACTS:
         raise ValueError(f"hand_contact: expected one of {HAND_CONTACTS}, got {contact!r}")
+
+
+def add_contact_model_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--near_rigid_threshold`` and ``--hand_contact``: the contact model of the tasks'
+    station (the fields of :class:`ExecutionTask` and :class:`LabelTask` of the same names)."""
+    parser.add_argument(
+        "--near_rigid_threshold",
+        type=cli.nonnegative_float,
+        default=None,
+        help="SAP's near-rigid threshold β of the plant (the scenario's: 1)",
+    )
+    parser.add_argument(
+        "--hand_contact",
+        choices=HAND_CONTACTS,
+        default="point",
+        help="hand–object contact: the rigid capsules' point contacts or compliant "
+        "hydroelastic pads",
+    )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -199,7 +220,7 @@ class ExecutionTask(Task):
             top_only=self.top_only,
             min_tilt=self.min_tilt,
             descend_to_contact=self.descend_to_contact,
-            pitch_scales=PITCH_FALLBACK if self.pitch_fallback else (1.0,),
+            pitch_scales=PITCH_FALLBACK if self.pitch_fallback else FULL_PITCH,
         )
 
 

@@ -18,12 +18,19 @@ from pydrake.geometry import (
     SceneGraph,
 )
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import ModelInstanceIndex
+from pydrake.multibody.tree import BodyIndex, ModelInstanceIndex
 
 # the station's hand–object contact models (HandConfig.contact): the model's rigid geometry,
 # or compliant pads (make_hand_compliant)
 HAND_CONTACTS = ("point", "hydroelastic")
 HAND_PREFIX = "HandR_"  # bodies of the right hand (palm and digit segments)
+
+
+def hand_bodies(plant: MultibodyPlant, robot: ModelInstanceIndex) -> list[BodyIndex]:
+    """``robot``'s right-hand bodies (palm and digit segments, named ``HAND_PREFIX``…)."""
+    return [
+        b for b in plant.GetBodyIndices(robot) if plant.get_body(b).name().startswith(HAND_PREFIX)
+    ]
 
 
 def make_hand_compliant(
@@ -43,10 +50,8 @@ def make_hand_compliant(
         raise ValueError(f"resolution_hint: expected > 0 m, got {resolution_hint!r}")
     inspector = scene_graph.model_inspector()
     changed = 0
-    for index in plant.GetBodyIndices(robot):
+    for index in hand_bodies(plant, robot):
         body = plant.get_body(index)
-        if not body.name().startswith(HAND_PREFIX):
-            continue
         for geometry in plant.GetCollisionGeometriesForBody(body):
             props = ProximityProperties(inspector.GetProximityProperties(geometry))
             AddCompliantHydroelasticProperties(resolution_hint, modulus, props)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import Context
 
+from vhdrake.robot.hand_contact import HAND_PREFIX, hand_bodies
 from vhdrake.station.build import VhStation
 
 LIFT_HEIGHT = 0.05  # m: "lifted" = the object's lowest point this far above the table
@@ -63,8 +64,7 @@ def hand_object_contacts(station: VhStation, context: Context) -> dict[str, floa
     obj = int(station.info.object_body.index())
     hand = {
         int(b): _slot_name(plant.get_body(b).name())
-        for b in plant.GetBodyIndices(station.info.robot_instance)
-        if plant.get_body(b).name().startswith("HandR_")
+        for b in hand_bodies(plant, station.info.robot_instance)
     }
     forces: dict[str, float] = {}
 
@@ -90,7 +90,7 @@ def hand_object_contacts(station: VhStation, context: Context) -> dict[str, floa
 
 def _slot_name(body: str) -> str:
     """``"HandR_Index3_link"`` → ``"index3"``, ``"HandR_palm"`` → ``"palm"``."""
-    return body.removeprefix("HandR_").removesuffix("_link").lower()
+    return body.removeprefix(HAND_PREFIX).removesuffix("_link").lower()
 
 
 def hand_touches_object(station: VhStation, context: Context) -> bool:

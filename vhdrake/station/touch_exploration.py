@@ -30,6 +30,7 @@ from vhdrake.exploration.geometric_touch import SphereTouch, sweep_spheres
 from vhdrake.exploration.visuo_haptic import TouchPlan
 from vhdrake.perception.free_space import DepthView
 from vhdrake.perception.object_cloud import PerceptionParams
+from vhdrake.robot.hand_contact import hand_bodies
 from vhdrake.station.build import MakeVhStation
 from vhdrake.station.grasp_scene import prior_gpis
 from vhdrake.station.scenario import Scenario, camera_info
@@ -107,11 +108,7 @@ def AddTouchExploration(
     # initialisation event already sees the object; its periodic event is never needed.
     extractor = AddObjectCloudExtractor(builder, station, perception, period=1e6)
     estimator = AddGpisEstimator(builder, gpis, update_period=0.05)
-    hand = [
-        b
-        for b in plant.GetBodyIndices(station.info.robot_instance)
-        if plant.get_body(b).name().startswith("HandR_")
-    ]
+    hand = hand_bodies(plant, station.info.robot_instance)
     detector = builder.AddSystem(
         ContactDetector.for_bodies(plant, hand, force_threshold=force_threshold)
     )

@@ -9,7 +9,9 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-PITCH_FALLBACK = (1.0, 0.5, 0.0)  # GraspSupervisorParams.pitch_scales: full, half, no pitch
+# GraspSupervisorParams.pitch_scales: the full pitch only (the default), or full, half, none
+FULL_PITCH = (1.0,)
+PITCH_FALLBACK = (1.0, 0.5, 0.0)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -46,7 +48,7 @@ class GraspSupervisorParams:
     # Fractions of the trajectory's wrist pitch (its start pose pitched back from the grasp
     # pose) tried in order until the arm reaches the start pose (default: the full pitch only;
     # PITCH_FALLBACK also tries half and none)
-    pitch_scales: tuple[float, ...] = (1.0,)
+    pitch_scales: tuple[float, ...] = FULL_PITCH
     fuse_timeout: float = 5.0  # s for the GPIS to include every contact
     plan_timeout: float = 5.0  # s for the planner to answer
     grasp_timeout: float = 3.0  # s beyond the trajectory's duration
@@ -66,7 +68,11 @@ class GraspSupervisorParams:
         """(verdict, reason) after the hold, from the wrist F/T's gain ``weight`` (N) and the
         hand's (finger, thumb) tendon ``closure`` (fractions; None: unknown): "failed" above
         ``max_weight`` (the hand pushes on the table or the object: no weight), "held" above
-        ``min_weight`` or with a digit stopped below ``max_held_closure``, else "dropped"."""
+        ``min_weight`` or with a digit stopped below ``max_held_closure``, else "dropped";
+        "failed" also where the weight or a closure is not finite (the simulation diverged)."""
+        values = [weight, *(closure or ())]
+        if not np.all(np.isfinite(values)):
+            return "failed", f"the simulation diverged: weight {weight} N, closure {closure}"
         if weight > self.max_weight:
             return "failed", f"wrist F/T {weight:+.0f} N: the hand pushes on something"
         if weight > self.min_weight:
