@@ -19,8 +19,8 @@ per mode (s, mean per run).
 
 Ablations (each adds variants, run on the same placements): ``--close`` the coordinated
 closing of §4.5.4 or the naive one (close, then lift), ``--rater`` the ε baseline, P(FC) on
-the estimate (``robust``), its P(FC_env) variant (``robust_env``) or the shipped network
-(``learned``), ``--touches_ablation``
+the estimate (``robust``), its P(FC_env) variant (``robust_env``), the shipped network
+(``learned``) or its P(FC_env) head (``learned_env``), ``--touches_ablation``
 0 touches (vision only) beside ``--touches``. Options that change every run: ``--priors`` (the
 scene priors in S2 and the GPIS), ``--descend_to_contact`` (descend through the grasp pose
 until the wrist F/T feels contact and grasp there), ``--robust_pool`` (S4 keeps the most
@@ -50,7 +50,12 @@ from vhdrake import objects
 from vhdrake.core import cli
 from vhdrake.experiments.execution_worker import resolve_grasp_objects
 from vhdrake.experiments.runner import run_tasks, task_key
-from vhdrake.experiments.tasks import ExecutionTask, add_contact_model_arguments
+from vhdrake.experiments.tasks import (
+    EXECUTION_RATERS,
+    ExecutionTask,
+    add_contact_model_arguments,
+)
+from vhdrake.learning.rater import rater_by_name
 
 # Thesis Table 4.6: validation on the real ARMAR-6 (Ottenhaus et al. 2019): mass, lifted,
 # attempts needed (of at most 2).
@@ -66,7 +71,7 @@ THESIS_TABLE_4_6 = {
 }
 MODES = ("look", "touch", "fuse", "plan", "rate", "filter", "approach", "descend", "grasp")
 MODES += ("lift", "hold", "done")
-RATERS = ("epsilon", "robust", "learned", "robust_env")  # "both": the first two, "all": all
+RATERS = EXECUTION_RATERS  # "both": the first two, "all": all
 CLOSINGS = ("coordinated", "naive")
 DEFAULT_PLACEMENTS = 5
 
@@ -331,6 +336,12 @@ def main(argv=None):
     attempts = args.attempts or (1 if args.quick else 2)
     closings = CLOSINGS if args.close == "both" else (args.close,)
     raters = {"both": RATERS[:2], "all": RATERS}.get(args.rater, (args.rater,))
+    for name in raters:  # the learned raters need weights with their head: say so now
+        if name.startswith("learned"):
+            try:
+                rater_by_name(name)
+            except ValueError as err:
+                parser.error(f"--rater {name}: {err}")
     touches = list(dict.fromkeys([args.touches, 0] if args.touches_ablation else [args.touches]))
     reference = variant_name(closings[0], raters[0], touches[0])
     tasks = [  # by object, then variant: an actor reuses the diagram of (object, rater, close)

@@ -4,7 +4,9 @@ Reads the finished scenes of ``--data`` (``apps/generate_grasp_data.py``; corrup
 named and skipped, the folder is only read), holds out whole objects for validation
 (``--val_fraction`` of the samples, seeded), and trains the network of
 ``vhdrake.learning.network`` with BCE on the soft P(FC) labels (Adam, ``--lr``), the
-grasp-aligned grids computed per batch from the scene lattices. Writes into ``--out``:
+grasp-aligned grids computed per batch from the scene lattices; ``--outputs pfc pfc_env``
+adds a second head that learns P(FC_env) beside P(FC) (the loss is the mean of both BCEs).
+Writes into ``--out``:
 ``checkpoint.pt`` (atomic, every ``--checkpoint_every`` steps and every epoch; ``--resume``
 continues exactly), ``grasp_metric.pt`` (the final weights, the format
 ``LearnedRater.load`` reads; copy it to ``models/grasp_metric/`` to ship it),
@@ -37,6 +39,7 @@ import torch
 from vhdrake.core import cli
 from vhdrake.experiments import grasp_data_store as store
 from vhdrake.learning.dataset import GraspDataset, validate_lattice_features
+from vhdrake.learning.network import OUTPUTS, NetworkConfig
 from vhdrake.learning.training import TrainConfig, train
 
 logger = logging.getLogger(__name__)
@@ -52,6 +55,13 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--lr", type=float, default=1e-4, help="Adam learning rate")
     p.add_argument("--seed", type=int, default=0, help="weights, dropout, order and split")
     p.add_argument("--val_fraction", type=float, default=0.2, help="held-out samples (objects)")
+    p.add_argument(
+        "--outputs",
+        nargs="+",
+        choices=OUTPUTS,
+        default=["pfc"],
+        help="the labels the network learns, P(FC) first (pfc pfc_env: a P(FC_env) head too)",
+    )
     p.add_argument("--threads", type=int, default=1, help="torch threads")
     p.add_argument(
         "--precision",
@@ -116,6 +126,8 @@ def plot_curves(history: dict, path: Path) -> Path:
     ):
         ys = [h[key[0]][key[1]] if len(key) == 2 else h[key[0]] for h in v]
         ax1.plot(steps, ys, ".-", label=label)
+    if v and "pfc_env_auc" in v[-1]:
+        ax1.plot(steps, [h["pfc_env_auc"] for h in v], "x-", label="ROC AUC, P(FC_env) head")
     if v:
         ax1.axhline(v[-1]["success_rate"], color="grey", ls=":", label="success base rate")
     ax1.set(xlabel="step", ylabel="validation", title="success = P(FC) > 0.8", ylim=(0, 1.02))
@@ -242,8 +254,18 @@ def main(argv=None) -> int:
         summary["rater_timing"] = bench_rater(args.bench_rater, ds, rows, args.threads)
         print(json.dumps(summary["rater_timing"], indent=1))
     if not (args.validate_only or args.bench_rater is not None):
+        try:
+            network = NetworkConfig(grid_size=ds.params.size, outputs=tuple(args.outputs))
+        except ValueError as err:
+            parser.error(f"--outputs: {err}")
         _, result = train(
-            ds, split, args.out, config, resume=args.resume, progress=not args.no_progress
+            ds,
+            split,
+            args.out,
+            config,
+            network=network,
+            resume=args.resume,
+            progress=not args.no_progress,
         )
         summary.update(result)
         png = plot_curves(result["history"], args.out / "training_curves.png")
@@ -253,6 +275,7 @@ def main(argv=None) -> int:
             f"{result['steps']} steps ({result['stopped']}), {result['samples_per_s']:.0f} "
             f"samples/s; val BCE {val.get('bce', np.nan):.4f}, AUC {val.get('auc', np.nan):.3f}, "
             f"precision@0.95 {val.get('at_0.95', {}).get('precision', np.nan):.3f}"
+            + (f"; P(FC_env) head AUC {val['pfc_env_auc']:.3f}" if "pfc_env_auc" in val else "")
         )
     text = json.dumps(_no_nan(summary), indent=1, default=float, allow_nan=False)
     args.out.mkdir(parents=True, exist_ok=True)

@@ -105,11 +105,17 @@ def test_load_reads_every_scene_and_batches_have_the_model_shapes(data_dir):
     assert ds.objects == ["obj_0", "obj_1", "obj_2", "obj_0", "obj_1"]
     b = ds.batch(np.array([0, 41, 199]))
     assert b.grid.shape == (3, 2, 32, 32, 32) and b.grid.dtype.is_floating_point
-    assert b.pose.shape == (3, 3, 4) and b.preshape.shape == (3, 2) and b.label.shape == (3,)
+    assert b.pose.shape == (3, 3, 4) and b.preshape.shape == (3, 2) and b.label.shape == (3, 1)
     assert float(b.grid.min()) >= 0 and float(b.grid.max()) <= 1
     # the grasps sit at the surface: near points (distance channel) and the zero level set
     assert float(b.grid[:, 0].max()) > 0.8 and float(b.grid[:, 1].max()) > 0.6
-    np.testing.assert_array_equal(b.label.numpy(), ds.pfc[[0, 41, 199]])
+    np.testing.assert_array_equal(b.label.numpy()[:, 0], ds.pfc[[0, 41, 199]])
+    # both labels for a network with the P(FC_env) head, in the order asked for
+    both = ds.batch(np.array([0, 41, 199]), ("pfc", "pfc_env")).label.numpy()
+    np.testing.assert_array_equal(both, np.stack([ds.pfc, ds.pfc_env], 1)[[0, 41, 199]])
+    np.testing.assert_allclose(ds.pfc_env, ds.pfc / 2)  # as sphere_scene stores them
+    with pytest.raises(ValueError, match="label"):
+        ds.labels([0], ("epsilon",))
 
 
 def test_corrupt_scene_is_reported_by_name_and_skipped(data_dir, tmp_path):

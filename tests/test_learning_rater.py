@@ -9,7 +9,7 @@ import torch
 from vhdrake.grasping.candidates import GraspCandidate
 from vhdrake.grasping.rating import GraspRater, best_candidates
 from vhdrake.learning.features import FeatureParams
-from vhdrake.learning.network import build_network
+from vhdrake.learning.network import NetworkConfig, build_network
 from vhdrake.learning.rater import LearnedRater, default_weights_path
 from vhdrake.learning.training import weights_dict
 from vhdrake.surface.estimate import GpisParams, estimate_surface
@@ -77,6 +77,34 @@ def test_rates_every_candidate_on_an_estimate(estimate):
     assert rater._last_lattice[0]() is moved and not np.allclose(other, scores)
 
 
+def test_the_p_fc_env_head_rates_with_its_own_column(estimate, tmp_path):
+    """A two-head network: "learned" rates with the P(FC) logit, "learned_env" with the
+    P(FC_env) one (here: the same weights with the two rows of the head swapped, so the
+    P(FC_env) rater must give what the P(FC) rater gave before the swap)."""
+    torch.manual_seed(0)
+    net = build_network(NetworkConfig(outputs=("pfc", "pfc_env")))
+    cands = []
+    for d in fibonacci_sphere(6):
+        X = np.eye(4)
+        X[:3, 3] = CENTRE + 0.09 * d
+        cands.append(_candidate(X))
+    pfc = LearnedRater(net, FeatureParams(), lattice_points=24)
+    env = LearnedRater(net, FeatureParams(), lattice_points=24, output="pfc_env")
+    assert (pfc.name, env.name) == ("learned", "learned_env")
+    a, b = pfc(estimate, cands), env(estimate, cands)
+    assert not np.allclose(a, b)
+    with torch.no_grad():
+        net.head.weight.copy_(net.head.weight.flip(0))
+        net.head.bias.copy_(net.head.bias.flip(0))
+    np.testing.assert_allclose(env(estimate, cands), a, atol=1e-6)
+    with pytest.raises(ValueError, match="predicts"):
+        LearnedRater(build_network(), FeatureParams(), output="pfc_env")
+    # saved and loaded with its head
+    path = tmp_path / "two.pt"
+    torch.save(weights_dict(net, FeatureParams(), {"step": 1}), path)
+    assert LearnedRater.load(path, output="pfc_env").model.config.outputs == ("pfc", "pfc_env")
+
+
 def test_missing_or_corrupt_weights_raise_a_value_error_naming_the_path(tmp_path):
     missing = tmp_path / "none" / "grasp_metric.pt"
     with pytest.raises(ValueError, match=str(missing)):
@@ -112,7 +140,7 @@ def test_raters_by_name():
     from vhdrake.grasping.rating import EpsilonRater, RobustnessRater
     from vhdrake.learning.rater import RATER_NAMES, rater_by_name
 
-    assert RATER_NAMES == ("epsilon", "robust", "learned", "robust_env")
+    assert RATER_NAMES == ("epsilon", "robust", "learned", "robust_env", "learned_env")
     assert isinstance(rater_by_name("epsilon"), EpsilonRater)
     assert isinstance(rater_by_name("robust", 0.85), RobustnessRater)
     assert rater_by_name("robust_env", 0.85).enveloping is True

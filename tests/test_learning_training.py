@@ -23,6 +23,7 @@ from vhdrake.learning.metrics import (
     soft_bce,
     validation_metrics,
 )
+from vhdrake.learning.network import NetworkConfig
 from vhdrake.learning.training import CHECKPOINT, WEIGHTS, TrainConfig, load_weights, train
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -97,6 +98,29 @@ def test_training_lowers_the_loss_and_reports_validation_metrics(data, tmp_path)
     assert s["samples_per_s"] > 0 and (tmp_path / CHECKPOINT).is_file()
 
 
+def test_a_p_fc_env_head_learns_its_label_and_reports_its_metrics(data, tmp_path):
+    """outputs=("pfc", "pfc_env"): the loss is the mean BCE of both heads, the validation
+    reports the second head's metrics with the prefix "pfc_env_"; resuming a checkpoint whose
+    network config predates the outputs field reads it as the single P(FC) head."""
+    _, ds, split = data
+    net = NetworkConfig(grid_size=16, outputs=("pfc", "pfc_env"))
+    cfg = _config(epochs=4, bf16=False, lr=1e-3)
+    model, s = train(ds, split, tmp_path / "two", cfg, network=net, progress=False)
+    full = [h for h in s["history"]["val"] if h["full"]]
+    assert full[-1]["pfc_env_bce"] < full[0]["pfc_env_bce"] and full[-1]["bce"] < full[0]["bce"]
+    assert {"pfc_env_auc", "pfc_env_at_0.95", "top1"} <= set(s["val"])
+    assert s["network"]["outputs"] == ("pfc", "pfc_env") and model.head.out_features == 2
+    one = tmp_path / "one"
+    train(ds, split, one, _config(max_steps=2), progress=False)
+    ck = torch.load(one / CHECKPOINT, weights_only=True)
+    del ck["meta"]["network"]["outputs"]
+    torch.save(ck, one / CHECKPOINT)
+    _, s = train(ds, split, one, _config(max_steps=4), resume=True, progress=False)
+    assert s["steps"] == 4
+    with pytest.raises(ValueError, match="network"):
+        train(ds, split, one, _config(max_steps=6), network=net, resume=True, progress=False)
+
+
 def test_metrics():
     rng = np.random.default_rng(1)
     score, pos = rng.random(200), rng.random(200) < 0.3
@@ -144,6 +168,7 @@ def test_training_app_writes_weights_curves_and_summary(data, tmp_path):
         sys.executable, str(ROOT / "apps" / "train_grasp_metric.py"), "--data", str(root),
         "--out", str(out), "--max_steps", "3", "--val_every", "2", "--val_fraction", "0.25",
         "--validate_features", "8", "--no_progress", "--json", str(tmp_path / "s.json"),
+        "--outputs", "pfc", "pfc_env",
     ]  # fmt: skip
     run = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert run.returncode == 0, run.stderr[-3000:]
@@ -151,6 +176,10 @@ def test_training_app_writes_weights_curves_and_summary(data, tmp_path):
     assert summary["steps"] == 3 and summary["dataset"]["scenes"] == 4
     assert summary["split"]["val_objects"] and summary["feature_validation"]["grasps"] == 8
     assert (out / "training_curves.png").stat().st_size > 1000 and (out / WEIGHTS).is_file()
+    assert summary["network"]["outputs"] == ["pfc", "pfc_env"] and "pfc_env_auc" in summary["val"]
+    bad = subprocess.run([*cmd[:-3], "--outputs", "pfc_env"], cwd=ROOT, capture_output=True,
+                         text=True, timeout=120)  # fmt: skip
+    assert bad.returncode == 2 and "--outputs" in bad.stderr and "Traceback" not in bad.stderr
 
 
 def test_bf16_by_default_only_where_the_cpu_has_it(monkeypatch):

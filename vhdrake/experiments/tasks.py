@@ -16,6 +16,7 @@ from typing import Any
 
 from vhdrake import exploration as ex
 from vhdrake.core import cli
+from vhdrake.learning.rater import RATER_NAMES
 from vhdrake.robot.hand_contact import HAND_CONTACTS
 from vhdrake.systems.supervisors.grasp_supervisor_params import (
     FULL_PITCH,
@@ -143,7 +144,7 @@ class CandidateTask(Task):
 
 
 EXECUTION_CLOSE = ("coordinated", "naive")
-EXECUTION_RATERS = ("epsilon", "robust", "learned", "robust_env")
+EXECUTION_RATERS = RATER_NAMES  # vhdrake.learning.rater.rater_by_name
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -156,7 +157,7 @@ class ExecutionTask(Task):
     seed: int  # with ``placement`` seeds the placement and each attempt's run (no unit)
     close: str = "coordinated"  # grasp trajectory: "coordinated" or "naive" key points
     rater: str = "epsilon"  # "epsilon" (ε baseline), "robust" (P(FC) on the estimate),
-    # "robust_env" (its P(FC_env)) or "learned"
+    # "robust_env" (its P(FC_env)), "learned" or "learned_env" (the network's P(FC_env) head)
     num_touches: int = 1  # S2 touches on the unseen back (count)
     attempts: int = 2  # runs at most, a fresh one (next seed) after a failed lift (count)
     max_time: float = 120.0  # simulated time per run (s)

@@ -34,6 +34,7 @@ from vhdrake.learning.features import (
     exact_grids,
     inside_lattice,
 )
+from vhdrake.learning.network import OUTPUTS
 from vhdrake.surface.estimate import GpisParams, estimate_surface
 
 SCENE_GLOB = "scene_*.npz"  # as grasp_data_store.SCENE_GLOB
@@ -51,6 +52,7 @@ SCENE_MEMBERS = (
     "pose_E",
     "preshape_tendon",
     "pfc",
+    "pfc_env",
     "epsilon",
 )
 
@@ -58,7 +60,8 @@ SCENE_MEMBERS = (
 @dataclass
 class Batch:
     """One training batch: grids (B, 2, s, s, s), poses in E (B, 3, 4), pre-shape tendons
-    (B, 2), soft labels P(FC) (B,), all float32 tensors; ``rows`` the dataset rows."""
+    (B, 2), soft labels (B, k) (the columns the batch was asked for, e.g. P(FC)), all float32
+    tensors; ``rows`` the dataset rows."""
 
     grid: torch.Tensor
     pose: torch.Tensor
@@ -108,6 +111,7 @@ class GraspDataset:
     pose_E: np.ndarray = field(default_factory=lambda: np.zeros((0, 3, 4), np.float32))
     preshape: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.float32))
     pfc: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))
+    pfc_env: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))
     epsilon: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))
     scene: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
 
@@ -128,7 +132,9 @@ class GraspDataset:
         if not folder.is_dir():
             raise ValueError(f"dataset: {str(root)!r} has no scenes/ folder")
         ds = cls(root=root, params=params or FeatureParams())
-        cols: dict[str, list] = {k: [] for k in ("pose_W", "pose_E", "preshape", "pfc", "eps")}
+        cols: dict[str, list] = {
+            k: [] for k in ("pose_W", "pose_E", "preshape", "pfc", "pfc_env", "eps")
+        }
         scene_col = []
         for path in sorted(folder.glob(SCENE_GLOB)):
             if max_scenes is not None and len(ds.scene_ids) >= max_scenes:
@@ -155,6 +161,7 @@ class GraspDataset:
             cols["pose_E"].append(np.asarray(z["pose_E"], np.float32))
             cols["preshape"].append(np.asarray(z["preshape_tendon"], np.float32))
             cols["pfc"].append(np.asarray(z["pfc"], np.float32))
+            cols["pfc_env"].append(np.asarray(z["pfc_env"], np.float32))
             cols["eps"].append(np.asarray(z["epsilon"], np.float32))
             scene_col.append(np.full(len(z["pfc"]), k, np.int64))
         if not ds.scene_ids:
@@ -166,6 +173,7 @@ class GraspDataset:
         ds.pose_E = np.concatenate(cols["pose_E"])
         ds.preshape = np.concatenate(cols["preshape"])
         ds.pfc = np.concatenate(cols["pfc"])
+        ds.pfc_env = np.concatenate(cols["pfc_env"])
         ds.epsilon = np.concatenate(cols["eps"])
         ds.scene = np.concatenate(scene_col)
         return ds
@@ -211,13 +219,24 @@ class GraspDataset:
             self.params,
         )
 
-    def batch(self, rows) -> Batch:
+    def labels(self, rows, outputs: Sequence[str] = ("pfc",)) -> np.ndarray:
+        """Soft labels (B, len(outputs)) of dataset ``rows``: the columns ``outputs`` names
+        (``"pfc"``, ``"pfc_env"``; :data:`vhdrake.learning.network.OUTPUTS`)."""
+        rows = np.asarray(rows, np.int64)
+        return np.stack([self._label_column(o)[rows] for o in outputs], axis=1)
+
+    def _label_column(self, name: str) -> np.ndarray:
+        if name not in OUTPUTS:
+            raise ValueError(f"label: expected one of {OUTPUTS}, got {name!r}")
+        return getattr(self, name)
+
+    def batch(self, rows, outputs: Sequence[str] = ("pfc",)) -> Batch:
         rows = np.asarray(rows, np.int64)
         return Batch(
             grid=self.grids(rows),
             pose=torch.from_numpy(self.pose_E[rows]),
             preshape=torch.from_numpy(self.preshape[rows]),
-            label=torch.from_numpy(self.pfc[rows]),
+            label=torch.from_numpy(self.labels(rows, outputs)),
             rows=rows,
         )
 

@@ -1,4 +1,4 @@
-"""The grasp-metric network: grasp pose and voxel grid → one logit of P(success).
+"""The grasp-metric network: grasp pose and voxel grid → a logit per predicted label.
 
 Two branches fused by two fully connected layers (after the thesis's Fig 4.3):
 
@@ -9,8 +9,12 @@ Two branches fused by two fully connected layers (after the thesis's Fig 4.3):
   several pre-shapes) → FC ``pose_hidden`` → ReLU → FC ``pose_hidden`` → ReLU;
 * **grid** (VoxNet-style): (2, 32, 32, 32) → conv3d ``conv1_channels``@5³ stride 2 → ReLU →
   conv3d ``conv2_channels``@3³ → ReLU → max-pool 2 → flatten → dropout (``dropout``, 50 %);
-* **fusion**: concat → FC ``fusion_hidden`` → ReLU → FC 1 (``head``, always float32: the
-  logit; its sigmoid is P_G).
+* **fusion**: concat → FC ``fusion_hidden`` → ReLU → FC ``len(outputs)`` (``head``, always
+  float32: one logit per label of ``outputs``; the sigmoid of the ``"pfc"`` logit is P_G).
+
+``outputs`` names the labels the heads learn, in order: ``"pfc"`` (P(FC), the thesis's single
+output, always first) and optionally ``"pfc_env"`` (P(FC_env), force closure with a palm,
+proximal or medial contact, the training set's second label), sharing all but the last layer.
 
 :class:`NetworkConfig` is the typed configuration stored with every checkpoint and the shipped
 weights, so :func:`build_network` rebuilds the exact architecture.
@@ -23,6 +27,8 @@ from dataclasses import dataclass
 
 import torch
 from torch import nn
+
+OUTPUTS = ("pfc", "pfc_env")  # labels a head can learn (columns of the training set)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -38,11 +44,12 @@ class NetworkConfig:
     fusion_hidden: int = 128  # first fusion FC layer
     dropout: float = 0.5  # on the flattened CNN features (fraction)
     translation_scale: float = 10.0  # 1/m: pose translations enter in decimetres
+    outputs: tuple[str, ...] = ("pfc",)  # the labels of the head's logits, in order (OUTPUTS)
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
-            if f.name in ("dropout", "translation_scale"):
+            if f.name in ("dropout", "translation_scale", "outputs"):
                 continue
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ValueError(f"{f.name}: expected a positive integer, got {v!r}")
@@ -50,6 +57,14 @@ class NetworkConfig:
             raise ValueError(
                 f"pose_inputs: expected 12 (pose) or 14 (+ pre-shape), got {self.pose_inputs}"
             )
+        outputs = tuple(self.outputs) if isinstance(self.outputs, list | tuple) else None
+        ok = outputs and outputs[0] == "pfc" and len(set(outputs)) == len(outputs)
+        if not ok or not set(outputs) <= set(OUTPUTS):
+            raise ValueError(
+                f"outputs: expected 'pfc' first, then distinct labels of {OUTPUTS}, "
+                f"got {self.outputs!r}"
+            )
+        object.__setattr__(self, "outputs", outputs)
         if not (0 <= self.dropout < 1):
             raise ValueError(f"dropout: expected a fraction in [0, 1), got {self.dropout}")
         if not self.translation_scale > 0:
@@ -65,6 +80,12 @@ class NetworkConfig:
     def cnn_features(self) -> int:
         return self.conv2_channels * self.cnn_side() ** 3
 
+    def output_index(self, label: str) -> int:
+        """The column of ``label``'s logit; ValueError when the network does not predict it."""
+        if label not in self.outputs:
+            raise ValueError(f"output: this network predicts {self.outputs}, not {label!r}")
+        return self.outputs.index(label)
+
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
 
@@ -77,7 +98,8 @@ class NetworkConfig:
 
 
 class GraspMetricNet(nn.Module):
-    """``forward(grid (B, 2, s, s, s), pose (B, 3, 4) in E, preshape (B, 2))`` → logits (B,)."""
+    """``forward(grid (B, 2, s, s, s), pose (B, 3, 4) in E, preshape (B, 2))`` → logits
+    (B, len(config.outputs))."""
 
     def __init__(self, config: NetworkConfig):
         super().__init__()
@@ -102,7 +124,7 @@ class GraspMetricNet(nn.Module):
             nn.Linear(c.cnn_features() + c.pose_hidden, c.fusion_hidden),
             nn.ReLU(inplace=True),
         )
-        self.head = nn.Linear(c.fusion_hidden, 1)
+        self.head = nn.Linear(c.fusion_hidden, len(c.outputs))
         scale = torch.ones(3, 4)
         scale[:, 3] = c.translation_scale
         self.register_buffer("pose_scale", scale.reshape(12), persistent=False)
@@ -125,7 +147,7 @@ class GraspMetricNet(nn.Module):
         p = self.pose(self.pose_input(pose, preshape))
         h = self.fusion(torch.cat([g, p.to(g.dtype)], dim=1))
         with torch.autocast("cpu", enabled=False):  # the logit in float32: no bf16 ties
-            return self.head(h.float()).reshape(-1)
+            return self.head(h.float())
 
 
 def build_network(config: NetworkConfig | None = None) -> GraspMetricNet:

@@ -61,9 +61,9 @@ class LearnedRater:
             :func:`~vhdrake.learning.training.native_bf16`).
         batch: candidates per network call.
         threads: torch intra-op threads during a call (None: leave as set).
+        output: the head that rates: ``"pfc"`` (P_G, the thesis's metric; name "learned") or
+            ``"pfc_env"`` (the P(FC_env) head of a network trained with it; "learned_env").
     """
-
-    name = "learned"
 
     def __init__(
         self,
@@ -76,6 +76,7 @@ class LearnedRater:
         batch: int = 200,
         threads: int | None = None,
         info: dict | None = None,
+        output: str = "pfc",
     ):
         if not (isinstance(lattice_points, int) and 2 <= lattice_points <= 256):
             raise ValueError(f"lattice_points: expected an integer in 2…256, got {lattice_points}")
@@ -88,6 +89,9 @@ class LearnedRater:
             )
         if batch < 1:
             raise ValueError(f"batch: expected ≥ 1 candidates per call, got {batch}")
+        self._column = model.config.output_index(output)
+        self.output = output
+        self.name = "learned" if output == "pfc" else f"learned_{output.removeprefix('pfc_')}"
         self.model = model.eval()
         self.features = features
         self.lattice_points, self.lattice_margin = int(lattice_points), float(lattice_margin)
@@ -156,7 +160,8 @@ class LearnedRater:
                 )
                 tb = time.perf_counter()
                 sl = slice(i, i + self.batch)
-                out.append(predict(self.model, grid, pose[sl], pre[sl], self.bf16).numpy())
+                prob = predict(self.model, grid, pose[sl], pre[sl], self.bf16)
+                out.append(prob[:, self._column].numpy())
                 t_net += time.perf_counter() - tb
                 t_feat += tb - ta
             self.last_timing = dict(
@@ -176,18 +181,20 @@ def _default_or_error() -> Path:
         raise ValueError(f"grasp metric weights: models folder not found ({err})") from err
 
 
-RATER_NAMES = ("epsilon", "robust", "learned", "robust_env")  # what ``rater_by_name`` builds
+# what ``rater_by_name`` builds
+RATER_NAMES = ("epsilon", "robust", "learned", "robust_env", "learned_env")
 
 
 def rater_by_name(name: str, support_z: float | None = None):
     """The rater an app or benchmark names: ``"epsilon"`` (the planner's ε, the thesis's
     baseline), ``"robust"`` (P(FC) on the estimate, the table at ``support_z`` m),
-    ``"robust_env"`` (its P(FC_env) variant) or ``"learned"`` (the shipped network,
-    :meth:`LearnedRater.load`). Raises ValueError for another name or missing weights."""
+    ``"robust_env"`` (its P(FC_env) variant), ``"learned"`` (the shipped network,
+    :meth:`LearnedRater.load`) or ``"learned_env"`` (its P(FC_env) head). Raises ValueError for
+    another name, missing weights or weights without that head."""
     if name == "epsilon":
         return EpsilonRater()
     if name in ("robust", "robust_env"):
         return RobustnessRater(support_z=support_z, enveloping=name == "robust_env")
-    if name == "learned":
-        return LearnedRater.load()
+    if name in ("learned", "learned_env"):
+        return LearnedRater.load(output="pfc" if name == "learned" else "pfc_env")
     raise ValueError(f"rater: expected one of {', '.join(RATER_NAMES)}, got {name!r}")

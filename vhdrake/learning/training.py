@@ -1,4 +1,5 @@
-"""Training of the grasp metric: BCE on the soft P(FC) label, Adam, checkpoints, exact resume.
+"""Training of the grasp metric: BCE on the soft labels (P(FC), and P(FC_env) where the network
+has that head: the mean of their BCEs), Adam, checkpoints, exact resume.
 
 :func:`train` runs epochs over the training rows of a :class:`~vhdrake.learning.dataset.Split`
 in a seeded order (epoch ``e`` visits ``default_rng([seed, e]).permutation(train)`` in batches
@@ -17,7 +18,8 @@ much slower where bf16 is emulated; the default uses it where it is native,
 
 Validation (model in eval mode, no dropout) on a fixed subset of the validation rows every
 ``val_every`` steps and on all of them after every epoch (``epoch_val``) and at the end (an
-early stop with ``stop_val="subset"`` validates the subset only): :mod:`~vhdrake.learning.metrics`.
+early stop with ``stop_val="subset"`` validates the subset only): :mod:`~vhdrake.learning.metrics`
+of the P(FC) head, and of the P(FC_env) head (if any) with keys prefixed ``pfc_env_``.
 """
 
 from __future__ import annotations
@@ -117,24 +119,27 @@ def in_memory_order(model: GraspMetricNet) -> GraspMetricNet:
 
 
 def predict(model: GraspMetricNet, grid, pose, preshape, bf16: bool) -> torch.Tensor:
-    """Probabilities (B,) float32 in eval mode without gradients (the caller sets the mode)."""
+    """Probabilities (B, len(model.config.outputs)) float32, without gradients (the caller sets
+    the mode)."""
     with torch.inference_mode(), autocast(bf16):
         logits = model(as_input(grid), pose, preshape)
     return torch.sigmoid(logits.float())
 
 
 def evaluate(model, dataset: GraspDataset, rows, bf16: bool, batch: int = 256) -> np.ndarray:
-    """Predicted probabilities of dataset ``rows`` (model switched to eval and back)."""
+    """Predicted probabilities (N, len(outputs)) of dataset ``rows`` (model switched to eval
+    and back)."""
     was_training = model.training
     model.eval()
     out = []
     try:
         for i in range(0, len(rows), batch):
-            b = dataset.batch(rows[i : i + batch])
+            b = dataset.batch(rows[i : i + batch], model.config.outputs)
             out.append(predict(model, b.grid, b.pose, b.preshape, bf16).numpy())
     finally:
         model.train(was_training)
-    return np.concatenate(out) if out else np.zeros(0, np.float32)
+    k = len(model.config.outputs)
+    return np.concatenate(out) if out else np.zeros((0, k), np.float32)
 
 
 def save_atomic(obj, path) -> Path:
@@ -184,8 +189,8 @@ class _Batches:
     overlap this step's network. Batches are pure functions of their rows: the weights do not
     depend on it."""
 
-    def __init__(self, dataset: GraspDataset, prefetch: bool):
-        self._dataset = dataset
+    def __init__(self, dataset: GraspDataset, outputs, prefetch: bool):
+        self._dataset, self._outputs = dataset, tuple(outputs)
         self._pool = ThreadPoolExecutor(1, thread_name_prefix="features") if prefetch else None
         self._ahead: tuple[np.ndarray, Future] | None = None
 
@@ -193,10 +198,11 @@ class _Batches:
         if self._ahead is not None and np.array_equal(self._ahead[0], rows):
             batch = self._ahead[1].result()
         else:
-            batch = self._dataset.batch(rows)
+            batch = self._dataset.batch(rows, self._outputs)
         self._ahead = None
         if self._pool is not None and len(ahead):
-            self._ahead = (ahead, self._pool.submit(self._dataset.batch, ahead))
+            job = self._pool.submit(self._dataset.batch, ahead, self._outputs)
+            self._ahead = (ahead, job)
         return batch
 
     def close(self) -> None:
@@ -242,6 +248,8 @@ def _checkpoint(path, model, opt, state: TrainState, meta: dict) -> None:
 
 
 def _compatible(saved: dict, meta: dict, path) -> None:
+    saved = dict(saved)  # a network config from before a field existed has its default
+    saved["network"] = NetworkConfig.from_dict(saved["network"]).to_dict()
     for key in ("network", "features", "split_val_objects", "batch_size", "seed", "train_rows"):
         if saved.get(key) != meta.get(key):
             raise ValueError(
@@ -310,11 +318,14 @@ def train(
         prob = evaluate(model, dataset, rows, config.bf16)
         if full:
             last_prob.update(step=state.step, prob=prob)
-        m = validation_metrics(prob, dataset.pfc[rows])
+        m = validation_metrics(prob[:, 0], dataset.pfc[rows])
+        for i, name in enumerate(network.outputs[1:], start=1):
+            labels = dataset.labels(rows, (name,))[:, 0]
+            m.update({f"{name}_{k}": v for k, v in validation_metrics(prob[:, i], labels).items()})
         state.history["val"].append(dict(step=state.step, epoch=state.epoch, full=full, **m))
         return m
 
-    batches = _Batches(dataset, config.prefetch)
+    batches = _Batches(dataset, network.outputs, config.prefetch)
     while state.epoch < config.epochs and stopped == "done":
         order = _order(split, config.seed, state.epoch)
         while state.batch < steps_per_epoch:
@@ -379,7 +390,7 @@ def train(
     if final is not None and last_prob.get("step") == state.step:
         final = dict(final)
         final["top1"] = per_scene_top1(
-            dict(learned=last_prob["prob"], epsilon=dataset.epsilon[split.val]),
+            dict(learned=last_prob["prob"][:, 0], epsilon=dataset.epsilon[split.val]),
             dataset.pfc[split.val],
             dataset.scene[split.val],
         )
