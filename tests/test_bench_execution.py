@@ -9,9 +9,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pydrake.math import RigidTransform
 
-from vhdrake.experiments.execution_worker import resolve_grasp_objects, task_scenario
+from vhdrake.experiments.execution_worker import (
+    ExecutionWorker,
+    place_oracle,
+    resolve_grasp_objects,
+    task_scenario,
+)
 from vhdrake.experiments.tasks import ExecutionTask
+from vhdrake.grasping.rating import GroundTruthRater
 
 ROOT = Path(__file__).resolve().parents[1]
 APP = ROOT / "apps" / "bench_execution.py"
@@ -260,6 +267,21 @@ def test_one_grasp_of_a_cylinder(tmp_path, run_app):
     o = out["per_object"]["cylinder"]
     assert o["lift_first"] == float(rec["lifted"])
     assert o["ft_agreement"] == float((rec["verdict"] == "held") == rec["lifted"])
+
+
+def test_an_oracle_rater_is_placed_on_the_true_mesh_of_each_run():
+    """rater "oracle_env": the worker builds a GroundTruthRater and places it on the object's
+    mesh at the run's pose; other raters are left alone."""
+    worker = ExecutionWorker()
+    task = ExecutionTask(object="cylinder", placement=0, seed=0, rater="oracle_env")
+    grasping, _ = worker.pipeline(task)
+    oracle = grasping.rating.rater
+    assert isinstance(oracle, GroundTruthRater) and oracle.enveloping
+    X_WO = RigidTransform([0.6, -0.2, 0.9])
+    assert place_oracle(grasping, X_WO)
+    np.testing.assert_allclose(oracle._true.centre[:2], [0.6, -0.2], atol=0.01)  # placed mesh
+    eps, _ = worker.pipeline(ExecutionTask(object="cylinder", placement=0, seed=0))
+    assert not place_oracle(eps, X_WO)
 
 
 def test_task_scenario_applies_the_physics_of_the_task():

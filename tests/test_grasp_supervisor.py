@@ -20,7 +20,7 @@ from vhdrake.control.reach import RightArmReach, backed_off
 from vhdrake.grasping.candidates import PlannerParams, plan_candidates
 from vhdrake.grasping.hand import HandModel
 from vhdrake.grasping.quality import force_closure_labels
-from vhdrake.grasping.rating import EpsilonRater, RobustnessRater
+from vhdrake.grasping.rating import EpsilonRater, GroundTruthRater, RobustnessRater
 from vhdrake.grasping.sdf import MeshSdf
 from vhdrake.robot import armar6 as A
 from vhdrake.robot.fingertips import middle_fingertip
@@ -127,6 +127,25 @@ def test_enveloping_robustness_rater_is_pfc_env_on_the_estimate(ball):
     eps = np.array([c.epsilon for c in cands])
     np.testing.assert_allclose(rater(est, cands), pfc_env + 1e-3 * eps)
     assert np.all(pfc_env <= pfc) and np.any(pfc_env > 0)
+
+
+def test_ground_truth_rater_is_the_label_on_the_placed_mesh(ball):
+    """The oracle closes the hand on the mesh it was placed on, whatever the estimate: placed
+    on the estimate's own mesh it equals RobustnessRater; on another mesh it differs."""
+    est, cands = ball
+    kw = dict(support_z=TABLE_Z, n_samples=8, seed=4, enveloping=True)
+    oracle = GroundTruthRater(**kw)
+    assert oracle.name == "oracle_env" and GroundTruthRater().name == "oracle"
+    with pytest.raises(ValueError, match="no true mesh placed"):
+        oracle(est, cands)
+    oracle.place(est.mesh)
+    np.testing.assert_array_equal(oracle(est, cands), RobustnessRater(**kw)(est, cands))
+    bigger = est.mesh.copy()
+    bigger.apply_translation(-CENTRE)
+    bigger.apply_scale(1.3)
+    bigger.apply_translation(CENTRE)
+    oracle.place(bigger)
+    assert not np.allclose(oracle(est, cands), RobustnessRater(**kw)(est, cands))
 
 
 def test_full_pose_ik(robot):

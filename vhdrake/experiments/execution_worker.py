@@ -29,7 +29,8 @@ import numpy as np
 
 from vhdrake import objects
 from vhdrake.control.grasp_trajectory import COORDINATED_KEY_POINTS, NAIVE_KEY_POINTS
-from vhdrake.experiments.tasks import ExecutionTask
+from vhdrake.experiments.tasks import ORACLE_RATERS, ExecutionTask
+from vhdrake.grasping.rating import GroundTruthRater
 from vhdrake.learning.rater import rater_by_name
 from vhdrake.station.grasp_pipeline import GraspRunResult, StationGrasping, set_grasp_object
 from vhdrake.station.scenario import SCENARIO_DIR, Scenario, load_scenario, validate_scenario
@@ -150,6 +151,20 @@ def _run_record(result: GraspRunResult, seed: int, wall: float) -> dict:
     )
 
 
+def place_oracle(grasping: StationGrasping, X_WO) -> bool:
+    """Places the pipeline's :class:`GroundTruthRater` (if it rates with one, also inside
+    ``FootprintFirst``) on the object's true mesh at ``X_WO`` (RigidTransform, W); returns
+    whether it did."""
+    rater = grasping.rating.rater
+    rater = getattr(rater, "rater", rater)
+    if not isinstance(rater, GroundTruthRater):
+        return False
+    mesh_W = grasping.station.info.object_model.mesh.copy()
+    mesh_W.apply_transform(X_WO.GetAsMatrix4())
+    rater.place(mesh_W)
+    return True
+
+
 class ExecutionWorker:
     """Builds and caches one :class:`StationGrasping` per (object, rater, close, …); runs tasks.
 
@@ -178,7 +193,10 @@ class ExecutionWorker:
             task.object, copy.deepcopy(self._base), task.near_rigid_threshold, task.hand_contact
         )
         top = scenario.table.top_height
-        rater = rater_by_name(task.rater, top)
+        if task.rater in ORACLE_RATERS:  # placed on the true mesh before each run
+            rater = GroundTruthRater(support_z=top, enveloping=task.rater == "oracle_env")
+        else:
+            rater = rater_by_name(task.rater, top)
         grasping = StationGrasping(
             scenario,
             rater=rater,
@@ -207,6 +225,7 @@ class ExecutionWorker:
             z_surface=s.table.top_height,
             yaw=np.radians(place.yaw_deg),
         )
+        place_oracle(grasping, X_WO)
         runs = []
         for attempt in range(task.attempts):
             seed = place.run_seed + attempt

@@ -144,7 +144,9 @@ class CandidateTask(Task):
 
 
 EXECUTION_CLOSE = ("coordinated", "naive")
-EXECUTION_RATERS = RATER_NAMES  # vhdrake.learning.rater.rater_by_name
+# diagnostics: the label on the true mesh (vhdrake.grasping.rating.GroundTruthRater)
+ORACLE_RATERS = ("oracle", "oracle_env")
+EXECUTION_RATERS = RATER_NAMES + ORACLE_RATERS  # rater_by_name's, then the oracles
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -157,7 +159,8 @@ class ExecutionTask(Task):
     seed: int  # with ``placement`` seeds the placement and each attempt's run (no unit)
     close: str = "coordinated"  # grasp trajectory: "coordinated" or "naive" key points
     rater: str = "epsilon"  # "epsilon" (ε baseline), "robust" (P(FC) on the estimate),
-    # "robust_env" (its P(FC_env)), "learned" or "learned_env" (the network's P(FC_env) head)
+    # "robust_env" (its P(FC_env)), "learned", "learned_env" (the network's P(FC_env) head),
+    # or the diagnostics "oracle" / "oracle_env" (the label on the true mesh: an upper bound)
     num_touches: int = 1  # S2 touches on the unseen back (count)
     attempts: int = 2  # runs at most, a fresh one (next seed) after a failed lift (count)
     max_time: float = 120.0  # simulated time per run (s)

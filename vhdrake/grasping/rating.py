@@ -10,7 +10,8 @@ variant instead (force closure with a palm, proximal or medial contact), the lab
 predicts a physical lift of the underactuated hand better (README, "Label validity"). A
 learned metric implements the same protocol (numpy in, numpy out), so a rating system can
 hold any of them, and tests can pass a stub. :class:`FootprintFirst` wraps any of them to try
-the footprint family (:mod:`vhdrake.grasping.footprint`) first.
+the footprint family (:mod:`vhdrake.grasping.footprint`) first. :class:`GroundTruthRater` rates
+by the label on the true mesh: a benchmark's upper bound, not a rater a robot can have.
 """
 
 from __future__ import annotations
@@ -80,7 +81,7 @@ class RobustnessRater:
             raise ValueError(f"estimate: expected a mesh to rate on ({estimate.status})")
         labels = force_closure_labels(
             self.hand,
-            MeshSdf.from_mesh(estimate.mesh),
+            self._sdf(estimate),
             candidate_poses(list(candidates), "W"),
             self.n_samples,
             rng=self.seed,
@@ -88,6 +89,32 @@ class RobustnessRater:
             support=self.support,
         )
         return labels[1 if self.enveloping else 0] + 1e-3 * eps
+
+    def _sdf(self, estimate: GpisEstimate) -> MeshSdf:
+        """The mesh the candidates are closed on: the estimate's."""
+        return MeshSdf.from_mesh(estimate.mesh)
+
+
+class GroundTruthRater(RobustnessRater):
+    """A diagnostic, not a rater a robot can have: each candidate's training label itself,
+    P(FC) (or with ``enveloping`` P(FC_env)) on the object's **true** mesh, placed with
+    :meth:`place` before each scene (a benchmark knows it), plus 10⁻³ × ε. It is what a perfect
+    learned metric would predict, so a pipeline run with it bounds what better rating can
+    gain. ``name``: "oracle" or "oracle_env"."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.name = "oracle_env" if self.enveloping else "oracle"
+        self._true: MeshSdf | None = None
+
+    def place(self, mesh_W) -> None:
+        """The object's true mesh in W (a ``trimesh.Trimesh``) for the scenes rated next."""
+        self._true = MeshSdf.from_mesh(mesh_W)
+
+    def _sdf(self, estimate: GpisEstimate) -> MeshSdf:
+        if self._true is None:
+            raise ValueError(f"{self.name}: no true mesh placed (call place(mesh_W) first)")
+        return self._true
 
 
 class FootprintFirst:
