@@ -2,40 +2,13 @@
 (a test stub: P(FC) on the ground-truth mesh), the robot picks the cylinder up, the wrist F/T
 verdict agrees with the ground truth, and every mode is logged in order."""
 
-import numpy as np
 import pytest
 
-from vhdrake.grasping.candidates import candidate_poses, candidate_preshapes
-from vhdrake.grasping.hand import HandModel
-from vhdrake.grasping.quality import force_closure_probabilities
-from vhdrake.grasping.sdf import MeshSdf
-from vhdrake.grasping.support import SupportPlane
+from vhdrake.grasping.rating import GroundTruthRater
 from vhdrake.station import SCENARIO_DIR, load_scenario
 from vhdrake.station.grasp_pipeline import StationGrasping
 from vhdrake.systems.supervisors.grasp_status import GraspMode
 from vhdrake.systems.supervisors.grasp_supervisor_params import GraspSupervisorParams
-
-
-class TrueMeshRater:
-    """Test stub: P(FC) on the ground truth (what a perfect learned metric would predict)."""
-
-    name = "true_mesh"
-
-    def __init__(self, mesh_W, table_z):
-        self.sdf, self.table = MeshSdf.from_mesh(mesh_W), SupportPlane.table(table_z)
-        self.hand = HandModel()
-
-    def __call__(self, estimate, candidates):
-        pfc = force_closure_probabilities(
-            self.hand,
-            self.sdf,
-            candidate_poses(list(candidates)),
-            16,
-            rng=0,
-            preshape=candidate_preshapes(list(candidates)),
-            support=self.table,
-        )
-        return pfc + 1e-3 * np.array([c.epsilon for c in candidates])
 
 
 def test_pipeline_picks_up_the_cylinder():
@@ -48,11 +21,9 @@ def test_pipeline_picks_up_the_cylinder():
     mesh = probe.station.info.object_model.mesh.copy()
     mesh.apply_transform(X_WO)
     # Every approach (the robot's top-grasp filter off): the best true grasp is a side grasp.
-    dut = StationGrasping(
-        s,
-        rater=TrueMeshRater(mesh, s.table.top_height),
-        params=GraspSupervisorParams(top_only=False),
-    )
+    oracle = GroundTruthRater(support_z=s.table.top_height)  # the label on the true mesh
+    oracle.place(mesh)
+    dut = StationGrasping(s, rater=oracle, params=GraspSupervisorParams(top_only=False))
     seen = []
     result = dut.run(num_touches=0, max_time=40.0, monitor=lambda ctx, st: seen.append(st.mode))
     status = result.status
