@@ -16,7 +16,7 @@ from typing import Any
 
 from vhdrake import exploration as ex
 from vhdrake.core import cli
-from vhdrake.learning.rater import RATER_NAMES
+from vhdrake.grasping.rating import RATER_NAMES
 from vhdrake.robot.hand_contact import HAND_CONTACTS
 from vhdrake.systems.supervisors.grasp_supervisor_params import (
     FULL_PITCH,

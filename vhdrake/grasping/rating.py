@@ -28,6 +28,10 @@ from vhdrake.grasping.sdf import MeshSdf
 from vhdrake.grasping.support import SupportPlane
 from vhdrake.surface.estimate import GpisEstimate
 
+# the raters an app can name (built by vhdrake.learning.rater.rater_by_name; the learned ones
+# need torch, so the names live here, where benchmark tasks can check them without it)
+RATER_NAMES = ("epsilon", "robust", "learned", "robust_env", "learned_env")
+
 
 @runtime_checkable
 class GraspRater(Protocol):

@@ -27,7 +27,7 @@ import torch
 
 from vhdrake.core.resources import models_dir
 from vhdrake.grasping.candidates import GraspCandidate, candidate_poses, candidate_preshapes
-from vhdrake.grasping.rating import EpsilonRater, RobustnessRater
+from vhdrake.grasping.rating import RATER_NAMES, EpsilonRater, RobustnessRater
 from vhdrake.grasping.sdf import mesh_centre
 from vhdrake.learning.features import (
     FeatureParams,
@@ -179,10 +179,6 @@ def _default_or_error() -> Path:
         return default_weights_path()
     except FileNotFoundError as err:
         raise ValueError(f"grasp metric weights: models folder not found ({err})") from err
-
-
-# what ``rater_by_name`` builds
-RATER_NAMES = ("epsilon", "robust", "learned", "robust_env", "learned_env")
 
 
 def rater_by_name(name: str, support_z: float | None = None):
