@@ -144,9 +144,12 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         scenario = load_scenario(args.scenario_file or None, args.scenario_text)
-        rater = rater_by_name(args.rater, scenario.table.top_height)
     except (ValueError, FileNotFoundError) as err:
         parser.error(str(err))
+    try:
+        rater = rater_by_name(args.rater, scenario.table.top_height)
+    except ValueError as err:
+        parser.error(f"--rater {args.rater}: {err}")
     try:
         name = set_grasp_object(scenario, args.object)
     except ValueError as err:
