@@ -108,13 +108,18 @@ def plot_curves(history: dict, path: Path) -> Path:
 
     fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(11, 4))
     tr = history["train"]
+    two = bool(history["val"]) and "pfc_env_bce" in history["val"][-1]  # a P(FC_env) head too
     if tr:
-        ax0.plot([h["step"] for h in tr], [h["loss"] for h in tr], lw=0.8, label="train BCE")
+        name = "train BCE (mean of both heads)" if two else "train BCE"
+        ax0.plot([h["step"] for h in tr], [h["loss"] for h in tr], lw=0.8, label=name)
     for full, style, name in ((False, ".", "val BCE (subset)"), (True, "o-", "val BCE (all)")):
         v = [h for h in history["val"] if h["full"] == full]
         if v:
             ax0.plot([h["step"] for h in v], [h["bce"] for h in v], style, label=name)
-    ax0.set(xlabel="step", ylabel="BCE (soft P(FC) label)", title="loss")
+            if two:
+                steps, bce = [h["step"] for h in v], [h["pfc_env_bce"] for h in v]
+                ax0.plot(steps, bce, "x" if not full else "x-", label=f"{name}, P(FC_env) head")
+    ax0.set(xlabel="step", ylabel="BCE (soft labels)", title="loss")
     ax0.legend()
     v = history["val"]
     steps = [h["step"] for h in v]
