@@ -118,6 +118,24 @@ def test_load_reads_every_scene_and_batches_have_the_model_shapes(data_dir):
         ds.labels([0], ("epsilon",))
 
 
+def test_a_scene_without_the_p_fc_env_column_loads_for_the_p_fc_head_only(data_dir, tmp_path):
+    """A scene of the first store format (no pfc_env member) is not corrupt: P(FC) batches
+    read it, a P(FC_env) label of its rows is refused naming the scene."""
+    for i in range(2):
+        z = dict(np.load(store.scene_path(data_dir, i)))
+        if i == 1:
+            del z["pfc_env"], z["k_fc_env"]
+        path = store.scene_path(tmp_path, i)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.savez(path, **z)
+    ds = GraspDataset.load(tmp_path, reader=store.read_scene)
+    assert ds.corrupt == [] and len(ds) == 80
+    assert ds.batch(np.array([0, 79])).label.shape == (2, 1)
+    assert ds.labels([0, 39], ("pfc", "pfc_env")).shape == (2, 2)  # scene 0 has both
+    with pytest.raises(ValueError, match="scene_0*1.*no pfc_env"):
+        ds.labels([0, 40], ("pfc", "pfc_env"))
+
+
 def test_corrupt_scene_is_reported_by_name_and_skipped(data_dir, tmp_path):
     for i in range(3):
         src = store.scene_path(data_dir, i)

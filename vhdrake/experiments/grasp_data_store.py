@@ -140,16 +140,18 @@ def write_scene(path, arrays: dict) -> Path:
     return path
 
 
-def read_scene(path, keys=None) -> dict:
-    """Members ``keys`` (default all) of the scene at ``path``, checked: raises
-    :class:`CorruptSceneError` naming the file when it is truncated, fails a CRC or lacks a
-    member (candidate columns of unequal length included)."""
+def read_scene(path, keys=None, optional=()) -> dict:
+    """Members ``keys`` (default all) of the scene at ``path``, and those of ``optional`` it
+    has (members a later store format added), checked: raises :class:`CorruptSceneError`
+    naming the file when it is truncated, fails a CRC or lacks a member of ``keys`` (candidate
+    columns of unequal length included)."""
     path = Path(path)
     keys = SCENE_KEYS if keys is None else tuple(keys)
     try:
         with np.load(path, allow_pickle=False) as z:
             if missing := [k for k in keys if k not in z.files]:
                 raise CorruptSceneError(f"{path}: missing members {missing}")
+            keys += tuple(k for k in optional if k in z.files and k not in keys)
             out = {k: z[k] for k in keys}
     except CorruptSceneError:
         raise

@@ -41,7 +41,7 @@ SCENE_GLOB = "scene_*.npz"  # as grasp_data_store.SCENE_GLOB
 # Reads members (None: all) of one scene file, raising ValueError naming a corrupt file:
 # ``vhdrake.experiments.grasp_data_store.read_scene`` (that module sits above this layer, so
 # the caller passes it in).
-SceneReader = Callable[[Path, Sequence[str] | None], dict]
+SceneReader = Callable[..., dict]  # (path, keys, optional=()) → members
 SCENE_MEMBERS = (
     "meta",
     "lattice_origin",
@@ -52,9 +52,9 @@ SCENE_MEMBERS = (
     "pose_E",
     "preshape_tendon",
     "pfc",
-    "pfc_env",
     "epsilon",
 )
+OPTIONAL_MEMBERS = ("pfc_env",)  # store format 2 on; a format-1 scene has no P(FC_env)
 
 
 @dataclass
@@ -140,7 +140,7 @@ class GraspDataset:
             if max_scenes is not None and len(ds.scene_ids) >= max_scenes:
                 break
             try:
-                z = reader(path, SCENE_MEMBERS)
+                z = reader(path, SCENE_MEMBERS, optional=OPTIONAL_MEMBERS)
             except ValueError as err:
                 ds.corrupt.append((path.name, str(err)))
                 continue
@@ -161,7 +161,8 @@ class GraspDataset:
             cols["pose_E"].append(np.asarray(z["pose_E"], np.float32))
             cols["preshape"].append(np.asarray(z["preshape_tendon"], np.float32))
             cols["pfc"].append(np.asarray(z["pfc"], np.float32))
-            cols["pfc_env"].append(np.asarray(z["pfc_env"], np.float32))
+            n = len(z["pfc"])
+            cols["pfc_env"].append(np.asarray(z.get("pfc_env", np.full(n, np.nan)), np.float32))
             cols["eps"].append(np.asarray(z["epsilon"], np.float32))
             scene_col.append(np.full(len(z["pfc"]), k, np.int64))
         if not ds.scene_ids:
@@ -223,12 +224,19 @@ class GraspDataset:
         """Soft labels (B, len(outputs)) of dataset ``rows``: the columns ``outputs`` names
         (``"pfc"``, ``"pfc_env"``; :data:`vhdrake.learning.network.OUTPUTS`)."""
         rows = np.asarray(rows, np.int64)
-        return np.stack([self._label_column(o)[rows] for o in outputs], axis=1)
+        return np.stack([self._label_column(o, rows) for o in outputs], axis=1)
 
-    def _label_column(self, name: str) -> np.ndarray:
+    def _label_column(self, name: str, rows: np.ndarray) -> np.ndarray:
         if name not in OUTPUTS:
             raise ValueError(f"label: expected one of {OUTPUTS}, got {name!r}")
-        return getattr(self, name)
+        values = getattr(self, name)[rows]
+        if np.isnan(values).any():  # NaN: a scene of an older store format lacks the column
+            scene = self.paths[int(self.scene[rows[np.isnan(values)][0]])].name
+            raise ValueError(
+                f"label: {scene} of {str(self.root)!r} has no {name} column (written before "
+                "the store had it): train without that head or regenerate the scene"
+            )
+        return values
 
     def batch(self, rows, outputs: Sequence[str] = ("pfc",)) -> Batch:
         rows = np.asarray(rows, np.int64)

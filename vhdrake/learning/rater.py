@@ -91,7 +91,7 @@ class LearnedRater:
             raise ValueError(f"batch: expected ≥ 1 candidates per call, got {batch}")
         self._column = model.config.output_index(output)
         self.output = output
-        self.name = "learned" if output == "pfc" else f"learned_{output.removeprefix('pfc_')}"
+        self.name = "learned" if output == "pfc" else "learned_env"
         self.model = model.eval()
         self.features = features
         self.lattice_points, self.lattice_margin = int(lattice_points), float(lattice_margin)

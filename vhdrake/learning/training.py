@@ -281,6 +281,7 @@ def train(
         seed=config.seed,
         train_rows=int(len(split.train)),
     )
+    dataset.labels(np.arange(len(dataset)), network.outputs)  # every head's label is there
     torch.manual_seed(config.seed)
     model = in_memory_order(build_network(network))
     opt = torch.optim.Adam(model.parameters(), lr=config.lr)
