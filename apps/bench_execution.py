@@ -20,9 +20,11 @@ per mode (s, mean per run).
 Ablations (each adds variants, run on the same placements): ``--close`` the coordinated
 closing of §4.5.4 or the naive one (close, then lift), ``--rater`` the ε baseline, P(FC) on
 the estimate (``robust``), its P(FC_env) variant (``robust_env``), the shipped network
-(``learned``) or its P(FC_env) head (``learned_env``), or as a diagnostic the label itself on the
-true mesh (``oracle``: P(FC), ``oracle_env``: P(FC_env); what a perfect learned metric would
-choose, an upper bound of better rating), ``--touches_ablation``
+(``learned``) or its P(FC_env) head (``learned_env``), both labels ranked by
+``grasping.rating.envelope_first`` (``robust_env_first``, ``learned_env_first``: high P(FC_env)
+first, then P(FC)), or as a diagnostic the label itself on the true mesh (``oracle``: P(FC),
+``oracle_env``: P(FC_env), ``oracle_env_first``; what a perfect learned metric would choose, an
+upper bound of better rating), ``--touches_ablation``
 0 touches (vision only) beside ``--touches``. Options that change every run: ``--priors`` (the
 scene priors in S2 and the GPIS), ``--descend_to_contact`` (descend through the grasp pose
 until the wrist F/T feels contact and grasp there), ``--robust_pool`` (S4 keeps the most
@@ -293,7 +295,8 @@ def main(argv=None):
     parser.add_argument(
         "--rater",
         default="epsilon",
-        help="epsilon, robust, learned, robust_env, both (ε and robust) or all",
+        help="a rater (epsilon, robust, learned, their _env and _env_first variants, the "
+        "oracles), both (ε and robust) or all",
     )
     parser.add_argument("--max_time", type=float, default=120.0, help="simulated s per run")
     parser.add_argument("--num_candidates", type=int, default=500, help="S4 grasp candidates")

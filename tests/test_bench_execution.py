@@ -276,7 +276,7 @@ def test_an_oracle_rater_is_placed_on_the_true_mesh_of_each_run():
     task = ExecutionTask(object="cylinder", placement=0, seed=0, rater="oracle_env")
     grasping, _ = worker.pipeline(task)
     oracle = grasping.rating.rater
-    assert isinstance(oracle, GroundTruthRater) and oracle.enveloping
+    assert isinstance(oracle, GroundTruthRater) and oracle.label == "pfc_env"
     X_WO = RigidTransform([0.6, -0.2, 0.9])
     assert place_oracle(grasping, X_WO)
     np.testing.assert_allclose(oracle._true.centre[:2], [0.6, -0.2], atol=0.01)  # placed mesh

@@ -4,7 +4,13 @@ import numpy as np
 import pytest
 
 from vhdrake.grasping.candidates import GraspCandidate
-from vhdrake.grasping.rating import EpsilonRater, GraspRater, best_candidates
+from vhdrake.grasping.rating import (
+    ENV_FIRST_THRESHOLD,
+    EpsilonRater,
+    GraspRater,
+    best_candidates,
+    envelope_first,
+)
 from vhdrake.surface.estimate import GpisEstimate
 
 
@@ -38,3 +44,17 @@ def test_best_candidates_orders_by_score_and_keeps_ties_in_planning_order():
     np.testing.assert_array_equal(best_candidates([0.1, 0.3, 0.1, 0.2], k=2), [1, 3])
     with pytest.raises(ValueError, match="scores: expected finite values.*\\[1\\]"):
         best_candidates([0.1, np.nan])
+
+
+def test_envelope_first_ranks_likely_enveloping_grasps_first_then_by_p_fc():
+    pfc = np.array([1.0, 0.2, 0.95, 0.5, 0.0])
+    env = np.array([0.0, 0.91, ENV_FIRST_THRESHOLD, 0.89, 0.0])
+    scores = envelope_first(pfc, env)
+    # P(FC_env) ≥ 0.9 first (by P(FC_env)), then the rest by P(FC); the 0.89 does not count
+    assert list(best_candidates(scores)) == [1, 2, 0, 3, 4]
+    np.testing.assert_allclose(scores, [1.0, 1.91, 1.9, 0.5, 0.0])
+    assert list(best_candidates(envelope_first(pfc, env, threshold=0.85))) == [1, 2, 3, 0, 4]
+    with pytest.raises(ValueError, match="pfc_env: expected"):
+        envelope_first(pfc, env[:3])
+    with pytest.raises(ValueError, match="threshold"):
+        envelope_first(pfc, env, threshold=0.0)

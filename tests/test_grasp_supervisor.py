@@ -20,7 +20,12 @@ from vhdrake.control.reach import RightArmReach, backed_off
 from vhdrake.grasping.candidates import PlannerParams, plan_candidates
 from vhdrake.grasping.hand import HandModel
 from vhdrake.grasping.quality import force_closure_labels
-from vhdrake.grasping.rating import EpsilonRater, GroundTruthRater, RobustnessRater
+from vhdrake.grasping.rating import (
+    EpsilonRater,
+    GroundTruthRater,
+    RobustnessRater,
+    envelope_first,
+)
 from vhdrake.grasping.sdf import MeshSdf
 from vhdrake.robot import armar6 as A
 from vhdrake.robot.fingertips import middle_fingertip
@@ -121,19 +126,24 @@ def test_robustness_rater_is_pfc_on_the_estimate(ball):
 
 def test_enveloping_robustness_rater_is_pfc_env_on_the_estimate(ball):
     est, cands = ball
-    rater = RobustnessRater(support_z=TABLE_Z, n_samples=8, seed=4, enveloping=True)
+    rater = RobustnessRater(support_z=TABLE_Z, n_samples=8, seed=4, label="pfc_env")
     assert rater.name == "robust_env" and RobustnessRater().name == "robust"
     pfc, pfc_env = _labels_on_estimate(rater, est, cands)
     eps = np.array([c.epsilon for c in cands])
     np.testing.assert_allclose(rater(est, cands), pfc_env + 1e-3 * eps)
     assert np.all(pfc_env <= pfc) and np.any(pfc_env > 0)
+    both = RobustnessRater(support_z=TABLE_Z, n_samples=8, seed=4, label="env_first")
+    assert both.name == "robust_env_first"
+    np.testing.assert_allclose(both(est, cands), envelope_first(pfc, pfc_env) + 1e-3 * eps)
+    with pytest.raises(ValueError, match="label: expected one of"):
+        RobustnessRater(label="env")
 
 
 def test_ground_truth_rater_is_the_label_on_the_placed_mesh(ball):
     """The oracle closes the hand on the mesh it was placed on, whatever the estimate: placed
     on the estimate's own mesh it equals RobustnessRater; on another mesh it differs."""
     est, cands = ball
-    kw = dict(support_z=TABLE_Z, n_samples=8, seed=4, enveloping=True)
+    kw = dict(support_z=TABLE_Z, n_samples=8, seed=4, label="pfc_env")
     oracle = GroundTruthRater(**kw)
     assert oracle.name == "oracle_env" and GroundTruthRater().name == "oracle"
     with pytest.raises(ValueError, match="no true mesh placed"):

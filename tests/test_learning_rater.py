@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from vhdrake.grasping.candidates import GraspCandidate
-from vhdrake.grasping.rating import GraspRater, best_candidates
+from vhdrake.grasping.rating import GraspRater, best_candidates, envelope_first
 from vhdrake.learning.features import FeatureParams
 from vhdrake.learning.network import NetworkConfig, build_network
 from vhdrake.learning.rater import LearnedRater, default_weights_path
@@ -99,6 +99,13 @@ def test_the_p_fc_env_head_rates_with_its_own_column(estimate, tmp_path):
     np.testing.assert_allclose(env(estimate, cands), a, atol=1e-6)
     with pytest.raises(ValueError, match="predicts"):
         LearnedRater(build_network(), FeatureParams(), output="pfc_env")
+    # both heads: envelope_first of the two columns
+    both = LearnedRater(net, FeatureParams(), lattice_points=24, output="env_first")
+    assert both.name == "learned_env_first"
+    pfc_now, env_now = pfc(estimate, cands), env(estimate, cands)
+    np.testing.assert_allclose(both(estimate, cands), envelope_first(pfc_now, env_now), atol=1e-6)
+    with pytest.raises(ValueError, match="predicts"):
+        LearnedRater(build_network(), FeatureParams(), output="env_first")
     # saved and loaded with its head
     path = tmp_path / "two.pt"
     torch.save(weights_dict(net, FeatureParams(), {"step": 1}), path)
@@ -140,10 +147,18 @@ def test_raters_by_name():
     from vhdrake.grasping.rating import EpsilonRater, RobustnessRater
     from vhdrake.learning.rater import RATER_NAMES, rater_by_name
 
-    assert RATER_NAMES == ("epsilon", "robust", "learned", "robust_env", "learned_env")
+    assert RATER_NAMES[:5] == ("epsilon", "robust", "learned", "robust_env", "learned_env")
     assert isinstance(rater_by_name("epsilon"), EpsilonRater)
     assert isinstance(rater_by_name("robust", 0.85), RobustnessRater)
-    assert rater_by_name("robust_env", 0.85).enveloping is True
+    assert rater_by_name("robust_env", 0.85).label == "pfc_env"
+    assert rater_by_name("robust_env_first", 0.85).label == "env_first"
+    shipped = LearnedRater.load().model.config.outputs
+    for name in RATER_NAMES:
+        if name.startswith("learned_env") and "pfc_env" not in shipped:
+            with pytest.raises(ValueError, match="predicts"):
+                rater_by_name(name)
+        else:
+            assert rater_by_name(name, 0.85).name == name
     assert isinstance(rater_by_name("learned"), LearnedRater)  # the shipped weights
     with pytest.raises(ValueError, match="rater: expected one of epsilon, robust, learned"):
         rater_by_name("best")

@@ -145,7 +145,7 @@ class CandidateTask(Task):
 
 EXECUTION_CLOSE = ("coordinated", "naive")
 # diagnostics: the label on the true mesh (vhdrake.grasping.rating.GroundTruthRater)
-ORACLE_RATERS = ("oracle", "oracle_env")
+ORACLE_RATERS = ("oracle", "oracle_env", "oracle_env_first")
 EXECUTION_RATERS = RATER_NAMES + ORACLE_RATERS  # rater_by_name's, then the oracles
 
 
@@ -160,7 +160,9 @@ class ExecutionTask(Task):
     close: str = "coordinated"  # grasp trajectory: "coordinated" or "naive" key points
     rater: str = "epsilon"  # "epsilon" (ε baseline), "robust" (P(FC) on the estimate),
     # "robust_env" (its P(FC_env)), "learned", "learned_env" (the network's P(FC_env) head),
-    # or the diagnostics "oracle" / "oracle_env" (the label on the true mesh: an upper bound)
+    # "robust_env_first" / "learned_env_first" (both labels, grasping.rating.envelope_first),
+    # or the diagnostics "oracle", "oracle_env", "oracle_env_first" (the label on the true
+    # mesh: an upper bound)
     num_touches: int = 1  # S2 touches on the unseen back (count)
     attempts: int = 2  # runs at most, a fresh one (next seed) after a failed lift (count)
     max_time: float = 120.0  # simulated time per run (s)

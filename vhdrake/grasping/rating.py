@@ -5,13 +5,15 @@ a better grasp; the pipeline executes the best-scored reachable candidate. The c
 baseline (thesis Fig 4.6) is :class:`EpsilonRater`: the planner's Ferrari–Canny ε on the
 estimate. :class:`RobustnessRater` rates by the candidates' P(FC) on the estimate (the
 label's pose perturbations, closed on the estimate's mesh instead of the ground truth): a
-stronger analytic baseline, not in the thesis; with ``enveloping`` it rates by the P(FC_env)
-variant instead (force closure with a palm, proximal or medial contact), the label that
-predicts a physical lift of the underactuated hand better (README, "Label validity"). A
-learned metric implements the same protocol (numpy in, numpy out), so a rating system can
-hold any of them, and tests can pass a stub. :class:`FootprintFirst` wraps any of them to try
-the footprint family (:mod:`vhdrake.grasping.footprint`) first. :class:`GroundTruthRater` rates
-by the label on the true mesh: a benchmark's upper bound, not a rater a robot can have.
+stronger analytic baseline, not in the thesis. With ``label="pfc_env"`` it rates by the
+P(FC_env) variant instead (force closure with a palm, proximal or medial contact), the label
+that predicts a physical lift of the underactuated hand better (README, "Label validity");
+with ``label="env_first"`` by :func:`envelope_first`, which puts the candidates of high
+P(FC_env) first and orders the others by P(FC). A learned metric implements the same protocol
+(numpy in, numpy out), so a rating system can hold any of them, and tests can pass a stub.
+:class:`FootprintFirst` wraps any of them to try the footprint family
+(:mod:`vhdrake.grasping.footprint`) first. :class:`GroundTruthRater` rates by the label on the
+true mesh: a benchmark's upper bound, not a rater a robot can have.
 """
 
 from __future__ import annotations
@@ -30,7 +32,41 @@ from vhdrake.surface.estimate import GpisEstimate
 
 # the raters an app can name (built by vhdrake.learning.rater.rater_by_name; the learned ones
 # need torch, so the names live here, where benchmark tasks can check them without it)
-RATER_NAMES = ("epsilon", "robust", "learned", "robust_env", "learned_env")
+RATER_NAMES = (
+    "epsilon",
+    "robust",
+    "learned",
+    "robust_env",
+    "learned_env",
+    "robust_env_first",
+    "learned_env_first",
+)
+# what a P(FC)-family rater ranks by, and the suffix of its name ("robust" + "_env", …)
+LABELS = {"pfc": "", "pfc_env": "_env", "env_first": "_env_first"}
+# P(FC_env) from which envelope_first ranks a candidate above all others: with the label on
+# the true mesh, the pipeline's chosen grasps at P(FC_env) ≥ 0.9 lifted 4 of 5 on training
+# objects, the others 2 of 7 (README, "What perfect rating would gain: the oracle")
+ENV_FIRST_THRESHOLD = 0.9
+
+
+def envelope_first(pfc, pfc_env, threshold: float = ENV_FIRST_THRESHOLD) -> np.ndarray:
+    """Scores (N,) that rank candidates with P(FC_env) ≥ ``threshold`` first, by P(FC_env)
+    (score 1 + P(FC_env)), and then the others by P(FC) (score P(FC) ≤ 1): an enveloping
+    grasp where one is likely, otherwise the most robust fingertip grasp."""
+    pfc = np.asarray(pfc, dtype=float).reshape(-1)
+    pfc_env = np.asarray(pfc_env, dtype=float).reshape(-1)
+    if pfc.shape != pfc_env.shape:
+        raise ValueError(f"pfc_env: expected {pfc.shape} values like pfc, got {pfc_env.shape}")
+    if not 0.0 < threshold <= 1.0:
+        raise ValueError(f"threshold: expected a probability in (0, 1], got {threshold!r}")
+    return np.where(pfc_env >= threshold, 1.0 + pfc_env, pfc)
+
+
+def check_label(label: str) -> str:
+    """``label`` if it is one of :data:`LABELS`, else ValueError naming it."""
+    if label not in LABELS:
+        raise ValueError(f"label: expected one of {tuple(LABELS)}, got {label!r}")
+    return label
 
 
 @runtime_checkable
@@ -56,8 +92,11 @@ class EpsilonRater:
 class RobustnessRater:
     """P(FC) of each candidate on the estimate's mesh (``n_samples`` pose perturbations as
     in the labels, the hand closed on the estimate, the table ``support_z`` m as an
-    obstacle), or with ``enveloping`` its P(FC_env), plus 10⁻³ × ε to order ties. Seeded, so
-    one estimate gives one rating. ``name``: "robust" or "robust_env"."""
+    obstacle), or with ``label`` "pfc_env" its P(FC_env) or with "env_first" the
+    :func:`envelope_first` score of both, plus 10⁻³ × ε to order ties. Seeded, so one
+    estimate gives one rating. ``name``: "robust" + the label's suffix (:data:`LABELS`)."""
+
+    base_name = "robust"
 
     def __init__(
         self,
@@ -65,7 +104,7 @@ class RobustnessRater:
         support_z: float | None = None,
         n_samples: int = 16,
         seed: int = 0,
-        enveloping: bool = False,
+        label: str = "pfc",
     ):
         if not (isinstance(n_samples, int | np.integer) and n_samples >= 1):
             raise ValueError(f"n_samples: expected an integer ≥ 1, got {n_samples!r}")
@@ -74,8 +113,8 @@ class RobustnessRater:
         self.hand = hand or HandModel()
         self.support = None if support_z is None else SupportPlane.table(float(support_z))
         self.n_samples, self.seed = int(n_samples), int(seed)
-        self.enveloping = bool(enveloping)
-        self.name = "robust_env" if self.enveloping else "robust"
+        self.label = check_label(label)
+        self.name = self.base_name + LABELS[self.label]
 
     def __call__(self, estimate: GpisEstimate, candidates: Sequence[GraspCandidate]) -> np.ndarray:
         eps = EpsilonRater()(estimate, candidates)
@@ -92,7 +131,11 @@ class RobustnessRater:
             preshape=candidate_preshapes(list(candidates)),
             support=self.support,
         )
-        return labels[1 if self.enveloping else 0] + 1e-3 * eps
+        pfc, pfc_env = labels[0], labels[1]
+        score = {"pfc": pfc, "pfc_env": pfc_env}.get(self.label)
+        if score is None:
+            score = envelope_first(pfc, pfc_env)
+        return score + 1e-3 * eps
 
     def _sdf(self, estimate: GpisEstimate) -> MeshSdf:
         """The mesh the candidates are closed on: the estimate's."""
@@ -101,14 +144,15 @@ class RobustnessRater:
 
 class GroundTruthRater(RobustnessRater):
     """A diagnostic, not a rater a robot can have: each candidate's training label itself,
-    P(FC) (or with ``enveloping`` P(FC_env)) on the object's **true** mesh, placed with
-    :meth:`place` before each scene (a benchmark knows it), plus 10⁻³ × ε. It is what a perfect
-    learned metric would predict, so a pipeline run with it bounds what better rating can
-    gain. ``name``: "oracle" or "oracle_env"."""
+    P(FC) (or the ``label`` variant) on the object's **true** mesh, placed with :meth:`place`
+    before each scene (a benchmark knows it), plus 10⁻³ × ε. It is what a perfect learned
+    metric would predict, so a pipeline run with it bounds what better rating can gain.
+    ``name``: "oracle" + the label's suffix."""
+
+    base_name = "oracle"
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
-        self.name = "oracle_env" if self.enveloping else "oracle"
         self._true: MeshSdf | None = None
 
     def place(self, mesh_W) -> None:

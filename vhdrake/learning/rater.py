@@ -27,7 +27,14 @@ import torch
 
 from vhdrake.core.resources import models_dir
 from vhdrake.grasping.candidates import GraspCandidate, candidate_poses, candidate_preshapes
-from vhdrake.grasping.rating import RATER_NAMES, EpsilonRater, RobustnessRater
+from vhdrake.grasping.rating import (
+    LABELS,
+    RATER_NAMES,
+    EpsilonRater,
+    RobustnessRater,
+    check_label,
+    envelope_first,
+)
 from vhdrake.grasping.sdf import mesh_centre
 from vhdrake.learning.features import (
     FeatureParams,
@@ -61,8 +68,10 @@ class LearnedRater:
             :func:`~vhdrake.learning.training.native_bf16`).
         batch: candidates per network call.
         threads: torch intra-op threads during a call (None: leave as set).
-        output: the head that rates: ``"pfc"`` (P_G, the thesis's metric; name "learned") or
-            ``"pfc_env"`` (the P(FC_env) head of a network trained with it; "learned_env").
+        output: what rates: ``"pfc"`` (P_G, the thesis's metric; name "learned"),
+            ``"pfc_env"`` (the P(FC_env) head of a network trained with it; "learned_env") or
+            ``"env_first"`` (both heads through
+            :func:`~vhdrake.grasping.rating.envelope_first`; "learned_env_first").
     """
 
     def __init__(
@@ -89,9 +98,10 @@ class LearnedRater:
             )
         if batch < 1:
             raise ValueError(f"batch: expected ≥ 1 candidates per call, got {batch}")
-        self._column = model.config.output_index(output)
+        heads = ("pfc", "pfc_env") if check_label(output) == "env_first" else (output,)
+        self._columns = [model.config.output_index(h) for h in heads]
         self.output = output
-        self.name = "learned" if output == "pfc" else "learned_env"
+        self.name = "learned" + LABELS[output]
         self.model = model.eval()
         self.features = features
         self.lattice_points, self.lattice_margin = int(lattice_points), float(lattice_margin)
@@ -161,7 +171,7 @@ class LearnedRater:
                 tb = time.perf_counter()
                 sl = slice(i, i + self.batch)
                 prob = predict(self.model, grid, pose[sl], pre[sl], self.bf16)
-                out.append(prob[:, self._column].numpy())
+                out.append(prob[:, self._columns].numpy())
                 t_net += time.perf_counter() - tb
                 t_feat += tb - ta
             self.last_timing = dict(
@@ -171,7 +181,8 @@ class LearnedRater:
             )
         finally:
             torch.set_num_threads(threads)
-        return np.concatenate(out).astype(np.float64)
+        probs = np.concatenate(out).astype(np.float64)
+        return probs[:, 0] if probs.shape[1] == 1 else envelope_first(probs[:, 0], probs[:, 1])
 
 
 def _default_or_error() -> Path:
@@ -185,12 +196,15 @@ def rater_by_name(name: str, support_z: float | None = None):
     """The rater an app or benchmark names: ``"epsilon"`` (the planner's ε, the thesis's
     baseline), ``"robust"`` (P(FC) on the estimate, the table at ``support_z`` m),
     ``"robust_env"`` (its P(FC_env) variant), ``"learned"`` (the shipped network,
-    :meth:`LearnedRater.load`) or ``"learned_env"`` (its P(FC_env) head). Raises ValueError for
-    another name, missing weights or weights without that head."""
+    :meth:`LearnedRater.load`), ``"learned_env"`` (its P(FC_env) head), or ``"robust_env_first"``
+    / ``"learned_env_first"`` (both labels through
+    :func:`~vhdrake.grasping.rating.envelope_first`). Raises ValueError for another name,
+    missing weights or weights without the head it needs."""
     if name == "epsilon":
         return EpsilonRater()
-    if name in ("robust", "robust_env"):
-        return RobustnessRater(support_z=support_z, enveloping=name == "robust_env")
-    if name in ("learned", "learned_env"):
-        return LearnedRater.load(output="pfc" if name == "learned" else "pfc_env")
+    for label, suffix in LABELS.items():
+        if name == "robust" + suffix:
+            return RobustnessRater(support_z=support_z, label=label)
+        if name == "learned" + suffix:
+            return LearnedRater.load(output=label)
     raise ValueError(f"rater: expected one of {', '.join(RATER_NAMES)}, got {name!r}")
