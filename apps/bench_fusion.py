@@ -273,7 +273,7 @@ def main(argv=None):
     lo, hi = TORSO_LIMITS
     if args.torso is not None and not (math.isfinite(args.torso) and lo <= args.torso <= hi):
         parser.error(f"--torso: expected the torso joint in [{lo}, {hi}] m, got {args.torso}")
-    if args.priors:  # tuned on training objects (boxes, cans, fruit, balls; see README)
+    if args.priors:  # tuned on training objects (boxes, cans, fruit, balls; docs/results/fusion.md)
         args.support_plane = args.free_space = True  # + prior_gpis below
         args.symmetry = not args.no_symmetry
     names = args.objects or list(objects.TEST_SET_YCB)

@@ -46,7 +46,7 @@ FINGERS = {  # name: (base in palm frame [m], segment lengths [m])
 # an object in front of the palm is held between the thumb and the fingers' proximal segments.
 # (Chosen over the earlier base at (0.081, -0.047, 0.040) opened 45°, which closed into the
 # index finger's plane: on the true meshes of 12 training objects with the table, the truly
-# good candidates (P(FC) > 0.8) went from 2 % to 18 %; README, "Hand model".)
+# good candidates (P(FC) > 0.8) went from 2 % to 18 %; docs/results/candidates.md, "Hand model".)
 THUMB = ((0.030, -0.030, -0.012), (0.044, 0.045))
 # Open thumb direction in the palm frame: rotated from the fingers (+x) by this angle towards
 # the palm normal (-y); closing rotates it back about +z towards the fingertips (opposition).

@@ -6,7 +6,7 @@ Positions in W, m; normals unit outward; ``R_WF`` the fingertip orientation.
 Tuning parameters the thesis leaves open (Table 3.1), chosen here (see :class:`IgefParams`):
 σ1 = 4.5 cm, μ3 = 4 cm, σ3 = 1 cm, σα = 0.7 rad (Ψ4 = e^{−1} at a ~60° turn: rotation
 counts but does not forbid going round an edge). They come from a grid of IGEF runs on the
-whole exploration set, seeds 0–2 (``apps/tune_exploration.py``; the README lists the grid):
+whole exploration set, seeds 0–2 (``apps/tune_exploration.py``; grid: docs/results/exploration.md):
 against the first choice σ1 = μ3 = 3 cm (picked on the simulated sphere) they lower the mean
 final surface RMSE from 4.2 to 3.6 mm at about 10 % more path. With the candidate rule
 ``CandidateRules.min_psi1`` = 0.36 (:mod:`vhdrake.exploration.candidates`), candidates lie at

@@ -123,8 +123,8 @@ class PlannerParams:
     robust_pool: int = 1
     robust_samples: int = 8
     # The pool's ranking: "pfc" (P(FC), ties: higher ε) or "pfc_env" (P(FC_env) of the same
-    # closings, ties: P(FC), then ε), the label variant that predicts a lift (README, "Label
-    # validity")
+    # closings, ties: P(FC), then ε), the label variant that predicts a lift
+    # (docs/results/label_validity.md)
     robust_label: str = "pfc"
     # Pre-shapes, name -> tendon fractions (fingers, thumb), drawn uniformly per candidate:
     # "open" (the thumb opened 45° out of the palm) and "thumb_in" (thumb tendon at 40 %:

@@ -9,7 +9,8 @@ support plane) with the fingers (TCP x) along the footprint's minor axis and the
 open thumb comes down beside the near side, the closing fingers curl around the far side and
 pull the object against the thumb and palm. Started at the pose, the station's simulated
 ARMAR-6 lifts most low training objects this way; coming down onto it in the whole pipeline
-it does not yet lift more objects than the other planners (README, "Footprint grasps").
+it does not yet lift more objects than the other planners (docs/results/execution.md,
+"Footprint grasps").
 
 :func:`footprint_poses` gives the family's TCP poses for one mesh in **preference order**:
 grasp lines through the footprint's centre first, then further along the major axis; for each,
@@ -36,9 +37,10 @@ SURFACE_SAMPLES = 2000  # area-weighted samples (fixed seed) beside a mesh's ver
 class FootprintParams:
     """The footprint family (m, deg)."""
 
-    # Chosen on training objects (README, "Footprint grasps"): the best of reach 0.04–0.10 m
-    # and depth 0.01–0.03 m executed on the station, then of min_height 0.01–0.04 m with the
-    # hand descending onto the pose (the open thumb's tip stands 1.4 cm beyond the TCP)
+    # Chosen on training objects (docs/results/execution.md, "Footprint grasps"): the best of
+    # reach 0.04–0.10 m and depth 0.01–0.03 m executed on the station, then of min_height
+    # 0.01–0.04 m with the hand descending onto the pose (the open thumb's tip stands 1.4 cm
+    # beyond the TCP)
     reach: float = 0.08  # TCP beyond the grasp line along the fingers, m
     depth: float = 0.01  # TCP below the object's local top, m
     min_height: float = 0.03  # lowest TCP height above the support, m

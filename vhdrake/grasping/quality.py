@@ -317,7 +317,7 @@ def force_closure_labels(
     perturbed hands (in chunks of ``chunk`` hands). P(FC_env) counts a closing only when it
     is in force closure and :func:`enveloping` (the palm or a proximal or medial segment
     touches): the label variant for underactuated fingers, which cannot hold an object by
-    their distal segments alone (README, "Label validity").
+    their distal segments alone (docs/results/label_validity.md).
 
     ``mesh``: the ground truth as ``trimesh.Trimesh``, ``ObjectModel`` or a prebuilt
     :class:`MeshSdf` (build it once per object and reuse it: that is the expensive part).

@@ -66,7 +66,8 @@ class FingertipExplorationParams:
     # few cm from clustered early contacts and bulge over unexplored patches; and with R
     # just above the extent one eigenvalue of the indefinite joint covariance crosses zero
     # and the far field blows up (sheets at the grid box on the pitcher). With R ≥ 2 × extent
-    # the gradient-gradient block 6(R − 2d) is positive for every pair (README).
+    # the gradient-gradient block 6(R − 2d) is positive for every pair
+    # (docs/results/exploration.md).
     gpis: GpisParams = field(
         default_factory=lambda: GpisParams(mesh_resolution=24, radius_min=0.3, radius_factor=2.0)
     )

@@ -43,7 +43,7 @@ class GraspSupervisorParams:
     top_only: bool = True
     top_angle: float = 60.0  # deg
     # deg: also drop grasps within this angle of straight down (None: keep them; executed,
-    # they almost never lift: README, "Label validity")
+    # they almost never lift: docs/results/label_validity.md)
     min_tilt: float | None = None
     # Fractions of the trajectory's wrist pitch (its start pose pitched back from the grasp
     # pose) tried in order until the arm reaches the start pose (default: the full pitch only;
