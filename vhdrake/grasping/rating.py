@@ -7,7 +7,7 @@ estimate. :class:`RobustnessRater` rates by the candidates' P(FC) on the estimat
 label's pose perturbations, closed on the estimate's mesh instead of the ground truth): a
 stronger analytic baseline, not in the thesis. With ``label="pfc_env"`` it rates by the
 P(FC_env) variant instead (force closure with a palm, proximal or medial contact), the label
-that predicts a physical lift of the underactuated hand better (README, "Label validity");
+that predicts a physical lift of the underactuated hand better (docs/results/label_validity.md);
 with ``label="env_first"`` by :func:`envelope_first`, which puts the candidates of high
 P(FC_env) first and orders the others by P(FC). A learned metric implements the same protocol
 (numpy in, numpy out), so a rating system can hold any of them, and tests can pass a stub.
@@ -45,7 +45,7 @@ RATER_NAMES = (
 LABELS = {"pfc": "", "pfc_env": "_env", "env_first": "_env_first"}
 # P(FC_env) from which envelope_first ranks a candidate above all others: with the label on
 # the true mesh, the pipeline's chosen grasps at P(FC_env) ≥ 0.9 lifted 4 of 5 on training
-# objects, the others 2 of 7 (README, "What perfect rating would gain: the oracle")
+# objects, the others 2 of 7 (docs/results/execution.md, "What perfect rating would gain")
 ENV_FIRST_THRESHOLD = 0.9
 
 
@@ -169,8 +169,8 @@ class FootprintFirst:
     """Footprint grasps first, in their planned (preference) order, then the other candidates
     by ``rater``: a footprint grasp scores above every other candidate (the kinematic
     closing behind ε, P(FC) and the learned metric rates the family low although the
-    simulated hand lifts with it; README, "Footprint grasps"). ``name``: the base rater's
-    name + "+footprint"."""
+    simulated hand lifts with it; docs/results/execution.md, "Footprint grasps"). ``name``:
+    the base rater's name + "+footprint"."""
 
     def __init__(self, rater: GraspRater):
         self.rater = rater
