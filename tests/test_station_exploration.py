@@ -130,9 +130,9 @@ def test_unreachable_targets_are_rejected(default_s2):
 
 
 def test_bad_inputs(default_s2):
-    with pytest.raises(ValueError, match="num_touches"):
+    with pytest.raises(ValueError, match="TouchSupervisorParams.num_touches: expected ≥ 0"):
         TouchSupervisorParams(num_touches=-1)
-    with pytest.raises(ValueError, match="ik_replans"):
+    with pytest.raises(ValueError, match="TouchSupervisorParams.ik_replans: expected ≥ 0"):
         TouchSupervisorParams(ik_replans=-1)
     with pytest.raises(ValueError, match="num_touches"):
         default_s2.run(-1)

@@ -95,10 +95,9 @@ class TouchSupervisorParams:
     seed: int = 0  # default of the context parameter: rng of the RND strategy and IGEF's ties
 
     def __post_init__(self):
-        if self.num_touches < 0:
-            raise ValueError(f"num_touches: expected ≥ 0, got {self.num_touches}")
-        if self.ik_replans < 0:
-            raise ValueError(f"ik_replans: expected ≥ 0, got {self.ik_replans}")
+        for name in ("num_touches", "ik_replans"):
+            if (v := getattr(self, name)) < 0:
+                raise ValueError(f"TouchSupervisorParams.{name}: expected ≥ 0, got {v}")
         for name in ("touch_speed", "settle_time", "clearance", "waypoint_tolerance"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
