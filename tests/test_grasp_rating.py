@@ -10,6 +10,7 @@ from vhdrake.grasping.rating import (
     GraspRater,
     best_candidates,
     envelope_first,
+    label_of,
 )
 from vhdrake.surface.estimate import GpisEstimate
 
@@ -58,3 +59,10 @@ def test_envelope_first_ranks_likely_enveloping_grasps_first_then_by_p_fc():
         envelope_first(pfc, env[:3])
     with pytest.raises(ValueError, match="threshold"):
         envelope_first(pfc, env, threshold=0.0)
+
+
+def test_label_of_parses_a_rater_name_of_one_family():
+    assert label_of("robust", "robust") == "pfc"
+    assert label_of("oracle_env", "oracle") == "pfc_env"
+    assert label_of("learned_env_first", "learned") == "env_first"
+    assert label_of("learned_env", "robust") is None and label_of("epsilon", "oracle") is None

@@ -30,7 +30,7 @@ import numpy as np
 from vhdrake import objects
 from vhdrake.control.grasp_trajectory import COORDINATED_KEY_POINTS, NAIVE_KEY_POINTS
 from vhdrake.experiments.tasks import ORACLE_RATERS, ExecutionTask
-from vhdrake.grasping.rating import LABELS, GroundTruthRater
+from vhdrake.grasping.rating import GroundTruthRater, label_of
 from vhdrake.learning.rater import rater_by_name
 from vhdrake.station.grasp_pipeline import GraspRunResult, StationGrasping, set_grasp_object
 from vhdrake.station.scenario import SCENARIO_DIR, Scenario, load_scenario, validate_scenario
@@ -194,8 +194,7 @@ class ExecutionWorker:
         )
         top = scenario.table.top_height
         if task.rater in ORACLE_RATERS:  # placed on the true mesh before each run
-            label = next(k for k, suffix in LABELS.items() if task.rater == "oracle" + suffix)
-            rater = GroundTruthRater(support_z=top, label=label)
+            rater = GroundTruthRater(support_z=top, label=label_of(task.rater, "oracle"))
         else:
             rater = rater_by_name(task.rater, top)
         grasping = StationGrasping(

@@ -69,6 +69,12 @@ def check_label(label: str) -> str:
     return label
 
 
+def label_of(name: str, base: str) -> str | None:
+    """The label of the rater ``name`` of family ``base`` ("robust", "learned", "oracle"):
+    ``label_of("robust_env", "robust") == "pfc_env"``; None when ``name`` is not of it."""
+    return next((k for k, suffix in LABELS.items() if name == base + suffix), None)
+
+
 @runtime_checkable
 class GraspRater(Protocol):
     """Scores (N,) for N candidates on ``estimate``; higher is better, finite."""
@@ -132,10 +138,9 @@ class RobustnessRater:
             support=self.support,
         )
         pfc, pfc_env = labels[0], labels[1]
-        score = {"pfc": pfc, "pfc_env": pfc_env}.get(self.label)
-        if score is None:
-            score = envelope_first(pfc, pfc_env)
-        return score + 1e-3 * eps
+        if self.label == "env_first":
+            return envelope_first(pfc, pfc_env) + 1e-3 * eps
+        return (pfc_env if self.label == "pfc_env" else pfc) + 1e-3 * eps
 
     def _sdf(self, estimate: GpisEstimate) -> MeshSdf:
         """The mesh the candidates are closed on: the estimate's."""

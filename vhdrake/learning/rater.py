@@ -34,6 +34,7 @@ from vhdrake.grasping.rating import (
     RobustnessRater,
     check_label,
     envelope_first,
+    label_of,
 )
 from vhdrake.grasping.sdf import mesh_centre
 from vhdrake.learning.features import (
@@ -182,7 +183,9 @@ class LearnedRater:
         finally:
             torch.set_num_threads(threads)
         probs = np.concatenate(out).astype(np.float64)
-        return probs[:, 0] if probs.shape[1] == 1 else envelope_first(probs[:, 0], probs[:, 1])
+        if self.output == "env_first":  # columns: P(FC), P(FC_env)
+            return envelope_first(probs[:, 0], probs[:, 1])
+        return probs[:, 0]
 
 
 def _default_or_error() -> Path:
@@ -202,9 +205,8 @@ def rater_by_name(name: str, support_z: float | None = None):
     missing weights or weights without the head it needs."""
     if name == "epsilon":
         return EpsilonRater()
-    for label, suffix in LABELS.items():
-        if name == "robust" + suffix:
-            return RobustnessRater(support_z=support_z, label=label)
-        if name == "learned" + suffix:
-            return LearnedRater.load(output=label)
+    if (label := label_of(name, "robust")) is not None:
+        return RobustnessRater(support_z=support_z, label=label)
+    if (label := label_of(name, "learned")) is not None:
+        return LearnedRater.load(output=label)
     raise ValueError(f"rater: expected one of {', '.join(RATER_NAMES)}, got {name!r}")
