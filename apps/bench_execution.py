@@ -281,7 +281,8 @@ def main(argv=None):
         "--objects",
         nargs="*",
         default=None,
-        help="robot-validation labels, 'validation' (default), 'test' or library names",
+        help="robot-validation labels, 'validation' (default), the sets 'test', 'training' and "
+        "'primitives', library names or mesh files",
     )
     parser.add_argument(
         "--placements", type=int, default=None, help=f"per object (default {DEFAULT_PLACEMENTS})"
@@ -309,8 +310,7 @@ def main(argv=None):
         parser,
         objects,
         ("validation", *cli.LIBRARY_GROUPS),
-        keywords=("validation", "test"),
-        meshes=False,
+        keywords=("validation", *objects.OBJECT_SETS),
     )
     args = parser.parse_args(argv)
 

@@ -195,7 +195,9 @@ def main(argv=None) -> int:
     )
     p.add_argument("--json", type=cli.output_file(make_parents=True), required=True)
     p.add_argument("--quick", action="store_true", help="2 objects, a 2 × 2 grid")
-    p.add_argument("--objects", nargs="+", default=None, help="labels or library names")
+    p.add_argument(
+        "--objects", nargs="+", default=None, help="labels, sets, library names or mesh files"
+    )
     p.add_argument("--placements", type=cli.positive_int, default=2, help="per object")
     p.add_argument("--reach", type=cli.nonnegative_float, nargs="+", default=None, help="m (grid)")
     p.add_argument("--depth", type=cli.nonnegative_float, nargs="+", default=None, help="m (grid)")
@@ -220,8 +222,7 @@ def main(argv=None) -> int:
         p,
         objects,
         ("validation", *cli.LIBRARY_GROUPS),
-        keywords=("validation", "test"),
-        meshes=False,
+        keywords=("validation", *objects.OBJECT_SETS),
     )
     args = p.parse_args(argv)
     if args.objects is None:

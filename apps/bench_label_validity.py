@@ -176,7 +176,7 @@ def main(argv=None) -> int:
     p.add_argument("--json", type=cli.output_file(".json", make_parents=True), required=True)
     p.add_argument("--quick", action="store_true", help="2 objects × 1 placement × 4 grasps")
     p.add_argument(
-        "--objects", nargs="+", default=None, help="labels, 'validation', 'test' or names"
+        "--objects", nargs="+", default=None, help="labels, sets, library names or mesh files"
     )
     p.add_argument("--placements", type=cli.positive_int, default=None, help="per object (5)")
     p.add_argument("--per_placement", type=cli.positive_int, default=None, help="grasps (8)")
@@ -191,7 +191,10 @@ def main(argv=None) -> int:
     p.add_argument("--no_progress", action="store_true")
     cli.add_debug_argument(p)
     cli.add_standard_arguments(
-        p, objects, ("validation", *cli.LIBRARY_GROUPS), keywords=("validation",), meshes=False
+        p,
+        objects,
+        ("validation", *cli.LIBRARY_GROUPS),
+        keywords=("validation", *objects.OBJECT_SETS),
     )
     args = p.parse_args(argv)
     try:

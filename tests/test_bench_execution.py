@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import trimesh
 from pydrake.math import RigidTransform
 
 from vhdrake.experiments.execution_worker import (
@@ -131,6 +132,17 @@ def test_resolve_grasp_objects():
     ]
     with pytest.raises(ValueError, match="unknown object 'spanner'"):
         resolve_grasp_objects(["spanner"])
+
+
+def test_resolve_grasp_objects_takes_mesh_files_and_sets(tmp_path):
+    from vhdrake import objects
+
+    mesh = tmp_path / "tall_box.obj"
+    trimesh.creation.box(extents=(0.06, 0.08, 0.2)).export(mesh)
+    assert resolve_grasp_objects([str(mesh), "hammer"]) == [str(mesh.resolve()), "hammer"]
+    assert resolve_grasp_objects(["primitives"]) == list(objects.PRIMITIVES)
+    with pytest.raises(ValueError, match="mesh file not found: 'nowhere/cup.obj'"):
+        resolve_grasp_objects(["nowhere/cup.obj"])
 
 
 def test_execution_task_round_trip_and_checks():

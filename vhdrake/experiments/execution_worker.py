@@ -65,30 +65,30 @@ def placement(seed: int, index: int, base_xy) -> Placement:
 
 
 def resolve_grasp_objects(names: list[str]) -> list[str]:
-    """The objects of grasp tasks: robot-validation labels (``objects.ROBOT_VALIDATION_SET``),
-    the sets ``validation`` and ``test`` (the 12 test objects), primitive or YCB names
-    (library mass); duplicates dropped, order kept. Raises ValueError naming an unknown
-    entry."""
+    """The objects of grasp tasks: robot-validation labels (``objects.ROBOT_VALIDATION_SET``)
+    and their set ``validation``, and everything :func:`objects.resolve_object_names` takes
+    (primitive or YCB names with the library's mass, mesh files, the sets ``test``,
+    ``training`` and ``primitives``); duplicates dropped, order kept. Raises ValueError
+    naming an unknown entry or a missing mesh file."""
     out: list[str] = []
     labels = list(objects.ROBOT_VALIDATION_SET)
     for raw in names:
         name = raw.strip()
         if name == "validation":
             out += labels
-        elif name == "test":
-            out += list(objects.TEST_SET_YCB)
         elif name in objects.ROBOT_VALIDATION_SET:
             out.append(name)
-        elif name.lower() in objects.PRIMITIVES:
-            out.append(name.lower())
         else:
             try:
-                out.append(objects.resolve_ycb_name(name))
+                out += objects.resolve_object_names([name])
+            except FileNotFoundError as err:
+                raise ValueError(str(err)) from None
             except ValueError:
                 raise ValueError(
                     f"unknown object {raw!r}: expected a robot-validation label {labels}, "
-                    f"'validation', 'test', a primitive {list(objects.PRIMITIVES)} or a YCB "
-                    "name, id or short name"
+                    f"'validation', a set {list(objects.OBJECT_SETS)}, a primitive "
+                    f"{list(objects.PRIMITIVES)}, a YCB name, id or short name, or a mesh file "
+                    f"({', '.join(objects.MESH_SUFFIXES)}, m)"
                 ) from None
     return list(dict.fromkeys(out))
 
