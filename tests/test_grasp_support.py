@@ -111,6 +111,8 @@ def test_object_names_take_library_names_sets_and_mesh_files(tmp_path):
         resolve(["nope"])
     with pytest.raises(FileNotFoundError):
         resolve([str(tmp_path / "missing.stl")])
+    with pytest.raises(ValueError, match=r"'mug.glb': expected a mesh file ending in"):
+        resolve(["mug.glb"])  # a file name, not an unknown library object
 
 
 def test_candidate_task_planner_overrides():

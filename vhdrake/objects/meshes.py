@@ -9,6 +9,7 @@ conversions run once per cache entry, under an inter-process lock.
 
 import json
 import os
+import re
 import shutil
 import tempfile
 import warnings
@@ -22,6 +23,7 @@ from vhdrake.objects.model import ObjectModel, Shape, frozen
 from vhdrake.objects.validation import sanitize
 
 MESH_SUFFIXES = (".obj", ".stl", ".ply")
+_FILE_SUFFIX = re.compile(r"\.[A-Za-z][A-Za-z0-9]{0,7}$")  # ".glb", ".off": a file, not a name
 SIZE_RANGE = (0.005, 2.0)  # m: the longest side of a graspable object (after scaling)
 COACD_SETTINGS = dict(  # fast CoACD settings: 2–6 s per YCB object on one core
     threshold=0.1,
@@ -33,6 +35,13 @@ COACD_SETTINGS = dict(  # fast CoACD settings: 2–6 s per YCB object on one cor
     mcts_max_depth=2,
     seed=0,
 )
+
+
+def looks_like_mesh_path(s: str) -> bool:
+    """True when ``s`` names a file rather than a library object: a mesh suffix, any file
+    suffix (so that ``mug.glb`` is told it is not a supported mesh), a directory separator or
+    ``~``. Library names have no dots."""
+    return bool(_FILE_SUFFIX.search(s)) or "/" in s or os.sep in s or s.startswith("~")
 
 
 def repair(mesh: trimesh.Trimesh) -> trimesh.Trimesh:

@@ -7,7 +7,7 @@ names), mesh files (``.obj``/``.stl``/``.ply``; kept as absolute paths, which :f
 
 from pathlib import Path
 
-from vhdrake.objects.meshes import MESH_SUFFIXES
+from vhdrake.objects.meshes import MESH_SUFFIXES, looks_like_mesh_path
 from vhdrake.objects.primitives import PRIMITIVES
 from vhdrake.objects.sets import TEST_SET_YCB, TRAINING_SET_YCB
 from vhdrake.objects.ycb import resolve_ycb_name
@@ -27,7 +27,7 @@ def resolve_object_names(names) -> list[str]:
         key = str(raw).strip()
         if key in OBJECT_SETS:
             out += OBJECT_SETS[key]
-        elif key.lower().endswith(MESH_SUFFIXES) or "/" in key:
+        elif looks_like_mesh_path(key):
             path = Path(key).expanduser()
             if path.suffix.lower() not in MESH_SUFFIXES:
                 raise ValueError(f"{raw!r}: expected a mesh file ending in {MESH_SUFFIXES}")

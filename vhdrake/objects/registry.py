@@ -8,7 +8,7 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from vhdrake.objects.meshes import MESH_SUFFIXES, load_mesh_object
+from vhdrake.objects.meshes import MESH_SUFFIXES, load_mesh_object, looks_like_mesh_path
 from vhdrake.objects.model import DEFAULT_DENSITY, ObjectModel
 from vhdrake.objects.primitives import PRIMITIVE_DEFAULTS, PRIMITIVES, load_primitive
 from vhdrake.objects.validation import no_params, positive
@@ -40,10 +40,6 @@ def list_objects(kind: str | None = None) -> list[str]:
     if kind in (None, "ycb"):
         names += list(ycb_names())
     return names
-
-
-def _looks_like_path(s: str) -> bool:
-    return s.lower().endswith(MESH_SUFFIXES) or "/" in s or os.sep in s or s.startswith("~")
 
 
 def load(
@@ -78,7 +74,7 @@ def load(
         mass = positive("mass", mass)
     if collision not in ("auto", "coacd", "convex_hull"):
         raise ValueError(f"collision: expected 'auto', 'coacd' or 'convex_hull', got {collision!r}")
-    if isinstance(name_or_path, os.PathLike) or _looks_like_path(str(name_or_path)):
+    if isinstance(name_or_path, os.PathLike) or looks_like_mesh_path(str(name_or_path)):
         no_params(params, "a mesh file")
         path = Path(name_or_path).expanduser()
         if not path.is_file():
