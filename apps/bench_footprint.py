@@ -17,6 +17,10 @@ gets its training labels on the true mesh with the table (P(FC) and P(FC_env), 1
 perturbations), so the table shows whether the labels see what the physics does. Objects
 taller than ``FootprintParams.max_height`` get no footprint grasp ("no pose").
 
+One task per grasp (``experiments.footprint_worker``) on Ray actors (``--workers``; 0 =
+in-process); records go to ``<json>.jsonl`` as they finish, and ``--resume`` continues an
+interrupted run (refused for another config).
+
 Example: ``python apps/bench_footprint.py --json results/bench_footprint_training.json``
 (``--quick``: 2 objects, a 2 × 2 grid).
 """
@@ -24,33 +28,21 @@ Example: ``python apps/bench_footprint.py --json results/bench_footprint_trainin
 from __future__ import annotations
 
 import argparse
-import copy
 import itertools
 import json
 import sys
 import time
 
 import numpy as np
-from tqdm import tqdm
 
 from vhdrake import objects
-from vhdrake.control.grasp_trajectory import (
-    COORDINATED_KEY_POINTS,
-    NAIVE_KEY_POINTS,
-    GraspKeyPoints,
-)
 from vhdrake.core import cli
-from vhdrake.experiments.execution_worker import placement, resolve_grasp_objects
-from vhdrake.grasping.candidates import PlannerParams
-from vhdrake.grasping.footprint import FootprintParams, mesh_footprint_poses
-from vhdrake.grasping.hand import HandModel
-from vhdrake.grasping.quality import force_closure_labels
-from vhdrake.grasping.sdf import MeshSdf
-from vhdrake.grasping.support import SupportPlane
+from vhdrake.experiments.execution_worker import resolve_grasp_objects
+from vhdrake.experiments.footprint_worker import KEY_POINTS, PRESHAPES
+from vhdrake.experiments.runner import run_tasks, task_key
+from vhdrake.experiments.tasks import FootprintTask
+from vhdrake.grasping.footprint import FootprintParams
 from vhdrake.learning.metrics import roc_auc
-from vhdrake.station import SCENARIO_DIR, load_scenario
-from vhdrake.station.grasp_execution import GraspExecution
-from vhdrake.station.grasp_pipeline import set_grasp_object
 
 TRAINING_OBJECTS = (
     "008_pudding_box",
@@ -63,86 +55,7 @@ TRAINING_OBJECTS = (
     "033_spatula",
 )
 QUICK_OBJECTS = ("008_pudding_box", "061_foam_brick")
-DESCENT = 0.05  # m, the "descend" closing's last stretch to the grasp pose
-KEY_POINTS = {
-    # the pipeline's way (DESCEND, then GRASP): the last DESCENT m down to the pose in 1 s,
-    # then the naive close; the others start at the pose
-    "descend": GraspKeyPoints(
-        times=(0.0, 1.0, 1.05, 2.5),
-        finger=(0.0, 0.0, 1.0, 1.0),
-        thumb=(0.0, 0.0, 1.0, 1.0),
-        advance=(0.0, DESCENT, DESCENT, DESCENT),
-        pitch=(0.0, 0.0, 0.0, 0.0),
-    ),
-    "naive": NAIVE_KEY_POINTS,
-    "coordinated": COORDINATED_KEY_POINTS,
-}
 GOOD_PFC = 0.8  # "truly good" label
-PRESHAPES = PlannerParams().preshapes  # name -> (finger, thumb) tendon fractions
-
-
-def _execute_grid(name: str, args, hand: HandModel, bar) -> list[dict]:
-    """Every (placement, reach, depth, min height, pre-shape) of one object, executed; one
-    record each."""
-    base = load_scenario(SCENARIO_DIR / "grasp.yaml")
-    s = copy.deepcopy(base)
-    set_grasp_object(s, name)
-    ex = GraspExecution(s, key_points=KEY_POINTS[args.close])
-    model, top = ex.station.info.object_model, s.table.top_height
-    sdf = MeshSdf.from_mesh(model.mesh)
-    out = []
-    for k in range(args.placements):
-        place = placement(args.seed, k, base.object.xy)
-        X_WO = objects.resting_pose(
-            model, x=place.xy[0], y=place.xy[1], z_surface=top, yaw=np.radians(place.yaw_deg)
-        )
-        mesh = model.mesh.copy()
-        mesh.apply_transform(X_WO.GetAsMatrix4())
-        table = SupportPlane.table(top)
-        X_OW = np.linalg.inv(X_WO.GetAsMatrix4())
-        for reach, depth, low, shape in itertools.product(
-            args.reach, args.depth, args.min_height, args.preshape
-        ):
-            rec = dict(
-                object=name, placement=k, reach=reach, depth=depth, min_height=low, preshape=shape
-            )
-            pre = PRESHAPES[shape]
-            fp = FootprintParams(
-                reach=reach, depth=depth, min_height=low, along=(0.0,), yaws_deg=(0.0,)
-            )
-            poses = mesh_footprint_poses(mesh, table, fp)
-            chosen = next(((X, q) for X in poses if (q := ex.arm_positions(X)) is not None), None)
-            if chosen is None:
-                rec.update(status="no pose" if len(poses) == 0 else "unreachable")
-                out.append(rec)
-                bar.update(1)
-                continue
-            X, q = chosen
-            pfc, env = force_closure_labels(
-                hand,
-                sdf,
-                (X_OW @ X)[None],
-                16,
-                rng=np.random.default_rng([args.seed, k, round(1e3 * reach), round(1e3 * depth)]),
-                preshape=pre,
-                support=table.in_frame(X_WO.GetAsMatrix4()),
-            )
-            r = ex.run(X, pre, X_WO=X_WO, q_arm=q)
-            rec.update(
-                status="executed",
-                tcp_height_m=float(X[2, 3] - top),
-                lifted=bool(r.lifted),
-                failure=r.failure,
-                rise_m=r.rise_m,
-                reach_error_m=r.reach_error_m,
-                pfc=float(pfc[0]),
-                pfc_env=float(env[0]),
-                contacts=sorted(r.contacts),
-                wall_s=r.wall_s,
-            )
-            out.append(rec)
-            bar.update(1)
-    return out
 
 
 def _rate(rows: list[dict]) -> dict:
@@ -216,6 +129,8 @@ def main(argv=None) -> int:
         help="descend: the last 5 cm down to the pose, then close (the pipeline's way)",
     )
     p.add_argument("--seed", type=cli.nonnegative_int, default=0, help="seeds placements")
+    p.add_argument("--workers", type=cli.nonnegative_int, default=1, help="Ray actors (0: none)")
+    p.add_argument("--resume", action="store_true", help="continue <json>.jsonl")
     p.add_argument("--no_progress", action="store_true")
     cli.add_debug_argument(p)
     cli.add_standard_arguments(
@@ -239,15 +154,38 @@ def main(argv=None) -> int:
         args.objects = resolve_grasp_objects(args.objects)
     except ValueError as err:
         p.error(f"--objects: {err}")
+    cells = list(itertools.product(args.reach, args.depth, args.min_height, args.preshape))
+    tasks = [
+        FootprintTask(
+            object=name,
+            placement=k,
+            seed=args.seed,
+            reach=reach,
+            depth=depth,
+            min_height=low,
+            preshape=shape,
+            close=args.close,
+        )
+        for name in args.objects
+        for k in range(args.placements)
+        for reach, depth, low, shape in cells
+    ]
+    jsonl = args.json.with_suffix(".jsonl")
+    cli.check_resume(p, jsonl, tasks, resume=args.resume)
     t0 = time.perf_counter()
-    hand = HandModel.armar6_right()
-    n = len(args.objects) * args.placements * len(args.reach) * len(args.depth)
-    n *= len(args.min_height) * len(args.preshape)
-    bar = tqdm(total=n, desc="grasps", disable=args.no_progress)
-    records = []
-    for name in args.objects:
-        records += _execute_grid(name, args, hand, bar)
-    bar.close()
+    records = run_tasks(
+        tasks,
+        "vhdrake.experiments.footprint_worker:FootprintWorker",
+        jsonl,
+        num_workers=args.workers,
+        resume=args.resume,
+        desc="grasps",
+        progress=not args.no_progress,
+    )
+    by_key = {r["key"]: r for r in records}  # in task order, not the order they finished
+    records = [by_key[k] for k in dict.fromkeys(task_key(t) for t in tasks) if k in by_key]
+    errors = [dict(task=r["task"], error=r["error"]) for r in records if "error" in r]
+    records = [r["result"] for r in records if "result" in r]
     out = dict(
         config=dict(
             objects=list(args.objects),
@@ -258,9 +196,12 @@ def main(argv=None) -> int:
             preshape=list(args.preshape),
             close=args.close,
             seed=args.seed,
+            workers=args.workers,
             quick=args.quick,
+            resumed=args.resume,
             wall_s=time.perf_counter() - t0,
         ),
+        errors=errors,
         **summarise(records, args),
         records=records,
     )
@@ -280,6 +221,8 @@ def main(argv=None) -> int:
         f"P(FC) ≤ 0.8: {lab['lifted_with_pfc_at_most_0_8']} (P(FC) = 0: "
         f"{lab['lifted_with_pfc_0']}); ROC AUC of P(FC) {lab['roc_auc_pfc']}"
     )
+    if errors:
+        print(f"{len(errors)} of {len(tasks)} tasks failed; see {args.json}", file=sys.stderr)
     print(f"wrote {args.json} ({out['config']['wall_s']:.0f} s)")
     return 0
 

@@ -50,8 +50,8 @@ BENCHMARKS = {
     ),
     "bench_exploration": ("--objects sphere --runs 2 --strategies igef", True),
     "bench_footprint": (
-        "--objects 061_foam_brick --placements 1 --reach 0.08 --depth 0.01 --no_progress",
-        False,
+        "--objects 061_foam_brick --placements 1 --reach 0.08 --depth 0.01 0.02 --no_progress",
+        True,
     ),
     "bench_fusion": ("--objects 057_racquetball --max_touches 1", False),
     "bench_fusion_scaling": ("--quick --objects box --points 100 300 --max_visual 150", False),

@@ -270,3 +270,35 @@ class LabelTask(Task):
             raise ValueError(
                 f"slot: expected < per_placement ({self.per_placement}), got {self.slot}"
             )
+
+
+FOOTPRINT_CLOSE = ("descend", "naive", "coordinated")  # experiments.footprint_worker.KEY_POINTS
+
+
+@dataclass(frozen=True, kw_only=True)
+class FootprintTask(Task):
+    """One footprint grasp (``grasping.footprint``) on the object's true footprint at one
+    placement, labelled on the true mesh and executed with physics
+    (``experiments.footprint_worker``): does it lift, and do its labels say so?"""
+
+    object: str  # robot-validation label (objects.ROBOT_VALIDATION_SET) or library name
+    placement: int  # index of the random placement (xy offset, yaw; no unit)
+    seed: int  # with ``placement`` seeds the placement and the labels (no unit)
+    reach: float  # m beyond the footprint's centre along its minor axis
+    depth: float  # m, the TCP below the local top
+    min_height: float  # m, the lowest TCP height above the table
+    preshape: str  # a pre-shape of the planner (PlannerParams.preshapes)
+    close: str = "descend"  # the last 5 cm down to the pose, then close; or naive/coordinated
+
+    def __post_init__(self):
+        if self.close not in FOOTPRINT_CLOSE:
+            raise ValueError(f"close: expected one of {FOOTPRINT_CLOSE}, got {self.close!r}")
+        for name in ("placement", "seed"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise ValueError(f"{name}: expected an integer ≥ 0, got {v!r}")
+        for name in ("reach", "depth", "min_height"):
+            v = getattr(self, name)
+            ok = isinstance(v, int | float) and not isinstance(v, bool) and 0 <= v < float("inf")
+            if not ok:
+                raise ValueError(f"{name}: expected a length ≥ 0 m, got {v!r}")
