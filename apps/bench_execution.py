@@ -52,7 +52,11 @@ import numpy as np
 
 from vhdrake import objects
 from vhdrake.core import cli
-from vhdrake.experiments.execution_worker import resolve_grasp_objects
+from vhdrake.experiments.execution_worker import (
+    GRASP_OBJECT_GROUPS,
+    GRASP_OBJECT_KEYWORDS,
+    resolve_grasp_objects,
+)
 from vhdrake.experiments.runner import run_tasks, task_key
 from vhdrake.experiments.tasks import (
     EXECUTION_RATERS,
@@ -306,12 +310,7 @@ def main(argv=None):
     parser.add_argument("--seed", type=int, default=0, help="seeds placements and runs")
     parser.add_argument("--resume", action="store_true", help="continue <json>.jsonl")
     cli.add_grasp_selection_arguments(parser)
-    cli.add_standard_arguments(
-        parser,
-        objects,
-        ("validation", *cli.LIBRARY_GROUPS),
-        keywords=("validation", *objects.OBJECT_SETS),
-    )
+    cli.add_standard_arguments(parser, objects, GRASP_OBJECT_GROUPS, keywords=GRASP_OBJECT_KEYWORDS)
     args = parser.parse_args(argv)
 
     choices = {"close": (*CLOSINGS, "both"), "rater": (*RATERS, "both", "all")}

@@ -37,7 +37,11 @@ import numpy as np
 
 from vhdrake import objects
 from vhdrake.core import cli
-from vhdrake.experiments.execution_worker import resolve_grasp_objects
+from vhdrake.experiments.execution_worker import (
+    GRASP_OBJECT_GROUPS,
+    GRASP_OBJECT_KEYWORDS,
+    resolve_grasp_objects,
+)
 from vhdrake.experiments.footprint_worker import KEY_POINTS, PRESHAPES
 from vhdrake.experiments.runner import run_tasks, task_key
 from vhdrake.experiments.tasks import FootprintTask
@@ -133,12 +137,7 @@ def main(argv=None) -> int:
     p.add_argument("--resume", action="store_true", help="continue <json>.jsonl")
     p.add_argument("--no_progress", action="store_true")
     cli.add_debug_argument(p)
-    cli.add_standard_arguments(
-        p,
-        objects,
-        ("validation", *cli.LIBRARY_GROUPS),
-        keywords=("validation", *objects.OBJECT_SETS),
-    )
+    cli.add_standard_arguments(p, objects, GRASP_OBJECT_GROUPS, keywords=GRASP_OBJECT_KEYWORDS)
     args = p.parse_args(argv)
     if args.objects is None:
         args.objects = list(QUICK_OBJECTS if args.quick else TRAINING_OBJECTS)

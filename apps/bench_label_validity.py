@@ -39,7 +39,11 @@ import numpy as np
 
 from vhdrake import objects
 from vhdrake.core import cli
-from vhdrake.experiments.execution_worker import resolve_grasp_objects
+from vhdrake.experiments.execution_worker import (
+    GRASP_OBJECT_GROUPS,
+    GRASP_OBJECT_KEYWORDS,
+    resolve_grasp_objects,
+)
 from vhdrake.experiments.label_validity import summarize
 from vhdrake.experiments.runner import run_tasks, task_key
 from vhdrake.experiments.tasks import EXECUTION_CLOSE, LabelTask, add_contact_model_arguments
@@ -190,12 +194,7 @@ def main(argv=None) -> int:
     p.add_argument("--resume", action="store_true", help="continue <json>.jsonl")
     p.add_argument("--no_progress", action="store_true")
     cli.add_debug_argument(p)
-    cli.add_standard_arguments(
-        p,
-        objects,
-        ("validation", *cli.LIBRARY_GROUPS),
-        keywords=("validation", *objects.OBJECT_SETS),
-    )
+    cli.add_standard_arguments(p, objects, GRASP_OBJECT_GROUPS, keywords=GRASP_OBJECT_KEYWORDS)
     args = p.parse_args(argv)
     try:
         names = resolve_grasp_objects(

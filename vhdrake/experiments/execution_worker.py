@@ -29,6 +29,7 @@ import numpy as np
 
 from vhdrake import objects
 from vhdrake.control.grasp_trajectory import COORDINATED_KEY_POINTS, NAIVE_KEY_POINTS
+from vhdrake.core import cli
 from vhdrake.experiments.tasks import ORACLE_RATERS, ExecutionTask
 from vhdrake.grasping.rating import GroundTruthRater, label_of
 from vhdrake.learning.rater import rater_by_name
@@ -38,6 +39,10 @@ from vhdrake.station.scenario import SCENARIO_DIR, Scenario, load_scenario, vali
 PLACEMENT_XY = 0.03  # m: half-width of the square of random object positions
 CACHE_SIZE = 4  # diagrams kept per worker (one object's 2 raters × 2 closing trajectories)
 KEY_POINTS = {"coordinated": COORDINATED_KEY_POINTS, "naive": NAIVE_KEY_POINTS}
+# what the grasp benchmarks' --list_objects shows (cli.add_standard_arguments) and the set
+# names their --objects takes besides objects (resolve_grasp_objects)
+GRASP_OBJECT_GROUPS = ("validation", *cli.LIBRARY_GROUPS)
+GRASP_OBJECT_KEYWORDS = ("validation", *objects.OBJECT_SETS)
 
 
 @dataclass(frozen=True, kw_only=True)
