@@ -10,6 +10,12 @@ from vhdrake.core.transforms import pose_inverse
 from vhdrake.experiments.candidate_worker import planner_params
 from vhdrake.experiments.tasks import CandidateTask
 from vhdrake.grasping import quality as q
+from vhdrake.grasping.candidates import (
+    PlannerParams,
+    candidate_poses,
+    candidate_preshapes,
+    plan_candidates,
+)
 from vhdrake.grasping.hand import HandModel
 from vhdrake.grasping.sdf import MeshSdf
 from vhdrake.grasping.support import SupportPlane
@@ -178,3 +184,22 @@ def test_wrist_cylinder_reaches_below_its_axis_by_its_tilt():
     np.testing.assert_allclose(hand.support_clearance_radii(level, TABLE)[0, 8:10], 0.04)
     old = HandModel(wrist_cylinder=False)
     np.testing.assert_allclose(old.support_clearance_radii(down, TABLE)[0, 8:], 0.04)
+
+
+def test_a_closing_does_not_depend_on_the_other_hands_of_its_batch():
+    # Digits of one batch reach the table at different closing steps; each slides on from its
+    # own step (an earlier version restarted the later ones with the earliest: 2 of these
+    # 100 banana grasps closed otherwise in the batch than alone).
+    hand = HandModel.armar6_right()
+    model = objects.load("011_banana")
+    mesh = model.mesh.copy()
+    mesh.apply_transform(objects.resting_pose(model, z_surface=0.0, yaw=0.3).GetAsMatrix4())
+    table = SupportPlane.table(0.0)
+    cands = plan_candidates(mesh, PlannerParams(num_candidates=100), hand, 0, support=table)
+    sdf = MeshSdf.from_mesh(mesh)
+    X, pre = candidate_poses(cands, "O"), candidate_preshapes(cands)
+    batch = hand.close(sdf, X, preshape=pre, support=table)
+    for i in range(len(X)):
+        alone = hand.close(sdf, X[i : i + 1], preshape=pre[i : i + 1], support=table)
+        assert np.array_equal(alone.theta[0], batch.theta[i]), i
+        assert np.array_equal(alone.mask[0], batch.mask[i]), i

@@ -204,8 +204,8 @@ def support_grid(table: np.ndarray, levels: int) -> np.ndarray:
 
 
 def slide_on_support(
-    grid, grid_pts, table, radius, sdf, R, o, support, k_hit, levels: int, window: int = 6
-):
+    grid, grid_pts, table, radius, sdf, R, o, support, k_hit, levels: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Closes digits whose closing first meets the support (the table) with a distal segment.
 
     A tendon finger stopped by the table keeps pulling: the proximal joint flexes on and the
@@ -215,66 +215,84 @@ def slide_on_support(
     and ``grid_pts`` (K, C, n, s, 3): the configurations of :func:`support_grid` (``levels``
     angles per distal joint) and their segment samples in the palm frame P; ``table``
     (K, n): the free closing, rad; the digits slide from step ``k_hit`` (H,) (the step that
-    reached the table), ``window`` steps per round. ``R`` (H, 3, 3), ``o`` (H, 3): palm poses
-    in the mesh frame O; ``radius``: capsule radius, m. Returns joint angles (H, n) where the
-    digits stop (the free closing's step k_hit − 1 when they cannot slide), touch (H, n) bool
-    and the deepest axis point per touching segment (H, n, 3) in O."""
+    reached the table). ``R`` (H, 3, 3), ``o`` (H, 3): palm poses in the mesh frame O;
+    ``radius``: capsule radius, m. Returns joint angles (H, n) where the digits stop (the
+    free closing's step k_hit − 1 when they cannot slide), touch (H, n) bool and the deepest
+    axis point per touching segment (H, n, 3) in O. Compiled (numba), one hand at a time."""
     H = len(R)
-    K, C, n, s = grid_pts.shape[:4]
+    n = grid_pts.shape[2]
     nP = np.einsum("hji,j->hi", R, support.normal)  # the plane normal in P, per hand
     c0 = o @ support.normal + support.offset - radius
-    # Segment end points: joint j's origin depends on the step and the first j − 1 distal
-    # joints (the height is linear along a segment, so its ends bound it).
-    ends = [
-        (grid_pts[:, :: levels ** (n - max(j, 1)), j, 0], levels ** (n - max(j, 1)))
-        for j in range(n)
-    ]
-    ends.append((grid_pts[:, :, n - 1, s - 1], 1))
     cost = np.sum((grid[..., 1:] - table[:, None, 1:]) ** 2, axis=-1)  # (K, C)
-    theta = table[np.maximum(k_hit - 1, 0)].copy()
+    # Segment j's start depends on the step and the first j − 1 distal joints only: configs
+    # c and (c // rep_j) · rep_j share it (rep_j = levels^(n − max(j, 1))).
+    reps = np.array([levels ** (n - max(j, 1)) for j in range(n)], dtype=np.int64)
+    theta = table[np.maximum(np.asarray(k_hit) - 1, 0)].copy()
     touch = np.zeros((H, n), dtype=bool)
     deepest = np.zeros((H, n, 3))
-    a_next = np.asarray(k_hit).copy()
-    act = np.flatnonzero(a_next < K)
-    while len(act):
-        k0 = int(a_next[act].min())
-        k1 = min(K, k0 + window)
-        h = np.full((len(act), k1 - k0, C), np.inf)
-        for p, rep in ends:
-            hp = np.einsum("hi,kci->hkc", nP[act], p[k0:k1]) + c0[act, None, None]
-            h = np.minimum(h, np.repeat(hp, rep, axis=2) if rep > 1 else hp)
-        masked = np.where(h >= 0, cost[None, k0:k1], np.inf)
-        mstar = np.argmin(masked, axis=2)  # (A, W) least deviation that clears the table
-        clear = np.isfinite(np.take_along_axis(masked, mstar[..., None], axis=2)[..., 0])
-        steps = np.arange(k0, k1)[None, :]
-        rng = steps >= a_next[act, None]
-        bad = rng & ~clear
-        stop = np.where(bad.any(1), k0 + np.argmax(bad, axis=1), K)
-        valid = rng & (steps < stop[:, None])
-        hh, kk = np.nonzero(valid)
-        pts = grid_pts[k0 + kk, mstar[hh, kk]]  # (V, n, s, 3)
-        pts_O = np.einsum("vij,vnsj->vnsi", R[act[hh]], pts) + o[act[hh]][:, None, None, :]
-        pen = sdf(pts_O.reshape(-1, 3)).reshape(pts.shape[:-1]) + radius  # (V, n, s)
-        seg = pen.max(axis=-1) >= 0  # (V, n)
-        hit = np.zeros(valid.shape, dtype=bool)
-        hit[hh, kk] = seg.any(axis=1)
-        has = hit.any(axis=1)
-        first = np.argmax(hit, axis=1)
-        # The last configuration clear of object and table stands; later ones wait.
-        last = np.where(has, k0 + first, np.minimum(stop, k1)) - 1
-        moved = last >= a_next[act]
-        mv = np.flatnonzero(moved)
-        theta[act[mv]] = grid[last[mv], mstar[mv, last[mv] - k0]]
-        entry = np.full(valid.shape, -1)
-        entry[hh, kk] = np.arange(len(hh))
-        hit_rows = np.flatnonzero(has)
-        v = entry[hit_rows, first[hit_rows]]
-        if len(v):
-            arg = np.argmax(pen[v], axis=-1)  # (S, n) deepest sample per segment
-            q = np.take_along_axis(pts_O[v], arg[..., None, None], axis=2)[:, :, 0, :]
-            touch[act[hit_rows]] = seg[v]
-            deepest[act[hit_rows]] = np.where(seg[v][..., None], q, 0.0)
-        done = has | (stop < k1) | (k1 >= K)
-        a_next[act] = k1
-        act = act[~done]
+    _slide(
+        np.ascontiguousarray(grid, dtype=float),
+        np.ascontiguousarray(grid_pts, dtype=float),
+        cost,
+        reps,
+        float(radius),
+        sdf.values,
+        sdf.origin,
+        1.0 / sdf.spacing,
+        np.ascontiguousarray(R, dtype=float),
+        np.ascontiguousarray(o, dtype=float),
+        nP,
+        c0,
+        np.asarray(k_hit, dtype=np.int64),
+        theta,
+        touch,
+        deepest,
+    )
     return theta, touch, deepest
+
+
+@numba.njit(cache=True, nogil=True)
+def _slide(
+    grid, pts, cost, reps, radius, values, origin, inv, R, o, nP, c0, k_hit, theta, touch, deepest
+):  # pragma: no cover (compiled)
+    K, C, n, s = pts.shape[0], pts.shape[1], pts.shape[2], pts.shape[3]
+    pen = np.empty((n, s))
+    for h in range(len(R)):
+        for k in range(k_hit[h], K):
+            # the least-deviation configuration whose segment ends clear the table
+            best, cstar = np.inf, -1
+            for c in range(C):
+                low = np.inf
+                for j in range(n + 1):
+                    if j < n:
+                        p = pts[k, (c // reps[j]) * reps[j], j, 0]
+                    else:
+                        p = pts[k, c, n - 1, s - 1]  # the tip
+                    ht = nP[h, 0] * p[0] + nP[h, 1] * p[1] + nP[h, 2] * p[2] + c0[h]
+                    low = min(low, ht)
+                if low >= 0.0 and cost[k, c] < best:
+                    best, cstar = cost[k, c], c
+            if cstar < 0:
+                break  # nothing clears the table: the last clear configuration stands
+            hit = False
+            for j in range(n):
+                for i in range(s):
+                    q = pts[k, cstar, j, i]
+                    x = R[h, 0, 0] * q[0] + R[h, 0, 1] * q[1] + R[h, 0, 2] * q[2] + o[h, 0]
+                    y = R[h, 1, 0] * q[0] + R[h, 1, 1] * q[1] + R[h, 1, 2] * q[2] + o[h, 1]
+                    z = R[h, 2, 0] * q[0] + R[h, 2, 1] * q[1] + R[h, 2, 2] * q[2] + o[h, 2]
+                    pen[j, i] = field_at(values, origin, inv, x, y, z) + radius
+                    hit = hit or pen[j, i] >= 0.0
+            if not hit:
+                theta[h] = grid[k, cstar]
+                continue
+            for j in range(n):  # touching: the configuration before stands
+                i = np.argmax(pen[j])
+                if pen[j, i] >= 0.0:
+                    touch[h, j] = True
+                    q = pts[k, cstar, j, i]
+                    for a in range(3):
+                        deepest[h, j, a] = (
+                            R[h, a, 0] * q[0] + R[h, a, 1] * q[1] + R[h, a, 2] * q[2] + o[h, a]
+                        )
+            break
