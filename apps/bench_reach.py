@@ -11,6 +11,10 @@ poses in one run: ``handoff`` (the default: a joint at its limit that the soluti
 into it leaves the Jacobian, ``CartesianGains.limit_margin``) and ``stall`` (without: the
 clipped command stops at the limit, the controller before this benchmark).
 
+One task per (object, controller, pose) (``experiments.reach_worker``) on Ray actors
+(``--workers``; 0 = in-process); records go to ``<json>.jsonl`` as they finish, and
+``--resume`` continues an interrupted run (refused for another config).
+
 Example: ``python apps/bench_reach.py --json results/bench_reach.json`` (``--quick``: 2
 objects × 4 poses).
 """
@@ -18,102 +22,30 @@ objects × 4 poses).
 from __future__ import annotations
 
 import argparse
-import copy
 import json
 import sys
 import time
 
 import numpy as np
-from pydrake.math import RigidTransform
-from pydrake.systems.analysis import Simulator
-from tqdm import tqdm
 
 from vhdrake import objects
-from vhdrake.control.grasp_trajectory import COORDINATED_KEY_POINTS, grasp_trajectory_at
-from vhdrake.control.reach import RightArmReach, backed_off, pose_error
 from vhdrake.core import cli
-from vhdrake.grasping.candidates import PlannerParams, plan_candidates
-from vhdrake.grasping.support import SupportPlane
-from vhdrake.robot.fingertips import middle_fingertip
-from vhdrake.station import SCENARIO_DIR, MakeVhStation, load_scenario
-from vhdrake.station.build import fix_station_inputs
-from vhdrake.station.grasp_pipeline import set_grasp_object
-from vhdrake.systems.supervisors.grasp_supervisor_params import GraspSupervisorParams
+from vhdrake.experiments.reach_worker import CONTROLLERS
+from vhdrake.experiments.runner import run_tasks, task_key
+from vhdrake.experiments.tasks import ReachTask
 
-CONTROLLERS = {"handoff": 0.01, "stall": None}  # CartesianGains.limit_margin, rad
 POSITION_TOL, ANGLE_TOL = 0.005, 0.05  # m, rad: "reached"
 QUICK_OBJECTS = ("multimeter", "aluminum_profile")
 
 
-def reach_poses(scenario, n: int, seed: int) -> tuple[list, list]:
-    """Up to ``n`` (pre-grasp pose, pre-shape) of top grasps on the scenario's object that
-    the right arm's IK reaches, in planning order."""
-    station = MakeVhStation(scenario)
-    plant = station.plant()
-    pctx = plant.CreateDefaultContext()
-    X_WO = plant.EvalBodyPoseInWorld(pctx, station.info.object_body).GetAsMatrix4()
-    mesh = station.info.object_model.mesh.copy()
-    mesh.apply_transform(X_WO)
-    top = scenario.table.top_height
-    cands = plan_candidates(
-        mesh, PlannerParams(num_candidates=200), rng=seed, support=SupportPlane.table(top)
-    )
-    params = GraspSupervisorParams()
-    reach = RightArmReach(
-        scenario.robot, middle_fingertip(plant, station.scene_graph()), table_z=top
-    )
-    poses, shapes = [], []
-    for c in cands:
-        if -c.X_WT[2, 2] < np.cos(np.radians(params.top_angle)):
-            continue
-        start = grasp_trajectory_at(COORDINATED_KEY_POINTS, RigidTransform(c.X_WT), 0.0).X_WD
-        X_pre = backed_off(start, params.pregrasp_distance)
-        if reach.solve_tcp(X_pre) is None:
-            continue
-        poses.append(X_pre)
-        shapes.append(tuple(float(x) for x in c.preshape_tendon))
-        if len(poses) >= n:
-            break
-    return poses, shapes
-
-
-def run(args) -> dict:
-    base = load_scenario(SCENARIO_DIR / "grasp.yaml")
-    base.camera.enabled = False
-    jobs = []
-    for name in args.objects:
-        s = copy.deepcopy(base)
-        set_grasp_object(s, name)
-        jobs.append((name, s))
-    records, t0 = [], time.perf_counter()
-    prepared = [(name, s, *reach_poses(s, args.poses, args.seed)) for name, s in jobs]
-    total = sum(len(p[2]) for p in prepared) * len(CONTROLLERS)
-    bar = tqdm(total=total, desc="poses", disable=args.no_progress)
-    for name, s, poses, shapes in prepared:
-        for ctrl, margin in CONTROLLERS.items():
-            sc = copy.deepcopy(s)
-            sc.controller.limit_margin = margin
-            station = MakeVhStation(sc)
-            sim = Simulator(station)
-            pctx_of = station.plant().GetMyContextFromRoot
-            for k, (X_pre, shape) in enumerate(zip(poses, shapes, strict=True)):
-                ctx = station.CreateDefaultContext()
-                sim.reset_context(ctx)
-                fix_station_inputs(station, ctx, X_WG_desired=X_pre, preshape=shape)
-                sim.Initialize()
-                sim.AdvanceTo(args.settle)
-                X = station.info.tcp_frame.CalcPoseInWorld(pctx_of(ctx))
-                off, turn = pose_error(X, X_pre)
-                records.append(
-                    dict(object=name, controller=ctrl, pose=k, error_m=off, error_rad=turn)
-                )
-                bar.update(1)
-    bar.close()
+def summarise(records: list[dict], names: list[str]) -> dict:
+    """Per controller: poses, the fraction reached and the median position error (m), also
+    per object."""
     summary = {}
     for ctrl in CONTROLLERS:
         rows = [r for r in records if r["controller"] == ctrl]
         per = {}
-        for name in args.objects:
+        for name in names:
             mine = [r for r in rows if r["object"] == name]
             per[name] = dict(
                 poses=len(mine),
@@ -126,19 +58,7 @@ def run(args) -> dict:
             median_error_m=float(np.median([r["error_m"] for r in rows])) if rows else None,
             per_object=per,
         )
-    return dict(
-        config=dict(
-            objects=list(args.objects),
-            poses_per_object=args.poses,
-            settle_s=args.settle,
-            seed=args.seed,
-            quick=args.quick,
-            tolerance=dict(position_m=POSITION_TOL, angle_rad=ANGLE_TOL),
-            wall_s=time.perf_counter() - t0,
-        ),
-        controllers=summary,
-        runs=records,
-    )
+    return summary
 
 
 def _reached(r: dict) -> bool:
@@ -155,6 +75,8 @@ def main(argv=None) -> int:
     p.add_argument("--poses", type=cli.positive_int, default=None, help="per object (8)")
     p.add_argument("--settle", type=cli.positive_float, default=8.0, help="s per pose")
     p.add_argument("--seed", type=cli.nonnegative_int, default=0, help="planner seed")
+    p.add_argument("--workers", type=cli.nonnegative_int, default=1, help="Ray actors (0: none)")
+    p.add_argument("--resume", action="store_true", help="continue <json>.jsonl")
     p.add_argument("--no_progress", action="store_true")
     cli.add_debug_argument(p)
     cli.add_standard_arguments(p, objects, ("validation", *cli.LIBRARY_GROUPS))
@@ -163,7 +85,45 @@ def main(argv=None) -> int:
         args.objects = list(QUICK_OBJECTS if args.quick else objects.ROBOT_VALIDATION_SET)
     if args.poses is None:
         args.poses = 4 if args.quick else 8
-    out = run(args)
+    tasks = [
+        ReachTask(object=n, pose=k, poses=args.poses, seed=args.seed, settle=args.settle,
+                  controller=c)
+        for n in args.objects
+        for c in CONTROLLERS
+        for k in range(args.poses)
+    ]  # fmt: skip
+    jsonl = args.json.with_suffix(".jsonl")
+    cli.check_resume(p, jsonl, tasks, resume=args.resume)
+    t0 = time.perf_counter()
+    records = run_tasks(
+        tasks,
+        "vhdrake.experiments.reach_worker:ReachWorker",
+        jsonl,
+        num_workers=args.workers,
+        resume=args.resume,
+        desc="poses",
+        progress=not args.no_progress,
+    )
+    by_key = {r["key"]: r for r in records}  # in task order, not the order they finished
+    records = [by_key[k] for k in dict.fromkeys(task_key(t) for t in tasks) if k in by_key]
+    errors = [dict(task=r["task"], error=r["error"]) for r in records if "error" in r]
+    runs = [r["result"] for r in records if "result" in r and r["result"]["error_m"] is not None]
+    out = dict(
+        config=dict(
+            objects=list(args.objects),
+            poses_per_object=args.poses,
+            settle_s=args.settle,
+            seed=args.seed,
+            workers=args.workers,
+            quick=args.quick,
+            resumed=args.resume,
+            tolerance=dict(position_m=POSITION_TOL, angle_rad=ANGLE_TOL),
+            wall_s=time.perf_counter() - t0,
+        ),
+        errors=errors,
+        controllers=summarise(runs, args.objects),
+        runs=runs,
+    )
     cli.write_text_atomic(args.json, json.dumps(out, indent=1))
     print("| controller | poses | reached (5 mm, 0.05 rad) | median error |")
     print("|---|---|---|---|")
@@ -173,6 +133,8 @@ def main(argv=None) -> int:
             f"| {ctrl} | {s['poses']} | {100 * (s['reached'] or 0):.0f} % | "
             f"{'—' if med is None else f'{1000 * med:.1f} mm'} |"
         )
+    if errors:
+        print(f"{len(errors)} of {len(tasks)} tasks failed; see {args.json}", file=sys.stderr)
     print(f"wrote {args.json} ({out['config']['wall_s']:.0f} s)")
     return 0
 

@@ -50,7 +50,8 @@ BENCHMARKS = {
     ),
     "bench_exploration": ("--objects sphere --runs 2 --strategies igef", True),
     "bench_footprint": (
-        "--objects 061_foam_brick --placements 1 --reach 0.08 --depth 0.01 0.02 --no_progress",
+        "--objects 061_foam_brick --placements 1 --reach 0.08 --depth 0.01 0.02 --preshape open "
+        "--no_progress",
         True,
     ),
     "bench_fusion": ("--objects 057_racquetball --max_touches 1", False),
@@ -65,7 +66,7 @@ BENCHMARKS = {
         True,
     ),
     "bench_perception": ("--quick", False),
-    "bench_reach": ("--objects multimeter --poses 1 --settle 2 --no_progress", False),
+    "bench_reach": ("--objects multimeter --poses 1 --settle 2 --no_progress", True),
     "bench_reconstruction": ("--quick --seed 0", False),
     "bench_station": ("--quick", False),
 }

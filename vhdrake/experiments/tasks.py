@@ -302,3 +302,34 @@ class FootprintTask(Task):
             ok = isinstance(v, int | float) and not isinstance(v, bool) and 0 <= v < float("inf")
             if not ok:
                 raise ValueError(f"{name}: expected a length ≥ 0 m, got {v!r}")
+
+
+REACH_CONTROLLERS = ("handoff", "stall")  # experiments.reach_worker.CONTROLLERS
+
+
+@dataclass(frozen=True, kw_only=True)
+class ReachTask(Task):
+    """One pre-grasp pose commanded to the station's Cartesian/null-space controller
+    (``experiments.reach_worker``): does the arm get there?"""
+
+    object: str  # robot-validation label (objects.ROBOT_VALIDATION_SET) or library name
+    pose: int  # which of the object's planned pre-grasp poses (0 … poses − 1; count)
+    poses: int  # pre-grasp poses planned per object (count)
+    seed: int  # the planner's seed (no unit)
+    settle: float = 8.0  # s of simulated time per pose
+    controller: str = "handoff"  # "handoff" (joint-limit hand-off) or "stall" (without)
+
+    def __post_init__(self):
+        if self.controller not in REACH_CONTROLLERS:
+            raise ValueError(
+                f"controller: expected one of {REACH_CONTROLLERS}, got {self.controller!r}"
+            )
+        for name, low in (("pose", 0), ("poses", 1), ("seed", 0)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < low:
+                raise ValueError(f"{name}: expected an integer ≥ {low}, got {v!r}")
+        if self.pose >= self.poses:
+            raise ValueError(f"pose: expected < poses ({self.poses}), got {self.pose}")
+        s = self.settle
+        if isinstance(s, bool) or not isinstance(s, int | float) or not 0 < s < float("inf"):
+            raise ValueError(f"settle: expected a simulated time > 0 s, got {s!r}")
