@@ -57,7 +57,7 @@ from vhdrake.experiments.execution_worker import (
     GRASP_OBJECT_KEYWORDS,
     resolve_grasp_objects,
 )
-from vhdrake.experiments.runner import run_tasks, task_key
+from vhdrake.experiments.runner import in_task_order, run_tasks
 from vhdrake.experiments.tasks import (
     EXECUTION_RATERS,
     ExecutionTask,
@@ -113,17 +113,16 @@ def _failures(runs: list[dict]) -> dict[str, int]:
     return dict(sorted(out.items()))
 
 
-def summarise(records: list[dict], reference: str) -> dict:
-    """Per-object and mean-of-objects figures of runner ``records`` (see the module docstring).
+def summarise(results: list[dict], reference: str) -> dict:
+    """Per-object and mean-of-objects figures of the runs' ``results`` (see the module docstring).
 
     ``reference``: the variant (:func:`variant_name`) whose success is an object's headline;
     every variant's success is listed under ``variants``. The F/T agreement counts every run
     (all attempts, all variants): the verdict "held" agrees with a lift, "dropped" and
     "failed" with no lift. Timings: mean simulated and wall seconds per mode per run."""
     by_obj: dict[str, list[dict]] = {}
-    for r in records:
-        if "result" in r:
-            by_obj.setdefault(r["result"]["object"], []).append(r["result"])
+    for r in results:
+        by_obj.setdefault(r["object"], []).append(r)
     per_object: dict[str, dict] = {}
     runs_all: list[dict] = []
     for name, results in by_obj.items():
@@ -387,10 +386,8 @@ def main(argv=None):
         desc="grasps",
     )
     wall = time.perf_counter() - t
-    by_key = {r["key"]: r for r in records}  # in task order, not the order they finished
-    records = [by_key[k] for k in dict.fromkeys(task_key(t) for t in tasks) if k in by_key]
-    errors = [dict(task=r["task"], error=r["error"]) for r in records if "error" in r]
-    summary = summarise(records, reference)
+    results, errors = in_task_order(records, tasks)
+    summary = summarise(results, reference)
     out = dict(
         config=dict(
             objects=names,
@@ -419,7 +416,7 @@ def main(argv=None):
         ),
         errors=errors,
         **summary,
-        records=[r["result"] for r in records if "result" in r],
+        records=results,
     )
     args.json.write_text(json.dumps(out, indent=1))
     print_tables(summary, reference)

@@ -43,7 +43,7 @@ from vhdrake.experiments.execution_worker import (
     resolve_grasp_objects,
 )
 from vhdrake.experiments.footprint_worker import KEY_POINTS, PRESHAPES
-from vhdrake.experiments.runner import run_tasks, task_key
+from vhdrake.experiments.runner import in_task_order, run_tasks
 from vhdrake.experiments.tasks import FootprintTask
 from vhdrake.grasping.footprint import FootprintParams
 from vhdrake.learning.metrics import roc_auc
@@ -181,10 +181,7 @@ def main(argv=None) -> int:
         desc="grasps",
         progress=not args.no_progress,
     )
-    by_key = {r["key"]: r for r in records}  # in task order, not the order they finished
-    records = [by_key[k] for k in dict.fromkeys(task_key(t) for t in tasks) if k in by_key]
-    errors = [dict(task=r["task"], error=r["error"]) for r in records if "error" in r]
-    records = [r["result"] for r in records if "result" in r]
+    records, errors = in_task_order(records, tasks)
     out = dict(
         config=dict(
             objects=list(args.objects),

@@ -45,7 +45,7 @@ from vhdrake.experiments.execution_worker import (
     resolve_grasp_objects,
 )
 from vhdrake.experiments.label_validity import summarize
-from vhdrake.experiments.runner import run_tasks, task_key
+from vhdrake.experiments.runner import in_task_order, run_tasks
 from vhdrake.experiments.tasks import EXECUTION_CLOSE, LabelTask, add_contact_model_arguments
 
 QUICK_OBJECTS = ("multimeter", "spray_bottle")
@@ -233,10 +233,7 @@ def main(argv=None) -> int:
         progress=not args.no_progress,
     )
     wall = time.perf_counter() - t
-    by_key = {r["key"]: r for r in records}  # in task order, not the order they finished
-    records = [by_key[k] for k in dict.fromkeys(task_key(x) for x in tasks) if k in by_key]
-    errors = [dict(task=r["task"], error=r["error"]) for r in records if "error" in r]
-    results = [r["result"] for r in records if "result" in r]
+    results, errors = in_task_order(records, tasks)
     summary = report(results, names)
     executed = [r for r in results if r.get("candidate") is not None]
     out = dict(

@@ -31,7 +31,7 @@ import numpy as np
 from vhdrake import objects
 from vhdrake.core import cli
 from vhdrake.experiments.reach_worker import CONTROLLERS
-from vhdrake.experiments.runner import run_tasks, task_key
+from vhdrake.experiments.runner import in_task_order, run_tasks
 from vhdrake.experiments.tasks import ReachTask
 
 POSITION_TOL, ANGLE_TOL = 0.005, 0.05  # m, rad: "reached"
@@ -104,10 +104,8 @@ def main(argv=None) -> int:
         desc="poses",
         progress=not args.no_progress,
     )
-    by_key = {r["key"]: r for r in records}  # in task order, not the order they finished
-    records = [by_key[k] for k in dict.fromkeys(task_key(t) for t in tasks) if k in by_key]
-    errors = [dict(task=r["task"], error=r["error"]) for r in records if "error" in r]
-    runs = [r["result"] for r in records if "result" in r and r["result"]["error_m"] is not None]
+    results, errors = in_task_order(records, tasks)
+    runs = [r for r in results if r["error_m"] is not None]
     out = dict(
         config=dict(
             objects=list(args.objects),

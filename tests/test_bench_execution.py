@@ -67,9 +67,8 @@ def test_summary_on_synthetic_records():
         _record("multimeter", [_run(True, "held")], close="naive"),
         # a primitive, not in Table 4.6: lifted but the F/T says dropped.
         _record("cylinder", [_run(True, "dropped")], mass=0.23),
-        {"key": "x", "task": {}, "error": "RuntimeError: boom"},  # skipped
     ]
-    s = bench.summarise(records, ref)
+    s = bench.summarise([r["result"] for r in records], ref)
     m = s["per_object"]["multimeter"]
     assert m["placements"] == 3
     assert m["lift_first"] == pytest.approx(1 / 3)
@@ -105,7 +104,9 @@ def test_summary_on_synthetic_records():
 
 def test_summary_with_one_attempt_has_no_within_2():
     ref = bench.variant_name("coordinated", "epsilon", 0)
-    s = bench.summarise([_record("box", [_run(False, "dropped")], touches=0, attempts=1)], ref)
+    s = bench.summarise(
+        [_record("box", [_run(False, "dropped")], touches=0, attempts=1)["result"]], ref
+    )
     assert s["per_object"]["box"]["lift_first"] == 0.0
     assert s["per_object"]["box"]["lift_within_2"] is None
     assert s["overall"]["lift_within_2"] is None and "thesis_lift_first" not in s["overall"]

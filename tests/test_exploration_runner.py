@@ -57,6 +57,21 @@ def test_in_process_results_resume_and_errors(tmp_path):
     assert [r["result"]["y"] for r in records] == [49]
 
 
+def test_in_task_order_sorts_results_by_task_and_splits_errors():
+    tasks = [{"x": 3}, {"x": -1}, {"x": 1}, {"x": 3}]  # a duplicate counts once
+    keys = {repr(t): runner.task_key(t) for t in tasks}
+    records = [  # as they finished: out of order, plus a record of another task
+        {"key": keys[repr({"x": 1})], "task": {"x": 1}, "result": {"y": 1}},
+        {"key": runner.task_key({"x": 9}), "task": {"x": 9}, "result": {"y": 81}},
+        {"key": keys[repr({"x": -1})], "task": {"x": -1}, "error": "ValueError: x: negative"},
+        {"key": keys[repr({"x": 3})], "task": {"x": 3}, "result": {"y": 9}},
+    ]
+    results, errors = runner.in_task_order(records, tasks)
+    assert results == [{"y": 9}, {"y": 1}]
+    assert errors == [dict(task={"x": -1}, error="ValueError: x: negative")]
+    assert runner.in_task_order([], tasks) == ([], [])
+
+
 def test_bad_worker_spec(tmp_path):
     with pytest.raises(ValueError, match="worker"):
         runner.load_worker("no_colon_here")

@@ -186,6 +186,19 @@ def run_tasks(
     return read_results(out_path)
 
 
+def in_task_order(records: list[dict], tasks: list) -> tuple[list[dict], list[dict]]:
+    """The results and errors of runner ``records`` for ``tasks``, in task order (not the
+    order they finished; records of other tasks are left out, a duplicated task counts once).
+
+    Returns ``(results, errors)``: each finished task's ``result`` and, per failed task,
+    ``dict(task=..., error=...)``."""
+    by_key = {r["key"]: r for r in records}
+    ordered = [by_key[k] for k in dict.fromkeys(task_key(t) for t in tasks) if k in by_key]
+    results = [r["result"] for r in ordered if "result" in r]
+    errors = [dict(task=r["task"], error=r["error"]) for r in ordered if "error" in r]
+    return results, errors
+
+
 LOCAL_RAY_ENV = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"  # "0": Ray's node IP is the loopback
 
 
