@@ -133,6 +133,11 @@ def test_the_compiled_kernel_samples_as_grid_sample_does():
     inside, zero = (b != 0).float().mean(), (b == 0).float().mean()
     assert inside > 0.2 and zero > 0.2  # both regimes are exercised
     torch.testing.assert_close(a, b, atol=5e-5, rtol=0)
+    for workers in (2, 3, 30):  # threads split the grasps: the same values (30 > 24 grasps)
+        assert torch.equal(grasp_grids(lattice, origin, spacing, poses, params, workers), a)
+    for bad in (0, 1.5, True):
+        with pytest.raises(ValueError, match="workers: expected an integer"):
+            grasp_grids(lattice, origin, spacing, poses, params, bad)
 
 
 def test_batch_grids_uses_each_grasps_scene(sphere):

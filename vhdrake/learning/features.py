@@ -26,6 +26,7 @@ The output grid is ``[n, channel, a, b, c]`` with voxel ``(a, b, c)`` at
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numba
@@ -187,15 +188,19 @@ def _sample_lattice(lattice, t, r, u, out):  # pragma: no cover (compiled)
                             out[m, ch, a, b, c] = 0.0
 
 
-def grasp_grids(lattice: torch.Tensor, origin, spacing: float, poses, params: FeatureParams):
+def grasp_grids(
+    lattice: torch.Tensor, origin, spacing: float, poses, params: FeatureParams, workers: int = 1
+):
     """Features (N, 2, size, size, size) float32 of N grasps (poses (N, 3, 4) of T in W) from
     one scene's encoded ``lattice`` (2, n, n, n) with corner ``origin`` (3,, W, m) and
     ``spacing`` m: trilinear, 0 outside the lattice (free space, see the module docstring).
     A compiled kernel (:func:`_sample_lattice`: 1.5–2× faster than ``grid_sample`` on one
     core, the same values to float32 rounding, :func:`grasp_grids_torch`); it releases the
-    GIL."""
+    GIL, so ``workers`` > 1 threads split the grasps between them (the same values)."""
     p = _as_poses(poses)
     n_grasps, s = len(p), params.size
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers: expected an integer ≥ 1 threads, got {workers!r}")
     if n_grasps == 0:
         return torch.zeros((0, 2, s, s, s))
     _check_lattice(lattice, spacing)
@@ -205,7 +210,17 @@ def grasp_grids(lattice: torch.Tensor, origin, spacing: float, poses, params: Fe
     u = params.local_points()[:s, 2].copy()
     out = np.empty((n_grasps, 2, s, s, s), np.float32)
     lat = np.ascontiguousarray(lattice.detach().numpy(), dtype=np.float32)  # no copy if encoded
-    _sample_lattice(lat, t, r, u, out)
+    bounds = np.linspace(0, n_grasps, min(workers, n_grasps) + 1).astype(int)
+    if len(bounds) == 2:
+        _sample_lattice(lat, t, r, u, out)
+    else:
+        with ThreadPoolExecutor(len(bounds) - 1) as pool:
+            done = [
+                pool.submit(_sample_lattice, lat, t[a:b], r[a:b], u, out[a:b])
+                for a, b in zip(bounds[:-1], bounds[1:])
+            ]
+            for f in done:
+                f.result()
     return torch.from_numpy(out)
 
 

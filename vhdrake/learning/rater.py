@@ -168,6 +168,7 @@ class LearnedRater:
                     float(lat["lattice_spacing"]),
                     X_WT[i : i + self.batch],
                     self.features,
+                    workers=torch.get_num_threads(),
                 )
                 tb = time.perf_counter()
                 sl = slice(i, i + self.batch)
