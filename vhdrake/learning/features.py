@@ -217,7 +217,7 @@ def grasp_grids(
         with ThreadPoolExecutor(len(bounds) - 1) as pool:
             done = [
                 pool.submit(_sample_lattice, lat, t[a:b], r[a:b], u, out[a:b])
-                for a, b in zip(bounds[:-1], bounds[1:])
+                for a, b in zip(bounds[:-1], bounds[1:], strict=True)
             ]
             for f in done:
                 f.result()
