@@ -125,17 +125,17 @@ def summarise(results: list[dict], reference: str) -> dict:
         by_obj.setdefault(r["object"], []).append(r)
     per_object: dict[str, dict] = {}
     runs_all: list[dict] = []
-    for name, results in by_obj.items():
+    for name, placed in by_obj.items():
         variants: dict[str, list[dict]] = {}
-        for r in results:
+        for r in placed:
             key = variant_name(r["close"], r["rater"], r["num_touches"])
             variants.setdefault(key, []).append(r)
-        runs = [a for r in results for a in r.get("attempts") or [r]]
+        runs = [a for r in placed for a in r.get("attempts") or [r]]
         runs_all += runs
         agree = [(a["verdict"] == "held") == bool(a["lifted"]) for a in runs]
         head = variants.get(reference, [])
         per_object[name] = dict(
-            mass_kg=results[0].get("mass_kg"),
+            mass_kg=placed[0].get("mass_kg"),
             **_rates(head),
             ft_agreement=_mean(agree),
             ft_held_not_lifted=sum(a["verdict"] == "held" and not a["lifted"] for a in runs),

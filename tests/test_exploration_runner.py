@@ -59,12 +59,12 @@ def test_in_process_results_resume_and_errors(tmp_path):
 
 def test_in_task_order_sorts_results_by_task_and_splits_errors():
     tasks = [{"x": 3}, {"x": -1}, {"x": 1}, {"x": 3}]  # a duplicate counts once
-    keys = {repr(t): runner.task_key(t) for t in tasks}
+    key = runner.task_key
     records = [  # as they finished: out of order, plus a record of another task
-        {"key": keys[repr({"x": 1})], "task": {"x": 1}, "result": {"y": 1}},
-        {"key": runner.task_key({"x": 9}), "task": {"x": 9}, "result": {"y": 81}},
-        {"key": keys[repr({"x": -1})], "task": {"x": -1}, "error": "ValueError: x: negative"},
-        {"key": keys[repr({"x": 3})], "task": {"x": 3}, "result": {"y": 9}},
+        {"key": key({"x": 1}), "task": {"x": 1}, "result": {"y": 1}},
+        {"key": key({"x": 9}), "task": {"x": 9}, "result": {"y": 81}},
+        {"key": key({"x": -1}), "task": {"x": -1}, "error": "ValueError: x: negative"},
+        {"key": key({"x": 3}), "task": {"x": 3}, "result": {"y": 9}},
     ]
     results, errors = runner.in_task_order(records, tasks)
     assert results == [{"y": 9}, {"y": 1}]
